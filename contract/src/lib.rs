@@ -1,0 +1,36 @@
+//! The message contract of the poke process set.
+//!
+//! This crate is the only place where a message type, a service name or a
+//! service's quality-of-service settings are defined. Every process of the set
+//! (`sim_robot`, `rt_control`, `perception`, `learner`, the `poke` launcher)
+//! and any bridge to the real robot depends on it. The human-readable
+//! reference is `contract/CONTRACT.md`; it and this crate change together.
+//!
+//! Conventions, for every message:
+//! - SI units: metres, radians, seconds, m/s, rad/s.
+//! - `world` is the table frame: origin at the table centre on its surface,
+//!   x away from the robot, y to the robot's left, z up.
+//! - Every message starts with a [`Stamp`]: robot time in ns and a
+//!   per-publisher sequence number (iceoryx2's header carries neither).
+//! - Joint arrays have [`MAX_JOINTS`] slots; `n_joints` says how many are used.
+//!   Unused slots are zero.
+
+#![deny(missing_docs)]
+
+pub mod domain;
+pub mod messages;
+pub mod services;
+pub mod time;
+
+pub use domain::{Domain, DomainError};
+pub use messages::*;
+pub use services::*;
+
+/// Largest number of joints any robot in the contract may have (the PA-10 has 7).
+pub const MAX_JOINTS: usize = 7;
+
+/// Largest number of points in one pusher polyline goal.
+pub const MAX_WAYPOINTS: usize = 32;
+
+/// The servo period of the hardware process and of the controller: 1 ms.
+pub const TICK_NS: u64 = 1_000_000;

@@ -1,0 +1,247 @@
+//! Service names and quality-of-service settings of every topic and service.
+//!
+//! A process never builds a service by hand: it calls the function here, so
+//! that every participant opens a service with the same settings (iceoryx2
+//! refuses to open a service whose settings differ from its creator's).
+
+use crate::messages::*;
+use core::fmt;
+use iceoryx2::node::Node;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
+
+/// The iceoryx2 service flavour the set uses: inter-process, shared memory.
+pub type Ipc = ipc::Service;
+/// A publish-subscribe service of the contract.
+pub type Topic<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
+/// An event service of the contract.
+pub type Event = event::PortFactory<Ipc>;
+/// A request-response service of the contract.
+pub type RequestResponse<Req, Resp> = request_response::PortFactory<Ipc, Req, (), Resp, ()>;
+/// The camera image topic: `[u8]` pixels with a [`FrameHeader`] user header.
+pub type ImageTopic = publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>;
+
+/// `JointState`, hardware → all, 1 kHz.
+pub const JOINT_STATE: &str = "poke/hw/joint_state";
+/// Event: the hardware published a new `JointState`.
+pub const JOINT_STATE_READY: &str = "poke/hw/joint_state_ready";
+/// `JointCommand`, rt_control → hardware, 1 kHz.
+pub const JOINT_COMMAND: &str = "poke/ctl/joint_command";
+/// Event: rt_control published a new `JointCommand`.
+pub const JOINT_COMMAND_READY: &str = "poke/ctl/joint_command_ready";
+/// Request-response `PusherGoal` → `GoalReply`, clients → rt_control.
+pub const PUSHER_GOAL: &str = "poke/ctl/pusher_goal";
+/// `ControllerStatus`, rt_control → all, 100 Hz.
+pub const CONTROLLER_STATUS: &str = "poke/ctl/status";
+/// Event: rt_control published a `ControllerStatus`.
+pub const CONTROLLER_STATUS_READY: &str = "poke/ctl/status_ready";
+/// `GroundTruth`, simulator only, 1 kHz. Evaluation code only.
+pub const GROUND_TRUTH: &str = "poke/sim/ground_truth";
+/// Request-response `SimReset` → `SimResetReply`, simulator only.
+pub const SIM_RESET: &str = "poke/sim/reset";
+/// `Heartbeat`, every process → launcher, 10 Hz.
+pub const HEARTBEAT: &str = "poke/health/heartbeat";
+/// Camera frames, `[u8]` with `FrameHeader`, camera → perception, 30 Hz.
+pub const CAMERA_IMAGE: &str = "poke/camera/image";
+/// Event: a camera frame was published.
+pub const CAMERA_IMAGE_READY: &str = "poke/camera/image_ready";
+/// `ObjectPoseEstimate`, perception → all, camera rate.
+pub const OBJECT_POSE: &str = "poke/perception/object_pose";
+/// `PusherEstimate`, perception → all, camera rate.
+pub const PUSHER_ESTIMATE: &str = "poke/perception/pusher";
+
+/// Every service name of the contract, for tools that list or clean up.
+pub const ALL_SERVICES: &[&str] = &[
+    JOINT_STATE,
+    JOINT_STATE_READY,
+    JOINT_COMMAND,
+    JOINT_COMMAND_READY,
+    PUSHER_GOAL,
+    CONTROLLER_STATUS,
+    CONTROLLER_STATUS_READY,
+    GROUND_TRUTH,
+    SIM_RESET,
+    HEARTBEAT,
+    CAMERA_IMAGE,
+    CAMERA_IMAGE_READY,
+    OBJECT_POSE,
+    PUSHER_ESTIMATE,
+];
+
+/// A service of the contract could not be opened or created.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceOpenError {
+    /// The service name.
+    pub service: &'static str,
+    /// iceoryx2's error, as text.
+    pub reason: String,
+}
+
+impl fmt::Display for ServiceOpenError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "cannot open service {:?}: {}", self.service, self.reason)
+    }
+}
+
+impl std::error::Error for ServiceOpenError {}
+
+fn name(service: &'static str) -> Result<ServiceName, ServiceOpenError> {
+    ServiceName::new(service).map_err(|e| ServiceOpenError { service, reason: format!("{e:?}") })
+}
+
+fn err<E: fmt::Debug>(service: &'static str) -> impl FnOnce(E) -> ServiceOpenError {
+    move |e| ServiceOpenError { service, reason: format!("{e:?}") }
+}
+
+/// Maximum nodes on any service: every process has at most two nodes, and
+/// tests and tools add their own.
+const MAX_NODES: usize = 32;
+
+fn topic<T: core::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    service: &'static str,
+    buffer: usize,
+    history: usize,
+    max_publishers: usize,
+) -> Result<Topic<T>, ServiceOpenError> {
+    node.service_builder(&name(service)?)
+        .publish_subscribe::<T>()
+        .max_publishers(max_publishers)
+        .max_subscribers(16)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(buffer)
+        .history_size(history)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(err(service))
+}
+
+fn event_service(node: &Node<Ipc>, service: &'static str) -> Result<Event, ServiceOpenError> {
+    node.service_builder(&name(service)?)
+        .event()
+        .max_nodes(MAX_NODES)
+        .max_listeners(16)
+        .max_notifiers(16)
+        .open_or_create()
+        .map_err(err(service))
+}
+
+fn req_resp<Req, Resp>(
+    node: &Node<Ipc>,
+    service: &'static str,
+) -> Result<RequestResponse<Req, Resp>, ServiceOpenError>
+where
+    Req: core::fmt::Debug + ZeroCopySend + 'static,
+    Resp: core::fmt::Debug + ZeroCopySend + 'static,
+{
+    node.service_builder(&name(service)?)
+        .request_response::<Req, Resp>()
+        .max_nodes(MAX_NODES)
+        .max_clients(16)
+        .max_servers(1)
+        .max_active_requests_per_client(4)
+        .max_response_buffer_size(4)
+        .open_or_create()
+        .map_err(err(service))
+}
+
+/// [`JOINT_STATE`]: buffer 4, history 1 (a late subscriber gets the last state).
+pub fn joint_state(node: &Node<Ipc>) -> Result<Topic<JointState>, ServiceOpenError> {
+    topic(node, JOINT_STATE, 4, 1, 1)
+}
+/// [`JOINT_STATE_READY`].
+pub fn joint_state_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, JOINT_STATE_READY)
+}
+/// [`JOINT_COMMAND`]: buffer 4, no history (a stale command must not be replayed).
+pub fn joint_command(node: &Node<Ipc>) -> Result<Topic<JointCommand>, ServiceOpenError> {
+    topic(node, JOINT_COMMAND, 4, 0, 2)
+}
+/// [`JOINT_COMMAND_READY`].
+pub fn joint_command_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, JOINT_COMMAND_READY)
+}
+/// [`PUSHER_GOAL`].
+pub fn pusher_goal(node: &Node<Ipc>) -> Result<RequestResponse<PusherGoal, GoalReply>, ServiceOpenError> {
+    req_resp(node, PUSHER_GOAL)
+}
+/// [`CONTROLLER_STATUS`]: buffer 64, history 1.
+pub fn controller_status(node: &Node<Ipc>) -> Result<Topic<ControllerStatus>, ServiceOpenError> {
+    topic(node, CONTROLLER_STATUS, 64, 1, 1)
+}
+/// [`CONTROLLER_STATUS_READY`].
+pub fn controller_status_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, CONTROLLER_STATUS_READY)
+}
+/// [`GROUND_TRUTH`]: buffer 256 (evaluators read in bursts), history 1.
+pub fn ground_truth(node: &Node<Ipc>) -> Result<Topic<GroundTruth>, ServiceOpenError> {
+    topic(node, GROUND_TRUTH, 256, 1, 1)
+}
+/// [`SIM_RESET`].
+pub fn sim_reset(node: &Node<Ipc>) -> Result<RequestResponse<SimReset, SimResetReply>, ServiceOpenError> {
+    req_resp(node, SIM_RESET)
+}
+/// [`HEARTBEAT`]: buffer 64, up to 16 publishers.
+pub fn heartbeat(node: &Node<Ipc>) -> Result<Topic<Heartbeat>, ServiceOpenError> {
+    topic(node, HEARTBEAT, 64, 0, 16)
+}
+/// [`CAMERA_IMAGE`]: buffer 2, no history; pixels as a `[u8]` slice.
+pub fn camera_image(node: &Node<Ipc>) -> Result<ImageTopic, ServiceOpenError> {
+    node.service_builder(&name(CAMERA_IMAGE)?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<FrameHeader>()
+        .max_publishers(1)
+        .max_subscribers(8)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(2)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(err(CAMERA_IMAGE))
+}
+/// [`CAMERA_IMAGE_READY`].
+pub fn camera_image_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, CAMERA_IMAGE_READY)
+}
+/// [`OBJECT_POSE`]: buffer 64, history 1.
+pub fn object_pose(node: &Node<Ipc>) -> Result<Topic<ObjectPoseEstimate>, ServiceOpenError> {
+    topic(node, OBJECT_POSE, 64, 1, 1)
+}
+/// [`PUSHER_ESTIMATE`]: buffer 64, history 1.
+pub fn pusher_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
+    topic(node, PUSHER_ESTIMATE, 64, 1, 1)
+}
+
+/// Creates a node in `domain` with a name like `rt_control` or `rt_control.io`.
+///
+/// The node does not install iceoryx2's own SIGINT/SIGTERM handler: each
+/// process handles termination itself, so that shutdown is orderly.
+pub fn create_node(domain: &crate::Domain, node_name: &str) -> Result<Node<Ipc>, ServiceOpenError> {
+    let config = domain.config();
+    let node_name_v = NodeName::new(node_name)
+        .map_err(|e| ServiceOpenError { service: "node", reason: format!("{node_name:?}: {e:?}") })?;
+    NodeBuilder::new()
+        .name(&node_name_v)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| ServiceOpenError { service: "node", reason: format!("{e:?}") })
+}
+
+/// Removes the resources of dead nodes of `domain` (left by a crashed run).
+/// Returns (cleaned, failed) node counts.
+pub fn cleanup_dead_nodes(domain: &crate::Domain) -> (usize, usize) {
+    let config = domain.config();
+    let mut cleaned = 0;
+    let mut failed = 0;
+    let _ = Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            match view.try_remove_stale_resources() {
+                Ok(_) => cleaned += 1,
+                Err(_) => failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    });
+    (cleaned, failed)
+}
