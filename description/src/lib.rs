@@ -1,0 +1,10 @@
+//! Data formats of poke: the robot descriptions in `robots/*.toml` and the
+//! object descriptions in `objects/*.toml`. Every process that needs a robot
+//! or an object reads it through this crate, so a file means the same to the
+//! simulator, the controller, perception and the learner.
+
+pub mod object;
+pub mod robot;
+
+pub use object::*;
+pub use robot::*;
