@@ -1,1 +1,45 @@
-fn main() {}
+//! `poke`: the launcher and the user-facing commands of the poke stack.
+
+mod monitor;
+mod run;
+mod set;
+mod supervisor;
+
+use std::process::ExitCode;
+
+const USAGE: &str = "\
+poke: learning primitive actions through object exploration (Omrčen, Ude, Kos), on a simulated Hoap-3
+
+usage: poke <command> [options]
+
+commands:
+  run        start the process set and move the pusher along a commanded path
+             poke run [--lockstep|--realtime] [--robot hoap3|pa10] [--duration S] [--domain NAME]
+
+Run `poke <command> --help` for a command's options.
+";
+
+fn main() -> ExitCode {
+    poke_contract::process::install_termination_handler();
+    let mut argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.is_empty() || argv[0] == "--help" || argv[0] == "-h" || argv[0] == "help" {
+        print!("{USAGE}");
+        return if argv.is_empty() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+    }
+    let command = argv.remove(0);
+    let result = match command.as_str() {
+        "run" => run::main(argv),
+        other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(run::CommandError::Usage(e)) => {
+            eprintln!("poke: error: {e}");
+            ExitCode::from(2)
+        }
+        Err(run::CommandError::Failed(e)) => {
+            eprintln!("poke: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

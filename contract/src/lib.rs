@@ -17,9 +17,11 @@
 
 #![deny(missing_docs)]
 
+pub mod client;
 pub mod domain;
 pub mod messages;
 pub mod services;
+pub mod process;
 pub mod time;
 
 pub use domain::{Domain, DomainError};

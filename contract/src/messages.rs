@@ -486,3 +486,20 @@ pub struct PusherEstimate {
     /// Weight of vision in the blend, 0 (kinematics only) .. 1 (vision only).
     pub vision_weight: f64,
 }
+
+/// Simulation-only, lockstep: the simulator advances only while its tick is
+/// below `until_tick`. A client that must act at a defined tick (a test, an
+/// exploration campaign) publishes a permit, waits until the simulator is
+/// parked at that tick, does its work, and publishes a later permit. Without
+/// any permit the simulator runs freely.
+///
+/// Topic [`SIM_STEP_PERMIT`](crate::services::SIM_STEP_PERMIT), history 1.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+pub struct StepPermit {
+    /// Wall-clock time and sequence number.
+    pub stamp: Stamp,
+    /// The simulator may advance while its tick is below this value;
+    /// `u64::MAX` runs freely.
+    pub until_tick: u64,
+}

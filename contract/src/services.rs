@@ -39,6 +39,10 @@ pub const CONTROLLER_STATUS_READY: &str = "poke/ctl/status_ready";
 pub const GROUND_TRUTH: &str = "poke/sim/ground_truth";
 /// Request-response `SimReset` → `SimResetReply`, simulator only.
 pub const SIM_RESET: &str = "poke/sim/reset";
+/// `StepPermit`, a client → simulator, lockstep only.
+pub const SIM_STEP_PERMIT: &str = "poke/sim/step_permit";
+/// Event: a new `StepPermit` was published.
+pub const SIM_STEP_PERMIT_READY: &str = "poke/sim/step_permit_ready";
 /// `Heartbeat`, every process → launcher, 10 Hz.
 pub const HEARTBEAT: &str = "poke/health/heartbeat";
 /// Camera frames, `[u8]` with `FrameHeader`, camera → perception, 30 Hz.
@@ -61,6 +65,8 @@ pub const ALL_SERVICES: &[&str] = &[
     CONTROLLER_STATUS_READY,
     GROUND_TRUTH,
     SIM_RESET,
+    SIM_STEP_PERMIT,
+    SIM_STEP_PERMIT_READY,
     HEARTBEAT,
     CAMERA_IMAGE,
     CAMERA_IMAGE_READY,
@@ -181,6 +187,15 @@ pub fn ground_truth(node: &Node<Ipc>) -> Result<Topic<GroundTruth>, ServiceOpenE
 pub fn sim_reset(node: &Node<Ipc>) -> Result<RequestResponse<SimReset, SimResetReply>, ServiceOpenError> {
     req_resp(node, SIM_RESET)
 }
+/// [`SIM_STEP_PERMIT`]: buffer 8, history 1 (a simulator that starts later
+/// still gets the permit), up to 4 publishers.
+pub fn sim_step_permit(node: &Node<Ipc>) -> Result<Topic<StepPermit>, ServiceOpenError> {
+    topic(node, SIM_STEP_PERMIT, 8, 1, 4)
+}
+/// [`SIM_STEP_PERMIT_READY`].
+pub fn sim_step_permit_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, SIM_STEP_PERMIT_READY)
+}
 /// [`HEARTBEAT`]: buffer 64, up to 16 publishers.
 pub fn heartbeat(node: &Node<Ipc>) -> Result<Topic<Heartbeat>, ServiceOpenError> {
     topic(node, HEARTBEAT, 64, 0, 16)
@@ -244,4 +259,23 @@ pub fn cleanup_dead_nodes(domain: &crate::Domain) -> (usize, usize) {
         CallbackProgression::Continue
     });
     (cleaned, failed)
+}
+
+/// Removes the domain's last persistent resource, iceoryx2's global node
+/// counter segment, if no node of any state is left in `domain`. Returns
+/// true if the domain is now empty. Call it after every process of the
+/// domain has exited (the launcher does, after reaping its children).
+pub fn remove_domain_if_unused(domain: &crate::Domain) -> bool {
+    let config = domain.config();
+    let mut nodes = 0usize;
+    let _ = Node::<Ipc>::list(&config, |_| {
+        nodes += 1;
+        CallbackProgression::Continue
+    });
+    if nodes > 0 {
+        return false;
+    }
+    // SAFETY: no node exists in this domain, so no process uses the segment.
+    let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) };
+    true
 }

@@ -1,3 +1,28 @@
 //! Robot description, kinematics, the velocity task controller and the
 //! trajectory generator. Pure algorithms with fixed-size storage, no IPC;
 //! `main.rs` wires them to the contract and runs the 1 kHz loop.
+//!
+//! - [`kinematic_chain`]: forward kinematics, Jacobians, arm points of a
+//!   description's DH chain with one tool ([`KinematicChain`]).
+//! - [`task_controller`]: the velocity task controller ([`TaskController`]):
+//!   tip position, cylinder axis in its null space, joint limits.
+//! - [`polyline_trajectory`]: the tip trajectory of a polyline goal ([`PolylineTrajectory`]).
+//! - [`goal_validation`]: [`validate_goal`] for `PusherGoal`s.
+//! - [`pseudo_inverse`]: damped / exact pseudo-inverses of task Jacobians.
+
+pub mod goal_validation;
+pub mod kinematic_chain;
+pub mod polyline_trajectory;
+pub mod pseudo_inverse;
+pub mod task_controller;
+
+#[cfg(test)]
+mod closed_loop_tests;
+#[cfg(test)]
+mod test_support;
+
+pub use goal_validation::{validate_goal, GoalError};
+pub use kinematic_chain::{ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS};
+pub use polyline_trajectory::{PolylineTrajectory, TrajectoryError, ACCELERATION_TIME, MAX_POLYLINE_POINTS};
+pub use pseudo_inverse::PseudoInverse;
+pub use task_controller::{ControlOutput, ControllerDiagnostics, ControllerError, TaskController, TaskTarget};

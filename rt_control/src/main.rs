@@ -1,1 +1,177 @@
-fn main() {}
+//! `rt_control`: the 1 kHz velocity task controller process.
+//!
+//! Two threads:
+//! - the real-time thread owns its node and ports, its clock (absolute
+//!   `clock_nanosleep` in realtime mode; the hardware's tick in lockstep) and
+//!   fixed-size state; per cycle it reads the latest joint state and writes
+//!   one joint command;
+//! - the I/O thread serves pusher goals, publishes the heartbeat and prints the
+//!   real-time thread's log records.
+//!
+//! They talk through bounded lock-free queues (crossbeam `ArrayQueue`): the
+//! real-time thread only ever `push`es with a drop counter and `pop`s.
+
+mod rt_loop;
+
+use crossbeam::queue::ArrayQueue;
+use poke_contract::process::{self, Args, HeartbeatPublisher};
+use poke_contract::*;
+use poke_description::RobotDescription;
+use rt_loop::{LogRecord, RtConfig, Shared};
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
+
+const USAGE: &str = "\
+rt_control: the 1 kHz velocity task controller
+
+usage: rt_control [--lockstep | --realtime] [options]
+
+  --domain NAME        iceoryx2 domain (default: default)
+  --robot NAME|FILE    robot description: robots/NAME.toml or a path (default: hoap3)
+  --data DIR           directory with robots/ (default: the checkout)
+  --lockstep           one cycle per joint state from the hardware (default)
+  --realtime           own 1 kHz clock (absolute clock_nanosleep)
+  --latency-report F   realtime mode: write the wake-up latency histogram summary (JSON) to F on exit
+";
+
+fn main() -> ExitCode {
+    process::install_termination_handler();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return ExitCode::SUCCESS;
+    }
+    let config = match parse(argv) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("rt_control: error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rt_control: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
+    let mut a = Args::parse(argv, &["--lockstep", "--realtime"]).map_err(|e| e.to_string())?;
+    let domain = a.domain().map_err(|e| e.to_string())?;
+    let lockstep_flag = a.flag("--lockstep");
+    let realtime = a.flag("--realtime");
+    if lockstep_flag && realtime {
+        return Err("--lockstep and --realtime exclude each other".into());
+    }
+    let data = process::data_root(a.value("--data"));
+    let robot = a.value("--robot").unwrap_or_else(|| "hoap3".into());
+    let robot_path = if robot.ends_with(".toml") || robot.contains('/') {
+        std::path::PathBuf::from(robot)
+    } else {
+        data.join("robots").join(format!("{robot}.toml"))
+    };
+    let latency_report = a.value("--latency-report").map(Into::into);
+    a.finish().map_err(|e| e.to_string())?;
+    let description = RobotDescription::load(&robot_path).map_err(|e| e.to_string())?;
+    Ok(RtConfig { domain, lockstep: !realtime, description, latency_report })
+}
+
+fn run(config: RtConfig) -> Result<(), String> {
+    let goals = Arc::new(ArrayQueue::<PusherGoal>::new(8));
+    let log = Arc::new(ArrayQueue::<LogRecord>::new(256));
+    let shared = Arc::new(Shared::default());
+
+    let rt = {
+        let (config, goals, log, shared) = (config.clone(), goals.clone(), log.clone(), shared.clone());
+        std::thread::Builder::new()
+            .name("rt_control.rt".into())
+            .spawn(move || {
+                let result = rt_loop::run(&config, &goals, &log, &shared);
+                shared.stopped.store(true, Ordering::SeqCst);
+                result
+            })
+            .map_err(|e| format!("cannot start the real-time thread: {e}"))?
+    };
+
+    let io_result = io_loop(&config, &goals, &log, &shared);
+    if io_result.is_err() {
+        process::request_termination();
+    }
+    let rt_result = rt.join().map_err(|_| "the real-time thread panicked".to_string())?;
+    drain_log(&log);
+    rt_result?;
+    io_result
+}
+
+fn io_loop(
+    config: &RtConfig,
+    goals: &ArrayQueue<PusherGoal>,
+    log: &ArrayQueue<LogRecord>,
+    shared: &Shared,
+) -> Result<(), String> {
+    let node = create_node(&config.domain, "rt_control.io").map_err(|e| e.to_string())?;
+    let mut heartbeat =
+        HeartbeatPublisher::new(&node, ProcessKind::RtControl).map_err(|e| e.to_string())?;
+    heartbeat.set_state(ProcessState::Starting, "creating ports");
+    let server = pusher_goal(&node)
+        .map_err(|e| e.to_string())?
+        .server_builder()
+        .create()
+        .map_err(|e| format!("cannot create the {PUSHER_GOAL} server: {e:?}"))?;
+    let mut ready_sent = false;
+    while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
+        if !ready_sent && shared.ready.load(Ordering::SeqCst) {
+            heartbeat.set_state(
+                ProcessState::Ready,
+                &format!("{} {}", config.description.name, if config.lockstep { "lockstep" } else { "realtime" }),
+            );
+            eprintln!(
+                "rt_control: ready: robot {} ({} joints, {} tool(s)), {} mode, domain {}",
+                config.description.name,
+                config.description.joints.len(),
+                config.description.tools.len(),
+                if config.lockstep { "lockstep" } else { "realtime" },
+                config.domain
+            );
+            ready_sent = true;
+        }
+        while let Ok(Some(request)) = server.receive() {
+            let goal = *request.payload();
+            let reply = match rt_control::validate_goal(&config.description, &goal) {
+                Err(rejection) => {
+                    eprintln!("rt_control: goal {} rejected: {rejection}", goal.goal_id);
+                    rejection.to_reply(goal.goal_id)
+                }
+                Ok(()) => match goals.push(goal) {
+                    Ok(()) => GoalReply { goal_id: goal.goal_id, accepted: 1, ..GoalReply::default() },
+                    Err(_) => GoalReply {
+                        goal_id: goal.goal_id,
+                        accepted: 0,
+                        reason: GoalRejection::Busy.code(),
+                        ..GoalReply::default()
+                    },
+                },
+            };
+            if reply.reason == GoalRejection::Busy.code() {
+                eprintln!("rt_control: goal {} rejected: the goal queue is full", goal.goal_id);
+            }
+            let _ = request.send_copy(reply);
+        }
+        drain_log(log);
+        heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());
+        heartbeat.tick();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    heartbeat.set_state(ProcessState::Stopping, "terminated");
+    Ok(())
+}
+
+fn drain_log(log: &ArrayQueue<LogRecord>) {
+    while let Some(record) = log.pop() {
+        eprintln!("rt_control: {record}");
+    }
+}

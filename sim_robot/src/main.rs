@@ -1,1 +1,389 @@
-fn main() {}
+//! `sim_robot`: the simulated Hoap-3 / PA-10 hardware process.
+//!
+//! Wiring only: it loads the robot and object descriptions, creates the
+//! contract's ports and runs the servo loop, either in lockstep (one 1 ms tick
+//! per controller command) or in realtime (wall-clock 1 kHz). The servos,
+//! command checking, physics and camera are in the library.
+
+mod frames;
+mod hardware;
+
+pub use frames::Camera;
+
+use hardware::{Hardware, HardwareConfig};
+use iceoryx2::prelude::*;
+use poke_contract::process::{self, Args, HeartbeatPublisher};
+use poke_contract::time::{monotonic_ns, PeriodicClock};
+use poke_contract::*;
+use std::process::ExitCode;
+use std::time::Duration;
+
+const USAGE: &str = "\
+sim_robot: the simulated Hoap-3 / PA-10 hardware process
+
+usage: sim_robot [--lockstep | --realtime] [options]
+
+  --domain NAME        iceoryx2 domain (default: default)
+  --robot NAME|FILE    robot description: robots/NAME.toml or a path (default: hoap3)
+  --object NAME|FILE   object description: objects/NAME.toml or a path (default: square)
+  --sim-config FILE    simulator settings (default: config/sim.toml)
+  --camera-config FILE camera settings (default: config/camera.toml)
+  --no-camera          do not render camera frames
+  --no-kinematic-error use the nominal arm (turns off the deliberate model error)
+  --seed N             seed of the camera noise and lighting (default: 1)
+  --object-pose X,Y,H  initial object pose in the table frame (m, m, rad)
+                       (default: centre of the first tool's reachable box)
+  --data DIR           directory with robots/ objects/ config/ (default: the checkout)
+  --lockstep           advance one tick per controller command (default)
+  --realtime           run at wall-clock 1 kHz
+";
+
+fn main() -> ExitCode {
+    process::install_termination_handler();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return ExitCode::SUCCESS;
+    }
+    let config = match parse(argv) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sim_robot: error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim_robot: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+struct Config {
+    domain: Domain,
+    lockstep: bool,
+    hardware: HardwareConfig,
+}
+
+fn parse(argv: Vec<String>) -> Result<Config, String> {
+    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-camera", "--no-kinematic-error"])
+        .map_err(|e| e.to_string())?;
+    let domain = a.domain().map_err(|e| e.to_string())?;
+    let lockstep_flag = a.flag("--lockstep");
+    let realtime = a.flag("--realtime");
+    if lockstep_flag && realtime {
+        return Err("--lockstep and --realtime exclude each other".into());
+    }
+    let data = process::data_root(a.value("--data"));
+    let resolve = |v: Option<String>, dir: &str, default: &str| {
+        let v = v.unwrap_or_else(|| default.to_string());
+        if v.ends_with(".toml") || v.contains('/') {
+            std::path::PathBuf::from(v)
+        } else {
+            data.join(dir).join(format!("{v}.toml"))
+        }
+    };
+    let robot = resolve(a.value("--robot"), "robots", "hoap3");
+    let object = resolve(a.value("--object"), "objects", "square");
+    let sim = a.value("--sim-config").map(Into::into).unwrap_or_else(|| data.join("config/sim.toml"));
+    let camera =
+        a.value("--camera-config").map(Into::into).unwrap_or_else(|| data.join("config/camera.toml"));
+    let no_camera = a.flag("--no-camera");
+    let kinematic_error = !a.flag("--no-kinematic-error");
+    let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(|e| e.to_string())?;
+    let object_pose = match a.value("--object-pose") {
+        None => None,
+        Some(v) => {
+            let parts: Vec<f64> = v.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+            if parts.len() != 3 || parts.iter().any(|x| !x.is_finite()) {
+                return Err(format!("--object-pose {v:?}: allowed x,y,heading (m, m, rad), three finite numbers"));
+            }
+            Some([parts[0], parts[1], parts[2]])
+        }
+    };
+    a.finish().map_err(|e| e.to_string())?;
+    Ok(Config {
+        domain,
+        lockstep: !realtime,
+        hardware: HardwareConfig {
+            robot,
+            object,
+            sim,
+            camera: if no_camera { None } else { Some(camera) },
+            kinematic_error,
+            seed,
+            lockstep: !realtime,
+            object_pose,
+        },
+    })
+}
+
+fn open_err<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> String {
+    move |e| format!("cannot create port {what}: {e:?}")
+}
+
+/// Counters published in the heartbeat, in the order CONTRACT.md lists them.
+#[derive(Default)]
+struct Counters {
+    ticks: u64,
+    commands_applied: u64,
+    commands_rejected: u64,
+    commands_clamped: u64,
+    commands_stale: u64,
+    command_timeouts: u64,
+    resets: u64,
+    frames: u64,
+}
+
+impl Counters {
+    fn as_array(&self) -> [u64; 8] {
+        [
+            self.ticks,
+            self.commands_applied,
+            self.commands_rejected,
+            self.commands_clamped,
+            self.commands_stale,
+            self.command_timeouts,
+            self.resets,
+            self.frames,
+        ]
+    }
+}
+
+fn run(config: Config) -> Result<(), String> {
+    let (cleaned, _) = cleanup_dead_nodes(&config.domain);
+    if cleaned > 0 {
+        eprintln!("sim_robot: removed the resources of {cleaned} dead node(s) in domain {}", config.domain);
+    }
+    let node = create_node(&config.domain, "sim_robot").map_err(|e| e.to_string())?;
+    let mut heartbeat =
+        HeartbeatPublisher::new(&node, ProcessKind::Hardware).map_err(|e| e.to_string())?;
+    heartbeat.set_state(ProcessState::Starting, "loading descriptions");
+
+    let mut hw = match Hardware::new(&config.hardware) {
+        Ok(hw) => hw,
+        Err(e) => {
+            heartbeat.set_state(ProcessState::Fault, &e);
+            return Err(e);
+        }
+    };
+
+    // Every port is created before the loop: iceoryx2 connects lazily, and
+    // the loop must not pay for that.
+    let state_service = joint_state(&node).map_err(|e| e.to_string())?;
+    let state_pub = state_service.publisher_builder().create().map_err(open_err(JOINT_STATE))?;
+    let state_ready = joint_state_ready(&node)
+        .map_err(|e| e.to_string())?
+        .notifier_builder()
+        .create()
+        .map_err(open_err(JOINT_STATE_READY))?;
+    let command_service = joint_command(&node).map_err(|e| e.to_string())?;
+    let command_sub = command_service.subscriber_builder().create().map_err(open_err(JOINT_COMMAND))?;
+    let command_ready = joint_command_ready(&node)
+        .map_err(|e| e.to_string())?
+        .listener_builder()
+        .create()
+        .map_err(open_err(JOINT_COMMAND_READY))?;
+    let truth_pub = ground_truth(&node)
+        .map_err(|e| e.to_string())?
+        .publisher_builder()
+        .create()
+        .map_err(open_err(GROUND_TRUTH))?;
+    let reset_server =
+        sim_reset(&node).map_err(|e| e.to_string())?.server_builder().create().map_err(open_err(SIM_RESET))?;
+    let permit_sub = sim_step_permit(&node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(open_err(SIM_STEP_PERMIT))?;
+    let permit_ready = sim_step_permit_ready(&node)
+        .map_err(|e| e.to_string())?
+        .listener_builder()
+        .create()
+        .map_err(open_err(SIM_STEP_PERMIT_READY))?;
+    let image_service = camera_image(&node).map_err(|e| e.to_string())?;
+    let image_pub = image_service
+        .publisher_builder()
+        .initial_max_slice_len(hw.frame_bytes().max(1))
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(open_err(CAMERA_IMAGE))?;
+    let image_ready = camera_image_ready(&node)
+        .map_err(|e| e.to_string())?
+        .notifier_builder()
+        .create()
+        .map_err(open_err(CAMERA_IMAGE_READY))?;
+
+    let mut counters = Counters::default();
+    let mut state_seq = 0u64;
+    let mut truth_seq = 0u64;
+    let mut frame_seq = 0u64;
+    let mut tick: u64 = 0;
+    let start_ns = monotonic_ns();
+    let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
+
+    let publish = |hw: &Hardware, tick: u64, state_seq: &mut u64, truth_seq: &mut u64| {
+        let t = robot_time(tick);
+        let mut state = hw.joint_state();
+        state.stamp = Stamp { t_ns: t, seq: *state_seq };
+        state.tick = tick;
+        *state_seq += 1;
+        let _ = state_pub.send_copy(state);
+        let mut truth = hw.ground_truth();
+        truth.stamp = Stamp { t_ns: t, seq: *truth_seq };
+        truth.tick = tick;
+        *truth_seq += 1;
+        let _ = truth_pub.send_copy(truth);
+        let _ = state_ready.notify();
+    };
+
+    heartbeat.set_state(
+        ProcessState::Ready,
+        &format!("{} {} {}", hw.robot_name(), if config.lockstep { "lockstep" } else { "realtime" }, hw.object_name()),
+    );
+    eprintln!(
+        "sim_robot: ready: robot {} ({} joints), object {}, {} mode, domain {}",
+        hw.robot_name(),
+        hw.n_joints(),
+        hw.object_name(),
+        if config.lockstep { "lockstep" } else { "realtime" },
+        config.domain
+    );
+    publish(&hw, tick, &mut state_seq, &mut truth_seq);
+
+    let mut clock = PeriodicClock::new(TICK_NS);
+    let mut pending: Option<JointCommand> = None;
+    let mut permit = u64::MAX;
+    let frame_period_ticks = hw.frame_period_ticks();
+
+    while !process::termination_requested() {
+        // 1. Get the command for this tick.
+        if config.lockstep {
+            // Wait until the controller answers the state of `tick`. Re-announce
+            // the state every 100 ms, for a controller that connected late.
+            let mut answered = false;
+            while !answered && !process::termination_requested() {
+                drain_commands(&command_sub, |cmd| {
+                    if cmd.tick == tick {
+                        pending = Some(cmd);
+                        answered = true;
+                    } else if cmd.tick < tick {
+                        counters.commands_stale += 1;
+                    } else {
+                        // A command for a future tick is a protocol error.
+                        counters.commands_rejected += 1;
+                    }
+                });
+                if answered {
+                    break;
+                }
+                match command_ready.timed_wait(|_| {}, Duration::from_millis(100)) {
+                    Ok(0) => {
+                        let _ = state_ready.notify();
+                        heartbeat.set_counters(robot_time(tick), &counters.as_array());
+                        heartbeat.tick();
+                    }
+                    Ok(_) => {}
+                    Err(e) => return Err(format!("waiting for joint commands failed: {e:?}")),
+                }
+            }
+            // Lockstep clients may park simulated time at a tick (StepPermit).
+            loop {
+                while let Ok(Some(p)) = permit_sub.receive() {
+                    permit = p.payload().until_tick;
+                }
+                if tick < permit || process::termination_requested() {
+                    break;
+                }
+                let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(100));
+                heartbeat.set_counters(robot_time(tick), &counters.as_array());
+                heartbeat.tick();
+            }
+            if process::termination_requested() {
+                break;
+            }
+        } else {
+            clock.wait();
+            // The latest command wins; the validator rejects a stale one.
+            drain_commands(&command_sub, |cmd| pending = Some(cmd));
+        }
+
+        // 2. Apply it (checked), or time out to a hold.
+        let outcome = hw.apply_command(pending.take().as_ref(), tick);
+        counters.commands_applied += outcome.applied as u64;
+        counters.commands_rejected += outcome.rejected as u64;
+        counters.commands_clamped += outcome.clamped as u64;
+        counters.command_timeouts += outcome.timed_out as u64;
+
+        // 3. Advance one tick of servos and physics.
+        hw.step();
+        tick += 1;
+        counters.ticks = tick;
+
+        // 4. Serve resets (sim-only) between ticks.
+        while let Ok(Some(request)) = reset_server.receive() {
+            let req = *request.payload();
+            let accepted = hw.reset_object(req.object_pose).is_ok();
+            counters.resets += accepted as u64;
+            let _ = request.send_copy(SimResetReply {
+                request_id: req.request_id,
+                accepted: accepted as u32,
+                reserved: 0,
+                tick,
+            });
+        }
+
+        // 5. Camera frame at its rate.
+        if frame_period_ticks > 0 && tick % frame_period_ticks == 0 && hw.has_camera() {
+            let len = hw.frame_bytes();
+            if let Ok(sample) = image_pub.loan_slice_uninit(len) {
+                let mut sample = sample.write_from_fn(|_| 0u8);
+                match hw.render(sample.payload_mut()) {
+                    Ok((width, height, stride)) => {
+                        *sample.user_header_mut() = FrameHeader {
+                            stamp: Stamp { t_ns: robot_time(tick), seq: frame_seq },
+                            width,
+                            height,
+                            stride,
+                            format: PixelFormat::Rgb8.code(),
+                        };
+                        frame_seq += 1;
+                        counters.frames += 1;
+                        let _ = sample.send();
+                        let _ = image_ready.notify();
+                    }
+                    Err(e) => eprintln!("sim_robot: camera render failed: {e}"),
+                }
+            }
+        }
+
+        // 6. Publish the new state.
+        publish(&hw, tick, &mut state_seq, &mut truth_seq);
+        if tick % 100 == 0 {
+            heartbeat.set_counters(robot_time(tick), &counters.as_array());
+            heartbeat.tick();
+        }
+    }
+
+    heartbeat.set_state(ProcessState::Stopping, "terminated");
+    eprintln!(
+        "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts",
+        counters.commands_applied,
+        counters.commands_rejected,
+        counters.commands_clamped,
+        counters.commands_stale,
+        counters.command_timeouts
+    );
+    Ok(())
+}
+
+fn drain_commands(
+    sub: &iceoryx2::port::subscriber::Subscriber<Ipc, JointCommand, ()>,
+    mut f: impl FnMut(JointCommand),
+) {
+    while let Ok(Some(sample)) = sub.receive() {
+        f(*sample.payload());
+    }
+}

@@ -1,0 +1,265 @@
+//! A non-real-time client of the controller: send pusher goals, read the
+//! controller status, wait for a goal to finish. Used by the launcher, the
+//! learner and the system tests; a user's own tool can use it too.
+
+use crate::messages::*;
+use crate::services::{self, Ipc, ServiceOpenError};
+use core::fmt;
+use iceoryx2::node::Node;
+use iceoryx2::port::client::Client;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::subscriber::Subscriber;
+use std::time::{Duration, Instant};
+
+/// Why a client operation failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClientError {
+    /// No answer within the timeout.
+    Timeout {
+        /// What was waited for.
+        what: &'static str,
+        /// How long, s.
+        waited_s: f64,
+    },
+    /// The controller rejected the goal.
+    Rejected(GoalReply),
+    /// The goal was aborted (fault, or preempted by another client's goal).
+    Aborted {
+        /// The goal.
+        goal_id: u64,
+        /// Fault bits of the status that reported the abort.
+        faults: u32,
+    },
+    /// An iceoryx2 operation failed.
+    Ipc(String),
+    /// Termination was requested while waiting.
+    Terminated,
+}
+
+impl fmt::Display for ClientError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ClientError::Timeout { what, waited_s } => write!(f, "no {what} within {waited_s:.1} s"),
+            ClientError::Rejected(r) => write!(
+                f,
+                "goal {} rejected: reason {:?} (point {}, value {}, limit {})",
+                r.goal_id,
+                GoalRejection::from_code(r.reason),
+                r.index,
+                r.value,
+                r.limit
+            ),
+            ClientError::Aborted { goal_id, faults } => {
+                write!(f, "goal {goal_id} aborted (fault bits {faults:#x})")
+            }
+            ClientError::Ipc(e) => write!(f, "iceoryx2: {e}"),
+            ClientError::Terminated => write!(f, "terminated"),
+        }
+    }
+}
+
+impl std::error::Error for ClientError {}
+
+/// A client of rt_control's goal service and status topic.
+pub struct ControllerClient {
+    client: Client<Ipc, PusherGoal, (), GoalReply, ()>,
+    status: Subscriber<Ipc, ControllerStatus, ()>,
+    status_ready: Listener<Ipc>,
+    latest: Option<ControllerStatus>,
+    next_goal_id: u64,
+}
+
+impl ControllerClient {
+    /// Creates the client's ports on `node`.
+    pub fn new(node: &Node<Ipc>) -> Result<Self, ServiceOpenError> {
+        let e = |service: &'static str| move |err: String| ServiceOpenError { service, reason: err };
+        let client = services::pusher_goal(node)?
+            .client_builder()
+            .create()
+            .map_err(|x| e(crate::PUSHER_GOAL)(format!("{x:?}")))?;
+        let status = services::controller_status(node)?
+            .subscriber_builder()
+            .create()
+            .map_err(|x| e(crate::CONTROLLER_STATUS)(format!("{x:?}")))?;
+        let status_ready = services::controller_status_ready(node)?
+            .listener_builder()
+            .create()
+            .map_err(|x| e(crate::CONTROLLER_STATUS_READY)(format!("{x:?}")))?;
+        // Goal ids unique per client: pid in the high bits.
+        let next_goal_id = (std::process::id() as u64) << 32;
+        Ok(ControllerClient { client, status, status_ready, latest: None, next_goal_id })
+    }
+
+    /// A fresh goal id.
+    pub fn new_goal_id(&mut self) -> u64 {
+        self.next_goal_id += 1;
+        self.next_goal_id
+    }
+
+    /// Sends a goal and waits for the controller's reply.
+    pub fn send_goal(&mut self, goal: &PusherGoal, timeout: Duration) -> Result<GoalReply, ClientError> {
+        let start = Instant::now();
+        let pending = loop {
+            match self.client.send_copy(*goal) {
+                Ok(p) => break p,
+                Err(e) => {
+                    if start.elapsed() > timeout {
+                        return Err(ClientError::Ipc(format!("send goal: {e:?}")));
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            }
+        };
+        loop {
+            match pending.receive() {
+                Ok(Some(reply)) => {
+                    let reply = *reply.payload();
+                    return if reply.accepted == 1 { Ok(reply) } else { Err(ClientError::Rejected(reply)) };
+                }
+                Ok(None) => {}
+                Err(e) => return Err(ClientError::Ipc(format!("receive reply: {e:?}"))),
+            }
+            if crate::process::termination_requested() {
+                return Err(ClientError::Terminated);
+            }
+            if start.elapsed() > timeout {
+                return Err(ClientError::Timeout { what: "goal reply", waited_s: timeout.as_secs_f64() });
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+
+    /// Drains the status topic; returns every status received, oldest first.
+    pub fn poll_status(&mut self, mut each: impl FnMut(&ControllerStatus)) -> Option<ControllerStatus> {
+        while let Ok(Some(s)) = self.status.receive() {
+            each(s.payload());
+            self.latest = Some(*s.payload());
+        }
+        self.latest
+    }
+
+    /// The latest status (after draining the topic).
+    pub fn latest_status(&mut self) -> Option<ControllerStatus> {
+        self.poll_status(|_| {})
+    }
+
+    /// Waits (on the status event) until `goal_id` is done; `each` sees every
+    /// status on the way. Fails on abort, timeout (wall clock) or termination.
+    pub fn wait_goal(
+        &mut self,
+        goal_id: u64,
+        timeout: Duration,
+        mut each: impl FnMut(&ControllerStatus),
+    ) -> Result<ControllerStatus, ClientError> {
+        let start = Instant::now();
+        loop {
+            let mut result = None;
+            self.poll_status(|s| {
+                each(s);
+                if s.goal_id == goal_id && result.is_none() {
+                    match GoalState::from_code(s.goal_state) {
+                        Some(GoalState::Done) => result = Some(Ok(*s)),
+                        Some(GoalState::Aborted) => {
+                            result = Some(Err(ClientError::Aborted { goal_id, faults: s.faults }))
+                        }
+                        _ => {}
+                    }
+                }
+                if s.goal_id != goal_id && s.goal_id != 0 && result.is_none() {
+                    // Another goal took over after ours was accepted.
+                }
+            });
+            if let Some(r) = result {
+                return r;
+            }
+            if crate::process::termination_requested() {
+                return Err(ClientError::Terminated);
+            }
+            if start.elapsed() > timeout {
+                return Err(ClientError::Timeout { what: "goal completion", waited_s: timeout.as_secs_f64() });
+            }
+            let _ = self.status_ready.timed_wait(|_| {}, Duration::from_millis(50));
+        }
+    }
+}
+
+/// Lockstep only: parks and releases simulated time with [`StepPermit`]s, so
+/// that a client acts at a defined tick and a whole run is reproducible.
+pub struct StepGate {
+    permits: iceoryx2::port::publisher::Publisher<Ipc, StepPermit, ()>,
+    permit_ready: iceoryx2::port::notifier::Notifier<Ipc>,
+    states: Subscriber<Ipc, JointState, ()>,
+    state_ready: Listener<Ipc>,
+    seq: u64,
+    latest: Option<JointState>,
+}
+
+impl StepGate {
+    /// Creates the gate's ports. Create it (and [`hold_at`](Self::hold_at) a
+    /// tick) before the simulator starts to park it from tick 0.
+    pub fn new(node: &Node<Ipc>) -> Result<Self, ServiceOpenError> {
+        let e = |service: &'static str| move |err: String| ServiceOpenError { service, reason: err };
+        let permits = services::sim_step_permit(node)?
+            .publisher_builder()
+            .create()
+            .map_err(|x| e(crate::SIM_STEP_PERMIT)(format!("{x:?}")))?;
+        let permit_ready = services::sim_step_permit_ready(node)?
+            .notifier_builder()
+            .create()
+            .map_err(|x| e(crate::SIM_STEP_PERMIT_READY)(format!("{x:?}")))?;
+        let states = services::joint_state(node)?
+            .subscriber_builder()
+            .create()
+            .map_err(|x| e(crate::JOINT_STATE)(format!("{x:?}")))?;
+        let state_ready = services::joint_state_ready(node)?
+            .listener_builder()
+            .create()
+            .map_err(|x| e(crate::JOINT_STATE_READY)(format!("{x:?}")))?;
+        Ok(StepGate { permits, permit_ready, states, state_ready, seq: 0, latest: None })
+    }
+
+    /// Lets the simulator advance until its tick is `tick`, then park.
+    pub fn hold_at(&mut self, tick: u64) {
+        let permit = StepPermit {
+            stamp: Stamp { t_ns: crate::time::monotonic_ns(), seq: self.seq },
+            until_tick: tick,
+        };
+        self.seq += 1;
+        let _ = self.permits.send_copy(permit);
+        let _ = self.permit_ready.notify();
+    }
+
+    /// Lets the simulator run freely.
+    pub fn release(&mut self) {
+        self.hold_at(u64::MAX);
+    }
+
+    /// The latest joint state seen.
+    pub fn latest_state(&mut self) -> Option<JointState> {
+        while let Ok(Some(s)) = self.states.receive() {
+            self.latest = Some(*s.payload());
+        }
+        self.latest
+    }
+
+    /// Permits the simulator up to `tick` and waits until it is parked there;
+    /// returns the joint state of that tick.
+    pub fn run_until(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        self.hold_at(tick);
+        let start = Instant::now();
+        loop {
+            if let Some(s) = self.latest_state() {
+                if s.tick >= tick {
+                    return Ok(s);
+                }
+            }
+            if crate::process::termination_requested() {
+                return Err(ClientError::Terminated);
+            }
+            if start.elapsed() > timeout {
+                return Err(ClientError::Timeout { what: "simulator to reach the permitted tick", waited_s: timeout.as_secs_f64() });
+            }
+            let _ = self.state_ready.timed_wait(|_| {}, Duration::from_millis(20));
+        }
+    }
+}

@@ -1,0 +1,536 @@
+//! The poke planner: where and how to poke so the object moves as desired.
+//!
+//! Given a [`ResponseModel`], the object's pose `[x, y, theta]` in `world` and a
+//! desired object motion `X_des = [vx, vy, omega]` **in `world`** (any scale:
+//! m/s and rad/s, or a displacement), the planner rotates `X_des` into the
+//! object frame (`v_obj = R(-theta) v_world`, `omega` unchanged) and finds the
+//! poke `(phi, alpha)` minimizing, with `W = diag(weights)`,
+//!
+//! - [`CostMode::Direction`] (default): `e = | u - W X_pred / max(|W X_pred|, min_response) |²`
+//!   with `u = W X_des / |W X_des|`: only the direction counts (the paper's
+//!   choice; the amplitude is set by the push speed and length). The floor
+//!   `min_response` makes pokes that barely move the object cost about 1
+//!   (as bad as a perpendicular motion) instead of having an arbitrary direction;
+//! - [`CostMode::Scaled`]: `e = min over s in [0, 1/min_response] of | u - s W X_pred |²`:
+//!   the best non-negative speed scale is optimized too (`e = sin²` of the
+//!   angle when it is below 90°, 1 beyond).
+//!
+//! Search: the cost is evaluated on a coarse grid (`grid_phi x grid_alpha`
+//! cell centres, `alpha` within `±alpha_limit`), the `starts` best grid points
+//! are refined by Nelder-Mead on `(phi, alpha)`, and the best result wins.
+//! A reachability hook (contact point and push direction in `world` → bool)
+//! adds `unreachable_cost` to pokes a tool cannot make.
+//!
+//! `plan` does not allocate: the footprint is copied when the planner is built.
+
+use crate::angles::{wrap_2pi, wrap_pi};
+use crate::footprint::{boundary_point, Footprint, FootprintError};
+use crate::response::ResponseModel;
+use core::f64::consts::PI;
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// Largest number of Nelder-Mead starts.
+pub const MAX_STARTS: usize = 16;
+
+/// How predicted and desired motions are compared (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CostMode {
+    /// Compare unit directions.
+    Direction,
+    /// Optimize a non-negative speed scale as well.
+    Scaled,
+}
+
+/// Planner parameters (a TOML table; every key optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Diagonal of `W` for `[vx, vy, omega]`; the paper uses `[1, 1, 0]`.
+    /// The omega weight has units of length (m) if `X_des` mixes m/s and rad/s.
+    pub weights: [f64; 3],
+    /// Cost function.
+    pub cost: CostMode,
+    /// Floor on `|W X_pred|` in the cost (normalized units), > 0.
+    pub min_response: f64,
+    /// Grid cells along `phi` (over `[0, 2π)`).
+    pub grid_phi: usize,
+    /// Grid cells along `alpha` (over `[-alpha_limit, alpha_limit]`).
+    pub grid_alpha: usize,
+    /// Largest `|alpha|` searched, rad, in `(0, π]`. `π` searches every
+    /// direction (the model alone decides which pokes move the object).
+    pub alpha_limit: f64,
+    /// Grid points refined by Nelder-Mead (1..=[`MAX_STARTS`]).
+    pub starts: usize,
+    /// Nelder-Mead iterations per start.
+    pub max_iterations: usize,
+    /// Nelder-Mead stops when the simplex is smaller than this (rad).
+    pub tolerance: f64,
+    /// Cost added to a poke the reachability hook refuses.
+    pub unreachable_cost: f64,
+    /// Push length rule: the fraction of the remaining distance one poke should cover.
+    pub push_gain: f64,
+    /// Shortest push, m.
+    pub push_min: f64,
+    /// Longest push, m.
+    pub push_max: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            weights: [1.0, 1.0, 0.0],
+            cost: CostMode::Direction,
+            min_response: 0.05,
+            grid_phi: 16,
+            grid_alpha: 8,
+            alpha_limit: PI,
+            starts: 4,
+            max_iterations: 40,
+            tolerance: 1e-4,
+            unreachable_cost: 10.0,
+            push_gain: 0.5,
+            push_min: 0.003,
+            push_max: 0.03,
+        }
+    }
+}
+
+/// A planner configuration value out of range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfigError {
+    /// The message, naming the field, the value and the range.
+    pub message: String,
+}
+
+impl fmt::Display for PlannerConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for PlannerConfigError {}
+
+impl PlannerConfig {
+    /// Parses a TOML document with the keys of this struct and validates it.
+    pub fn from_toml_str(text: &str) -> Result<Self, PlannerConfigError> {
+        let c: PlannerConfig =
+            toml::from_str(text).map_err(|e| PlannerConfigError { message: format!("planner config: {e}") })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), PlannerConfigError> {
+        let err = |message: String| Err(PlannerConfigError { message });
+        for (i, w) in self.weights.iter().enumerate() {
+            if !(w.is_finite() && *w >= 0.0) {
+                return err(format!("planner.weights[{i}] = {w}: must be finite and >= 0"));
+            }
+        }
+        if self.weights.iter().all(|w| *w == 0.0) {
+            return err("planner.weights = [0, 0, 0]: at least one weight must be > 0".into());
+        }
+        if !(self.min_response.is_finite() && self.min_response > 0.0) {
+            return err(format!("planner.min_response = {}: must be finite and > 0", self.min_response));
+        }
+        if !(1..=256).contains(&self.grid_phi) {
+            return err(format!("planner.grid_phi = {}: must be in 1..=256", self.grid_phi));
+        }
+        if !(1..=256).contains(&self.grid_alpha) {
+            return err(format!("planner.grid_alpha = {}: must be in 1..=256", self.grid_alpha));
+        }
+        if !(self.alpha_limit > 0.0 && self.alpha_limit <= PI) {
+            return err(format!("planner.alpha_limit = {} rad: must be in (0, pi]", self.alpha_limit));
+        }
+        if !(1..=MAX_STARTS).contains(&self.starts) || self.starts > self.grid_phi * self.grid_alpha {
+            return err(format!(
+                "planner.starts = {}: must be in 1..={MAX_STARTS} and <= grid_phi * grid_alpha",
+                self.starts
+            ));
+        }
+        if self.max_iterations > 10_000 {
+            return err(format!("planner.max_iterations = {}: must be <= 10000", self.max_iterations));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return err(format!("planner.tolerance = {}: must be finite and > 0", self.tolerance));
+        }
+        if !(self.unreachable_cost.is_finite() && self.unreachable_cost >= 0.0) {
+            return err(format!("planner.unreachable_cost = {}: must be finite and >= 0", self.unreachable_cost));
+        }
+        if !(self.push_gain.is_finite() && self.push_gain > 0.0) {
+            return err(format!("planner.push_gain = {}: must be finite and > 0", self.push_gain));
+        }
+        if !(self.push_min.is_finite() && self.push_min > 0.0) {
+            return err(format!("planner.push_min = {} m: must be finite and > 0", self.push_min));
+        }
+        if !(self.push_max.is_finite() && self.push_max >= self.push_min) {
+            return err(format!("planner.push_max = {} m: must be finite and >= push_min", self.push_max));
+        }
+        Ok(())
+    }
+}
+
+/// Why a plan could not be made.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanError {
+    /// An input is NaN or infinite.
+    NonFinite {
+        /// `pose[i]`, `desired[i]` or `waypoint[i]`.
+        field: String,
+        /// The value.
+        value: f64,
+    },
+    /// `W X_des` is zero: no direction to aim for.
+    ZeroDesired {
+        /// The desired motion given (world).
+        desired: [f64; 3],
+    },
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::NonFinite { field, value } => write!(f, "{field} = {value}: must be finite"),
+            PlanError::ZeroDesired { desired } => {
+                write!(f, "desired = {desired:?}: W * desired is zero; give a direction with non-zero weight")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
+
+/// A chosen poke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PokePlan {
+    /// Point of contact, rad, `[0, 2π)`.
+    pub phi: f64,
+    /// Angle of contact, rad, `(-π, π]`.
+    pub alpha: f64,
+    /// The cost `e` at the optimum (without the unreachable penalty when reachable).
+    pub cost: f64,
+    /// The model's response `[vx, vy, omega]`, object frame, normalized.
+    pub predicted: [f64; 3],
+    /// The same response in `world` (velocity rotated by the object heading).
+    pub predicted_world: [f64; 3],
+    /// Angle between `W X_des` and `W X_pred`, rad.
+    pub direction_error: f64,
+    /// Contact point, `world`, m.
+    pub contact_world: [f64; 2],
+    /// Inward normal at the contact point, `world`.
+    pub normal_world: [f64; 2],
+    /// Unit push direction, `world`.
+    pub push_dir_world: [f64; 2],
+    /// Whether the reachability hook accepted the poke.
+    pub reachable: bool,
+    /// Cost evaluations spent.
+    pub evaluations: usize,
+}
+
+impl PokePlan {
+    /// The pusher-centre path of the poke for a cylinder of `pusher_radius`:
+    /// `[start, touch, end]` in `world`: the centre touching the boundary at the
+    /// contact point is `contact - radius * normal`; the start lies `approach`
+    /// before it and the end `push_length` after it, along the push direction.
+    pub fn pusher_path(&self, pusher_radius: f64, approach: f64, push_length: f64) -> [[f64; 2]; 3] {
+        let n = self.normal_world;
+        let d = self.push_dir_world;
+        let touch = [self.contact_world[0] - pusher_radius * n[0], self.contact_world[1] - pusher_radius * n[1]];
+        [
+            [touch[0] - approach * d[0], touch[1] - approach * d[1]],
+            touch,
+            [touch[0] + push_length * d[0], touch[1] + push_length * d[1]],
+        ]
+    }
+}
+
+/// The planner of one object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Planner {
+    vertices: Vec<[f64; 2]>,
+    cfg: PlannerConfig,
+}
+
+struct Ctx<'a, M: ?Sized, F> {
+    planner: &'a Planner,
+    model: &'a M,
+    reachable: F,
+    u: [f64; 3],
+    pose: [f64; 3],
+    evaluations: usize,
+}
+
+struct Eval {
+    cost: f64,
+    pred: [f64; 3],
+    reachable: bool,
+}
+
+fn rot(theta: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = theta.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+impl<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool> Ctx<'_, M, F> {
+    fn angles(&self, phi: f64, alpha: f64) -> (f64, f64, f64) {
+        let lim = self.planner.cfg.alpha_limit;
+        let phi = wrap_2pi(phi);
+        if lim >= PI {
+            (phi, wrap_pi(alpha), 0.0)
+        } else {
+            let a = alpha.clamp(-lim, lim);
+            (phi, a, (alpha - a).powi(2))
+        }
+    }
+
+    fn geometry(&self, phi: f64, alpha: f64) -> Option<([f64; 2], [f64; 2], [f64; 2])> {
+        let bp = boundary_point(&self.planner.vertices, phi)?;
+        let th = self.pose[2];
+        let p = rot(th, bp.point);
+        let n = rot(th, bp.inward_normal);
+        let d = rot(alpha, n);
+        Some(([self.pose[0] + p[0], self.pose[1] + p[1]], n, d))
+    }
+
+    fn eval(&mut self, phi: f64, alpha: f64) -> Eval {
+        self.evaluations += 1;
+        let (phi, alpha, outside) = self.angles(phi, alpha);
+        let cfg = &self.planner.cfg;
+        let pred = self.model.predict(phi, alpha);
+        let w = cfg.weights;
+        let wp = [w[0] * pred[0], w[1] * pred[1], w[2] * pred[2]];
+        let norm = (wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2]).sqrt();
+        let u = self.u;
+        let mut cost = if !norm.is_finite() {
+            4.0
+        } else {
+            match cfg.cost {
+                CostMode::Direction => {
+                    let k = 1.0 / norm.max(cfg.min_response);
+                    (0..3).map(|i| (u[i] - k * wp[i]).powi(2)).sum()
+                }
+                CostMode::Scaled => {
+                    let s = if norm > 0.0 {
+                        ((u[0] * wp[0] + u[1] * wp[1] + u[2] * wp[2]) / (norm * norm)).clamp(0.0, 1.0 / cfg.min_response)
+                    } else {
+                        0.0
+                    };
+                    (0..3).map(|i| (u[i] - s * wp[i]).powi(2)).sum()
+                }
+            }
+        };
+        let reachable = match self.geometry(phi, alpha) {
+            Some((c, _, d)) => (self.reachable)(c, d),
+            None => false,
+        };
+        if !reachable {
+            cost += cfg.unreachable_cost;
+        }
+        Eval { cost: cost + outside, pred, reachable }
+    }
+
+    fn nelder_mead(&mut self, start: [f64; 2], step: [f64; 2]) -> ([f64; 2], f64) {
+        let cfg_iters = self.planner.cfg.max_iterations;
+        let tol = self.planner.cfg.tolerance;
+        let mut x = [start, [start[0] + step[0], start[1]], [start[0], start[1] + step[1]]];
+        let mut f = [0.0; 3];
+        for i in 0..3 {
+            f[i] = self.eval(x[i][0], x[i][1]).cost;
+        }
+        for _ in 0..cfg_iters {
+            // Order: x[0] best, x[2] worst.
+            let mut idx = [0usize, 1, 2];
+            idx.sort_by(|&a, &b| f[a].total_cmp(&f[b]));
+            x = [x[idx[0]], x[idx[1]], x[idx[2]]];
+            f = [f[idx[0]], f[idx[1]], f[idx[2]]];
+            let size = (1..3)
+                .map(|i| (x[i][0] - x[0][0]).abs().max((x[i][1] - x[0][1]).abs()))
+                .fold(0.0, f64::max);
+            if size < tol {
+                break;
+            }
+            let c = [(x[0][0] + x[1][0]) / 2.0, (x[0][1] + x[1][1]) / 2.0];
+            let at = |t: f64| [c[0] + t * (x[2][0] - c[0]), c[1] + t * (x[2][1] - c[1])];
+            let xr = at(-1.0);
+            let fr = self.eval(xr[0], xr[1]).cost;
+            if fr < f[0] {
+                let xe = at(-2.0);
+                let fe = self.eval(xe[0], xe[1]).cost;
+                if fe < fr {
+                    (x[2], f[2]) = (xe, fe);
+                } else {
+                    (x[2], f[2]) = (xr, fr);
+                }
+            } else if fr < f[1] {
+                (x[2], f[2]) = (xr, fr);
+            } else {
+                let (xc, fc) = if fr < f[2] {
+                    let xc = at(-0.5);
+                    (xc, self.eval(xc[0], xc[1]).cost)
+                } else {
+                    let xc = at(0.5);
+                    (xc, self.eval(xc[0], xc[1]).cost)
+                };
+                if fc < f[2].min(fr) {
+                    (x[2], f[2]) = (xc, fc);
+                } else {
+                    for i in 1..3 {
+                        x[i] = [(x[0][0] + x[i][0]) / 2.0, (x[0][1] + x[i][1]) / 2.0];
+                        f[i] = self.eval(x[i][0], x[i][1]).cost;
+                    }
+                }
+            }
+        }
+        let mut b = 0;
+        for i in 1..3 {
+            if f[i] < f[b] {
+                b = i;
+            }
+        }
+        (x[b], f[b])
+    }
+}
+
+fn check_finite(name: &str, v: &[f64]) -> Result<(), PlanError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(PlanError::NonFinite { field: format!("{name}[{i}]"), value: v[i] }),
+        None => Ok(()),
+    }
+}
+
+impl Planner {
+    /// A planner for an object with this footprint (object frame).
+    pub fn new(footprint: &Footprint, config: PlannerConfig) -> Result<Self, PlannerConfigError> {
+        footprint
+            .validate()
+            .map_err(|e: FootprintError| PlannerConfigError { message: e.to_string() })?;
+        config.validate()?;
+        Ok(Planner { vertices: footprint.vertices.clone(), cfg: config })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.cfg
+    }
+
+    /// Plans one poke with every poke reachable (see [`Planner::plan_with_reach`]).
+    pub fn plan<M: ResponseModel + ?Sized>(
+        &self,
+        model: &M,
+        pose: [f64; 3],
+        desired_world: [f64; 3],
+    ) -> Result<PokePlan, PlanError> {
+        self.plan_with_reach(model, pose, desired_world, |_, _| true)
+    }
+
+    /// Plans one poke. `pose` = `[x, y, theta]` of the object in `world`;
+    /// `desired_world` = desired `[vx, vy, omega]` in `world`; `reachable`
+    /// gets the contact point and the unit push direction in `world` and says
+    /// whether a tool can make that poke.
+    pub fn plan_with_reach<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+        &self,
+        model: &M,
+        pose: [f64; 3],
+        desired_world: [f64; 3],
+        reachable: F,
+    ) -> Result<PokePlan, PlanError> {
+        check_finite("pose", &pose)?;
+        check_finite("desired", &desired_world)?;
+        let cfg = &self.cfg;
+        let v = rot(-pose[2], [desired_world[0], desired_world[1]]);
+        let des = [v[0], v[1], desired_world[2]];
+        let w = cfg.weights;
+        let wd = [w[0] * des[0], w[1] * des[1], w[2] * des[2]];
+        let nd = (wd[0] * wd[0] + wd[1] * wd[1] + wd[2] * wd[2]).sqrt();
+        if !(nd > 1e-300) {
+            return Err(PlanError::ZeroDesired { desired: desired_world });
+        }
+        let u = [wd[0] / nd, wd[1] / nd, wd[2] / nd];
+        let mut ctx = Ctx { planner: self, model, reachable, u, pose, evaluations: 0 };
+
+        // Coarse grid; keep the `starts` best (sorted, fixed storage).
+        let k = cfg.starts;
+        let mut top = [(f64::INFINITY, [0.0f64; 2]); MAX_STARTS];
+        let dphi = core::f64::consts::TAU / cfg.grid_phi as f64;
+        let dalpha = 2.0 * cfg.alpha_limit / cfg.grid_alpha as f64;
+        for i in 0..cfg.grid_phi {
+            let phi = (i as f64 + 0.5) * dphi;
+            for j in 0..cfg.grid_alpha {
+                let alpha = -cfg.alpha_limit + (j as f64 + 0.5) * dalpha;
+                let c = ctx.eval(phi, alpha).cost;
+                if c < top[k - 1].0 {
+                    let mut p = k - 1;
+                    while p > 0 && top[p - 1].0 > c {
+                        top[p] = top[p - 1];
+                        p -= 1;
+                    }
+                    top[p] = (c, [phi, alpha]);
+                }
+            }
+        }
+        let mut best = (f64::INFINITY, [0.0, 0.0]);
+        for &(c0, x0) in top.iter().take(k) {
+            if !c0.is_finite() {
+                continue;
+            }
+            let (x, c) = ctx.nelder_mead(x0, [dphi / 2.0, dalpha / 2.0]);
+            if c < best.0 {
+                best = (c, x);
+            }
+        }
+        let (phi, alpha, _) = ctx.angles(best.1[0], best.1[1]);
+        let e = ctx.eval(phi, alpha);
+        let (contact, n, d) = ctx.geometry(phi, alpha).unwrap_or(([pose[0], pose[1]], [0.0, 0.0], [0.0, 0.0]));
+        let pw = rot(pose[2], [e.pred[0], e.pred[1]]);
+        let wp = [w[0] * e.pred[0], w[1] * e.pred[1], w[2] * e.pred[2]];
+        let np = (wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2]).sqrt();
+        let cos = if np > 0.0 { (u[0] * wp[0] + u[1] * wp[1] + u[2] * wp[2]) / np } else { 0.0 };
+        Ok(PokePlan {
+            phi,
+            alpha,
+            cost: if e.reachable { e.cost } else { e.cost - cfg.unreachable_cost },
+            predicted: e.pred,
+            predicted_world: [pw[0], pw[1], e.pred[2]],
+            direction_error: cos.clamp(-1.0, 1.0).acos(),
+            contact_world: contact,
+            normal_world: n,
+            push_dir_world: d,
+            reachable: e.reachable,
+            evaluations: ctx.evaluations,
+        })
+    }
+
+    /// The push length rule: the object moves about `|(vx, vy)_pred|` per metre
+    /// of push, so a push of `push_gain * distance / |(vx, vy)_pred|` covers the
+    /// fraction `push_gain` of the remaining `distance`; clamped to
+    /// `[push_min, push_max]` (it shrinks as the object nears the waypoint).
+    pub fn push_length(&self, distance: f64, plan: &PokePlan) -> f64 {
+        let ratio = plan.predicted[0].hypot(plan.predicted[1]).max(self.cfg.min_response);
+        let l = self.cfg.push_gain * distance.max(0.0) / ratio;
+        if l.is_finite() {
+            l.clamp(self.cfg.push_min, self.cfg.push_max)
+        } else {
+            self.cfg.push_min
+        }
+    }
+
+    /// Plans a poke that moves the object's centre towards `waypoint`
+    /// (`world`, m) and the push length for it (rotation as weighted by
+    /// `weights[2]`: the desired omega is 0).
+    pub fn plan_towards<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+        &self,
+        model: &M,
+        pose: [f64; 3],
+        waypoint: [f64; 2],
+        reachable: F,
+    ) -> Result<(PokePlan, f64), PlanError> {
+        check_finite("waypoint", &waypoint)?;
+        let dx = waypoint[0] - pose[0];
+        let dy = waypoint[1] - pose[1];
+        let plan = self.plan_with_reach(model, pose, [dx, dy, 0.0], reachable)?;
+        let len = self.push_length(dx.hypot(dy), &plan);
+        Ok((plan, len))
+    }
+}

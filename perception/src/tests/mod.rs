@@ -1,0 +1,7 @@
+//! Tests of the perception library, including end-to-end tests that render
+//! images with the simulator's camera (included from sim_robot's source:
+//! perception does not depend on sim_robot; only these tests use it).
+
+#[allow(dead_code, unused_imports)]
+#[path = "../../../sim_robot/src/camera/mod.rs"]
+pub(crate) mod sim_camera;

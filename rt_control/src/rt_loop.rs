@@ -1,0 +1,439 @@
+//! The real-time thread of rt_control: ports, clock and the control cycle.
+//!
+//! Everything the cycle touches is allocated before the loop starts: the
+//! ports, the kinematic chains, the controller and the trajectory (fixed-size).
+//! The cycle does not allocate, lock, log or block, except for its one wait:
+//! the absolute-deadline sleep in realtime mode or the hardware's "joint state
+//! ready" event in lockstep mode.
+
+use crossbeam::queue::ArrayQueue;
+use nalgebra::Vector3;
+use poke_contract::process;
+use poke_contract::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
+use poke_contract::*;
+use poke_description::RobotDescription;
+use rt_control::{JointVector, KinematicChain, PolylineTrajectory, TaskController, TaskTarget};
+use std::fmt;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+/// What the real-time thread is configured with.
+#[derive(Clone)]
+pub struct RtConfig {
+    pub domain: Domain,
+    pub lockstep: bool,
+    pub description: RobotDescription,
+    pub latency_report: Option<PathBuf>,
+}
+
+/// State shared between the threads: atomics only.
+#[derive(Default)]
+pub struct Shared {
+    pub ready: AtomicBool,
+    pub stopped: AtomicBool,
+    pub robot_time_ns: AtomicU64,
+    pub cycles: AtomicU64,
+    pub overruns: AtomicU64,
+    pub goals_started: AtomicU64,
+    pub goals_done: AtomicU64,
+    pub faults: AtomicU64,
+    pub dropped_log: AtomicU64,
+    pub max_latency_ns: AtomicU64,
+}
+
+impl Shared {
+    /// Heartbeat counters, in the order CONTRACT.md lists them.
+    pub fn counters(&self) -> [u64; 7] {
+        [
+            self.cycles.load(Ordering::Relaxed),
+            self.overruns.load(Ordering::Relaxed),
+            self.goals_started.load(Ordering::Relaxed),
+            self.goals_done.load(Ordering::Relaxed),
+            self.faults.load(Ordering::Relaxed),
+            self.dropped_log.load(Ordering::Relaxed),
+            self.max_latency_ns.load(Ordering::Relaxed),
+        ]
+    }
+}
+
+/// A log record from the real-time thread: fixed size, no strings.
+#[derive(Debug, Clone, Copy)]
+pub enum LogRecord {
+    GoalStarted { goal_id: u64, tick: u64, points: u32 },
+    GoalDone { goal_id: u64, tick: u64, rms_error_m: f64 },
+    GoalPreempted { goal_id: u64, tick: u64 },
+    Fault { tick: u64, faults: u32 },
+    FaultCleared { tick: u64 },
+}
+
+impl fmt::Display for LogRecord {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            LogRecord::GoalStarted { goal_id, tick, points } => {
+                write!(f, "tick {tick}: goal {goal_id} started ({points} points)")
+            }
+            LogRecord::GoalDone { goal_id, tick, rms_error_m } => write!(
+                f,
+                "tick {tick}: goal {goal_id} done, RMS tracking error {:.3} mm",
+                rms_error_m * 1e3
+            ),
+            LogRecord::GoalPreempted { goal_id, tick } => {
+                write!(f, "tick {tick}: goal {goal_id} preempted by a new goal")
+            }
+            LogRecord::Fault { tick, faults } => write!(f, "tick {tick}: fault bits {faults:#x}"),
+            LogRecord::FaultCleared { tick } => write!(f, "tick {tick}: faults cleared"),
+        }
+    }
+}
+
+fn push_log(log: &ArrayQueue<LogRecord>, shared: &Shared, record: LogRecord) {
+    if log.push(record).is_err() {
+        shared.dropped_log.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// Ticks without a new joint state after which the state counts as stale.
+const STALE_TICKS: u64 = 10;
+/// Status period, ticks.
+const STATUS_PERIOD: u64 = 10;
+
+struct Goal {
+    id: u64,
+    tool: usize,
+    trajectory: PolylineTrajectory,
+    axis: Vector3<f64>,
+    start_tick: u64,
+    sum_sq_error: f64,
+    samples: u64,
+}
+
+pub fn run(
+    config: &RtConfig,
+    goals: &ArrayQueue<PusherGoal>,
+    log: &ArrayQueue<LogRecord>,
+    shared: &Shared,
+) -> Result<(), String> {
+    let desc = &config.description;
+    let n = desc.joints.len();
+    let mut chains: heapless::Vec<KinematicChain, 4> = heapless::Vec::new();
+    for tool in 0..desc.tools.len().min(4) {
+        let chain = KinematicChain::nominal(desc, tool).map_err(|e| e.to_string())?;
+        let _ = chains.push(chain);
+    }
+    let mut controllers: heapless::Vec<TaskController, 4> = heapless::Vec::new();
+    for chain in chains.iter() {
+        let controller = TaskController::new(desc, *chain).map_err(|e| e.to_string())?;
+        let _ = controllers.push(controller);
+    }
+
+    let node = create_node(&config.domain, "rt_control").map_err(|e| e.to_string())?;
+    let state_sub = joint_state(&node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
+    let state_ready = joint_state_ready(&node)
+        .map_err(|e| e.to_string())?
+        .listener_builder()
+        .create()
+        .map_err(|e| format!("cannot listen on {JOINT_STATE_READY}: {e:?}"))?;
+    let command_pub = joint_command(&node)
+        .map_err(|e| e.to_string())?
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("cannot publish {JOINT_COMMAND}: {e:?}"))?;
+    let command_ready = joint_command_ready(&node)
+        .map_err(|e| e.to_string())?
+        .notifier_builder()
+        .create()
+        .map_err(|e| format!("cannot notify {JOINT_COMMAND_READY}: {e:?}"))?;
+    let status_pub = controller_status(&node)
+        .map_err(|e| e.to_string())?
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("cannot publish {CONTROLLER_STATUS}: {e:?}"))?;
+    let status_ready = controller_status_ready(&node)
+        .map_err(|e| e.to_string())?
+        .notifier_builder()
+        .create()
+        .map_err(|e| format!("cannot notify {CONTROLLER_STATUS_READY}: {e:?}"))?;
+    shared.ready.store(true, Ordering::SeqCst);
+
+    let mut clock = PeriodicClock::new(TICK_NS);
+    let mut histogram = LatencyHistogram::default();
+    let mut period_max_latency = 0u64;
+
+    let mut latest: Option<JointState> = None;
+    let mut last_state_tick = 0u64;
+    let mut cycles_since_state = 0u64;
+    let mut command_seq = 0u64;
+    let mut last_command: Option<JointCommand> = None;
+    let mut status_seq = 0u64;
+    let mut mode = ControllerMode::Starting;
+    let mut goal: Option<Goal> = None;
+    let mut last_goal_id = 0u64;
+    let mut goal_state = GoalState::None;
+    let mut hold_tool = 0usize;
+    let mut hold_position = Vector3::zeros();
+    let mut hold_axis = Vector3::new(0.0, 0.0, 1.0);
+    let mut faults_period = 0u32;
+    let mut faulted = false;
+    let mut status_due = false;
+
+    while !process::termination_requested() {
+        // 1. Wait for this cycle.
+        let mut fresh = false;
+        if config.lockstep {
+            // Driven by the hardware's tick: wait for its "state ready" event.
+            // The 100 ms timeout only serves to notice termination.
+            if !state_sub.has_samples().unwrap_or(false) {
+                match state_ready.timed_wait(|_| {}, Duration::from_millis(100)) {
+                    Ok(_) => {}
+                    Err(e) => return Err(format!("waiting for joint state failed: {e:?}")),
+                }
+            }
+        } else {
+            let wake = clock.wait();
+            histogram.record(wake.latency_ns);
+            period_max_latency = period_max_latency.max(wake.latency_ns);
+            if wake.overruns > 0 {
+                shared.overruns.fetch_add(wake.overruns, Ordering::Relaxed);
+            }
+        }
+        while let Ok(Some(sample)) = state_sub.receive() {
+            latest = Some(*sample.payload());
+            fresh = true;
+        }
+        let Some(state) = latest else { continue };
+        if config.lockstep && !fresh {
+            // The hardware re-announced a state we already answered: our
+            // command may have been sent before its subscriber connected, so
+            // send it again (same tick; the hardware ignores duplicates).
+            if let Some(cmd) = last_command {
+                let _ = command_pub.send_copy(cmd);
+                let _ = command_ready.notify();
+            }
+            continue;
+        }
+        if fresh && state.tick != last_state_tick {
+            cycles_since_state = 0;
+        } else {
+            cycles_since_state += 1;
+        }
+        last_state_tick = state.tick;
+        shared.cycles.fetch_add(1, Ordering::Relaxed);
+        shared.robot_time_ns.store(state.stamp.t_ns, Ordering::Relaxed);
+
+        // 2. Check the state.
+        let mut faults = 0u32;
+        if state.n_joints as usize != n {
+            faults |= controller_faults::JOINT_COUNT;
+        }
+        if state.position[..n.min(MAX_JOINTS)].iter().any(|v| !v.is_finite()) {
+            faults |= controller_faults::BAD_STATE;
+        }
+        if cycles_since_state > STALE_TICKS {
+            faults |= controller_faults::STALE_STATE;
+        }
+        let mut q = JointVector::zeros();
+        for i in 0..n.min(MAX_JOINTS) {
+            q[i] = state.position[i];
+        }
+
+        // 3. Goals from the I/O thread.
+        if faults == 0 {
+            while let Some(new_goal) = goals.pop() {
+                let kind = GoalKind::from_code(new_goal.kind);
+                if let Some(old) = goal.take() {
+                    push_log(log, shared, LogRecord::GoalPreempted { goal_id: old.id, tick: state.tick });
+                }
+                last_goal_id = new_goal.goal_id;
+                let tool = (new_goal.tool as usize).min(chains.len() - 1);
+                match kind {
+                    Some(GoalKind::Polyline) => {
+                        let start = chains[tool].tip(&q).position;
+                        let mut points: heapless::Vec<Vector3<f64>, MAX_WAYPOINTS> = heapless::Vec::new();
+                        for p in new_goal.points.iter().take(new_goal.n_points as usize) {
+                            let _ = points.push(Vector3::new(p[0], p[1], p[2]));
+                        }
+                        match PolylineTrajectory::new(start, &points, new_goal.speed) {
+                            Ok(trajectory) => {
+                                let a = new_goal.axis;
+                                goal = Some(Goal {
+                                    id: new_goal.goal_id,
+                                    tool,
+                                    trajectory,
+                                    axis: Vector3::new(a[0], a[1], a[2]).normalize(),
+                                    start_tick: state.tick,
+                                    sum_sq_error: 0.0,
+                                    samples: 0,
+                                });
+                                goal_state = GoalState::Active;
+                                mode = ControllerMode::Tracking;
+                                shared.goals_started.fetch_add(1, Ordering::Relaxed);
+                                push_log(log, shared, LogRecord::GoalStarted {
+                                    goal_id: new_goal.goal_id,
+                                    tick: state.tick,
+                                    points: new_goal.n_points,
+                                });
+                            }
+                            Err(_) => goal_state = GoalState::Aborted,
+                        }
+                    }
+                    Some(GoalKind::Hold) => {
+                        hold_tool = tool;
+                        let tip = chains[tool].tip(&q);
+                        hold_position = tip.position;
+                        let a = new_goal.axis;
+                        hold_axis = Vector3::new(a[0], a[1], a[2]).normalize();
+                        mode = ControllerMode::Holding;
+                        goal_state = GoalState::Done;
+                    }
+                    Some(GoalKind::Stop) | None => {
+                        mode = ControllerMode::Stopped;
+                        goal_state = GoalState::Done;
+                    }
+                }
+                status_due = true;
+            }
+        }
+
+        // 4. The control law.
+        let mut qdot = JointVector::zeros();
+        let mut target_position = hold_position;
+        let mut position_error = 0.0;
+        let mut axis_error = 0.0;
+        let mut tool = hold_tool;
+        if faults != 0 {
+            if !faulted {
+                push_log(log, shared, LogRecord::Fault { tick: state.tick, faults });
+                shared.faults.fetch_add(1, Ordering::Relaxed);
+                status_due = true;
+            }
+            faulted = true;
+            mode = ControllerMode::Fault;
+            if let Some(g) = goal.take() {
+                let _ = g;
+                goal_state = GoalState::Aborted;
+            }
+        } else {
+            if faulted {
+                push_log(log, shared, LogRecord::FaultCleared { tick: state.tick });
+                faulted = false;
+                mode = ControllerMode::Holding;
+                hold_position = chains[hold_tool].tip(&q).position;
+                status_due = true;
+            }
+            if mode == ControllerMode::Starting {
+                hold_position = chains[hold_tool].tip(&q).position;
+                hold_axis = Vector3::new(0.0, 0.0, 1.0);
+                mode = ControllerMode::Holding;
+                status_due = true;
+            }
+            let target = if let Some(g) = goal.as_mut() {
+                tool = g.tool;
+                let t = (state.tick - g.start_tick) as f64 * 1e-3;
+                let (p, v, done) = g.trajectory.sample(t);
+                if done {
+                    let rms = if g.samples > 0 { (g.sum_sq_error / g.samples as f64).sqrt() } else { 0.0 };
+                    push_log(log, shared, LogRecord::GoalDone { goal_id: g.id, tick: state.tick, rms_error_m: rms });
+                    shared.goals_done.fetch_add(1, Ordering::Relaxed);
+                    hold_position = p;
+                    hold_axis = g.axis;
+                    hold_tool = g.tool;
+                    goal_state = GoalState::Done;
+                    mode = ControllerMode::Holding;
+                    status_due = true;
+                }
+                TaskTarget { position: p, velocity: if done { Vector3::zeros() } else { v }, axis: g.axis }
+            } else {
+                TaskTarget { position: hold_position, velocity: Vector3::zeros(), axis: hold_axis }
+            };
+            if goal_state != GoalState::Active {
+                goal = None;
+            }
+            target_position = target.position;
+            if mode != ControllerMode::Stopped {
+                let out = controllers[tool].update(&q, &target, 1e-3);
+                qdot = out.qdot;
+                position_error = out.position_error;
+                axis_error = out.axis_error;
+                faults |= out.flags;
+                if let Some(g) = goal.as_mut() {
+                    g.sum_sq_error += position_error * position_error;
+                    g.samples += 1;
+                }
+            }
+            if position_error > 5e-3 {
+                faults |= controller_faults::TRACKING;
+            }
+        }
+        faults_period |= faults;
+
+        // 5. The command for this tick.
+        let mut command = JointCommand {
+            stamp: Stamp { t_ns: state.stamp.t_ns, seq: command_seq },
+            tick: state.tick,
+            n_joints: n as u32,
+            mode: CommandMode::Velocity.code(),
+            value: [0.0; MAX_JOINTS],
+        };
+        if !config.lockstep {
+            command.stamp.t_ns = monotonic_ns();
+        }
+        for i in 0..n.min(MAX_JOINTS) {
+            command.value[i] = qdot[i];
+        }
+        command_seq += 1;
+        last_command = Some(command);
+        let _ = command_pub.send_copy(command);
+        let _ = command_ready.notify();
+
+        // 6. Status at 100 Hz and on changes.
+        if status_due || state.tick % STATUS_PERIOD == 0 {
+            let tip = chains[tool].tip(&q);
+            let status = ControllerStatus {
+                stamp: Stamp { t_ns: state.stamp.t_ns, seq: status_seq },
+                tick: state.tick,
+                mode: mode.code(),
+                goal_state: goal_state.code(),
+                goal_id: last_goal_id,
+                faults: faults_period,
+                tool: tool as u32,
+                pusher_nominal: [tip.position.x, tip.position.y, tip.position.z],
+                pusher_target: [target_position.x, target_position.y, target_position.z],
+                position_error,
+                axis_error,
+                cycles: shared.cycles.load(Ordering::Relaxed),
+                overruns: shared.overruns.load(Ordering::Relaxed),
+                max_wakeup_latency_ns: period_max_latency,
+                dropped_log_records: shared.dropped_log.load(Ordering::Relaxed),
+            };
+            status_seq += 1;
+            let _ = status_pub.send_copy(status);
+            let _ = status_ready.notify();
+            shared.max_latency_ns.fetch_max(period_max_latency, Ordering::Relaxed);
+            period_max_latency = 0;
+            faults_period = 0;
+            status_due = false;
+        }
+    }
+
+    if let Some(path) = &config.latency_report {
+        if !config.lockstep {
+            let json = format!(
+                "{{\"bench\":\"rt_control_wakeup_latency\",\"cycles\":{},\"median_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"mean_us\":{:.1},\"overruns\":{}}}\n",
+                histogram.count(),
+                histogram.quantile_ns(0.5) as f64 / 1e3,
+                histogram.quantile_ns(0.99) as f64 / 1e3,
+                histogram.quantile_ns(0.999) as f64 / 1e3,
+                histogram.max_ns() as f64 / 1e3,
+                histogram.mean_ns() / 1e3,
+                shared.overruns.load(Ordering::Relaxed)
+            );
+            std::fs::write(path, json).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        }
+    }
+    Ok(())
+}

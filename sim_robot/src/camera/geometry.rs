@@ -1,0 +1,99 @@
+//! Rays and the intersection tests the renderer (and visibility checks) use.
+
+use nalgebra::Vector3;
+
+/// A ray in `world`: `origin + t * dir`, `dir` a unit vector, t ≥ 0 in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    /// Start point (the camera centre for camera rays), m.
+    pub origin: Vector3<f64>,
+    /// Unit direction.
+    pub dir: Vector3<f64>,
+}
+
+impl Ray {
+    /// The point at distance `t`.
+    pub fn at(&self, t: f64) -> Vector3<f64> {
+        self.origin + self.dir * t
+    }
+
+    /// Distance t > 0 at which the ray meets the horizontal plane z = `z`, or
+    /// `None` if it runs parallel to it or away from it.
+    pub fn plane_z(&self, z: f64) -> Option<f64> {
+        if self.dir.z.abs() < 1e-12 {
+            return None;
+        }
+        let t = (z - self.origin.z) / self.dir.z;
+        (t > 0.0).then_some(t)
+    }
+
+    /// The point where the ray meets the plane z = `z`.
+    pub fn intersect_plane_z(&self, z: f64) -> Option<Vector3<f64>> {
+        self.plane_z(z).map(|t| self.at(t))
+    }
+}
+
+/// Crossing-number point-in-polygon test (any simple polygon, either orientation).
+pub fn point_in_polygon(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
+    let n = poly.len();
+    let mut inside = false;
+    let mut j = n.wrapping_sub(1);
+    for i in 0..n {
+        let (xi, yi) = (poly[i][0], poly[i][1]);
+        let (xj, yj) = (poly[j][0], poly[j][1]);
+        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
+/// First intersection (t > 0) of a ray with a unit direction and a capsule
+/// (segment a–b, radius r), with the outward unit normal there.
+pub fn ray_capsule(ray: &Ray, a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64, [f64; 3])> {
+    let pa = Vector3::from(*a);
+    let pb = Vector3::from(*b);
+    let ba = pb - pa;
+    let oa = ray.origin - pa;
+    let baba = ba.dot(&ba);
+    let bard = ba.dot(&ray.dir);
+    let baoa = ba.dot(&oa);
+    let rdoa = ray.dir.dot(&oa);
+    let oaoa = oa.dot(&oa);
+    let mut t_hit: Option<f64> = None;
+    // Cylinder body (Inigo Quilez's capsule intersection).
+    let aa = baba - bard * bard;
+    if aa > 1e-18 {
+        let bb = baba * rdoa - baoa * bard;
+        let cc = baba * oaoa - baoa * baoa - r * r * baba;
+        let h = bb * bb - aa * cc;
+        if h >= 0.0 {
+            let t = (-bb - h.sqrt()) / aa;
+            let y = baoa + t * bard;
+            if t > 0.0 && y > 0.0 && y < baba {
+                t_hit = Some(t);
+            }
+        }
+    }
+    if t_hit.is_none() {
+        // End caps: spheres at a and b.
+        for c in [pa, pb] {
+            let oc = ray.origin - c;
+            let bq = ray.dir.dot(&oc);
+            let cq = oc.dot(&oc) - r * r;
+            let h = bq * bq - cq;
+            if h >= 0.0 {
+                let t = -bq - h.sqrt();
+                if t > 0.0 && t_hit.is_none_or(|best| t < best) {
+                    t_hit = Some(t);
+                }
+            }
+        }
+    }
+    let t = t_hit?;
+    let p = ray.at(t);
+    let s = if baba > 0.0 { ((p - pa).dot(&ba) / baba).clamp(0.0, 1.0) } else { 0.0 };
+    let n = (p - (pa + ba * s)) / r;
+    Some((t, [n.x, n.y, n.z]))
+}

@@ -1,0 +1,271 @@
+//! The simulated hardware as the process sees it: servos + encoders, the
+//! command checker, the "true" arm kinematics, the table physics and the
+//! camera, stepped together one 1 ms tick at a time.
+
+use nalgebra::Vector3;
+use poke_contract::*;
+use poke_description::{ObjectDescription, RobotDescription};
+use rt_control::{JointVector, KinematicChain};
+use sim_robot::command::{CommandLimits, CommandRejection, CommandValidator};
+use sim_robot::servo::{JointServoParams, ServoArray, ServoCommand};
+use sim_robot::world::{PusherGeometry, SimConfig, TableWorld};
+use std::path::PathBuf;
+
+/// Files and switches the hardware is built from.
+pub struct HardwareConfig {
+    pub robot: PathBuf,
+    pub object: PathBuf,
+    pub sim: PathBuf,
+    pub camera: Option<PathBuf>,
+    pub kinematic_error: bool,
+    pub seed: u64,
+    pub lockstep: bool,
+    pub object_pose: Option<[f64; 3]>,
+}
+
+/// What happened to one tick's command.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct CommandOutcome {
+    pub applied: bool,
+    pub rejected: bool,
+    pub clamped: bool,
+    pub timed_out: bool,
+}
+
+/// Rate limit of rejection messages: the first few of each kind, then every 1000th.
+struct RejectionLog {
+    count: u64,
+}
+
+impl RejectionLog {
+    fn should_log(&mut self) -> bool {
+        self.count += 1;
+        self.count <= 20 || self.count % 1000 == 0
+    }
+}
+
+pub struct Hardware {
+    desc: RobotDescription,
+    object: ObjectDescription,
+    servos: ServoArray,
+    validator: CommandValidator,
+    /// The simulator's "true" arm (with the deliberate model error), one chain per tool.
+    true_chains: Vec<KinematicChain>,
+    world: TableWorld,
+    hold: ServoCommand,
+    last_valid_tick: Option<u64>,
+    timeout_ticks: u64,
+    flags: u32,
+    rejected_total: u64,
+    log: RejectionLog,
+    camera: Option<crate::Camera>,
+    frame_period_ticks: u64,
+}
+
+impl Hardware {
+    pub fn new(config: &HardwareConfig) -> Result<Self, String> {
+        let mut desc = RobotDescription::load(&config.robot).map_err(|e| e.to_string())?;
+        if !config.kinematic_error {
+            desc.sim_error.enabled = false;
+        }
+        let object = ObjectDescription::load(&config.object).map_err(|e| e.to_string())?;
+        let sim = SimConfig::load(&config.sim).map_err(|e| e.to_string())?;
+        let pulses_per_rad = desc.servo.pulses_per_degree * 180.0 / core::f64::consts::PI;
+        let joints: Vec<JointServoParams> = desc
+            .joints
+            .iter()
+            .map(|j| JointServoParams {
+                min: j.min,
+                max: j.max,
+                max_velocity: j.max_velocity,
+                max_acceleration: j.max_acceleration,
+                time_constant_s: desc.servo.time_constant,
+                pulses_per_rad,
+            })
+            .collect();
+        let initial: Vec<f64> = desc.control.ready.clone();
+        let servos = ServoArray::new(&joints, &sim.servo, &initial).map_err(|e| e.to_string())?;
+        let limits = CommandLimits::from_joints(&joints).map_err(|e| e.to_string())?;
+        let validator = CommandValidator::new(limits, sim.command.timing(config.lockstep));
+        let mut true_chains = Vec::new();
+        let mut pushers = Vec::new();
+        for (i, tool) in desc.tools.iter().enumerate() {
+            let chain = if desc.sim_error.enabled {
+                KinematicChain::perturbed(&desc, i)
+            } else {
+                KinematicChain::nominal(&desc, i)
+            }
+            .map_err(|e| e.to_string())?;
+            true_chains.push(chain);
+            pushers.push(PusherGeometry { radius: tool.radius, length: tool.length });
+        }
+        let pose = match config.object_pose {
+            Some(p) => p,
+            None => {
+                // Default: the centre of the first tool's reachable box, heading 0.
+                let t = &desc.tools[0];
+                [(t.reach_min[0] + t.reach_max[0]) * 0.5, (t.reach_min[1] + t.reach_max[1]) * 0.5, 0.0]
+            }
+        };
+        let world = TableWorld::new(&sim.table, &object, &pushers, pose).map_err(|e| e.to_string())?;
+        let camera = match &config.camera {
+            Some(path) => Some(crate::Camera::load(path, config.seed)?),
+            None => None,
+        };
+        let frame_period_ticks = camera.as_ref().map(|c| c.period_ticks()).unwrap_or(0);
+        let timeout_ticks = desc.servo.command_timeout_ticks as u64;
+        let mut hw = Hardware {
+            desc,
+            object,
+            servos,
+            validator,
+            true_chains,
+            world,
+            hold: ServoCommand::hold(),
+            last_valid_tick: None,
+            timeout_ticks,
+            flags: 0,
+            rejected_total: 0,
+            log: RejectionLog { count: 0 },
+            camera,
+            frame_period_ticks,
+        };
+        hw.place_pushers()?;
+        Ok(hw)
+    }
+
+    pub fn robot_name(&self) -> &str {
+        &self.desc.name
+    }
+    pub fn object_name(&self) -> &str {
+        self.object.name()
+    }
+    pub fn n_joints(&self) -> usize {
+        self.desc.joints.len()
+    }
+
+    fn true_q(&self) -> JointVector {
+        let q = self.servos.true_positions();
+        let mut v = JointVector::zeros();
+        for i in 0..self.n_joints() {
+            v[i] = q[i];
+        }
+        v
+    }
+
+    fn place_pushers(&mut self) -> Result<(), String> {
+        let q = self.true_q();
+        let mut poses: heapless::Vec<([f64; 3], [f64; 3]), 4> = heapless::Vec::new();
+        for chain in self.true_chains.iter().take(4) {
+            let tip = chain.tip(&q);
+            let _ = poses.push((
+                [tip.position.x, tip.position.y, tip.position.z],
+                [tip.axis.x, tip.axis.y, tip.axis.z],
+            ));
+        }
+        self.world.set_pushers(&poses).map_err(|e| e.to_string())
+    }
+
+    /// Checks and applies the command for `tick` (None: no command arrived).
+    pub fn apply_command(&mut self, cmd: Option<&JointCommand>, tick: u64) -> CommandOutcome {
+        let mut outcome = CommandOutcome::default();
+        self.flags = 0;
+        match cmd {
+            Some(cmd) => match self.validator.check(cmd, tick) {
+                Ok(servo_cmd) => {
+                    outcome.applied = true;
+                    if self.validator.last_clamped_mask() != 0 {
+                        outcome.clamped = true;
+                        self.flags |= joint_flags::COMMAND_REJECTED;
+                    }
+                    self.hold = servo_cmd;
+                    self.last_valid_tick = Some(tick);
+                }
+                Err(rejection) => {
+                    outcome.rejected = true;
+                    self.rejected_total += 1;
+                    self.flags |= joint_flags::COMMAND_REJECTED;
+                    self.hold = ServoCommand::hold();
+                    if self.log.should_log() {
+                        log_rejection(tick, &rejection, self.rejected_total);
+                    }
+                }
+            },
+            None => {}
+        }
+        // Without a valid command for too long, the servos hold (velocity 0).
+        let stale = match self.last_valid_tick {
+            Some(t) => tick.saturating_sub(t) > self.timeout_ticks,
+            None => true,
+        };
+        if stale && !outcome.applied {
+            if self.last_valid_tick.is_some() && self.hold != ServoCommand::hold() {
+                outcome.timed_out = true;
+            }
+            self.hold = ServoCommand::hold();
+            self.flags |= joint_flags::COMMAND_TIMEOUT;
+        }
+        outcome
+    }
+
+    /// Advances servos and physics by one tick.
+    pub fn step(&mut self) {
+        self.servos.step(&self.hold, 1e-3);
+        if let Err(e) = self.place_pushers() {
+            eprintln!("sim_robot: pusher placement failed: {e}");
+        }
+        self.world.step();
+    }
+
+    pub fn reset_object(&mut self, pose: [f64; 3]) -> Result<(), String> {
+        self.world.reset_object(pose).map_err(|e| e.to_string())
+    }
+
+    pub fn joint_state(&self) -> JointState {
+        let n = self.n_joints();
+        let enc = self.servos.encoder_positions();
+        let vel = self.servos.velocities();
+        let mut s = JointState { n_joints: n as u32, rejected_commands: self.rejected_total, ..Default::default() };
+        s.position[..n].copy_from_slice(&enc[..n]);
+        s.velocity[..n].copy_from_slice(&vel[..n]);
+        s.flags = self.flags | if self.servos.at_limit_mask() != 0 { joint_flags::AT_LIMIT } else { 0 };
+        s
+    }
+
+    pub fn ground_truth(&self) -> GroundTruth {
+        let q = self.true_q();
+        let tip: Vector3<f64> = self.true_chains[0].tip(&q).position;
+        GroundTruth {
+            object_pose: self.world.object_pose(),
+            object_velocity: self.world.object_velocity(),
+            object_z: self.world.object_z(),
+            pusher: [tip.x, tip.y, tip.z],
+            in_contact: self.world.in_contact() as u32,
+            resets: self.world.resets() as u32,
+            ..Default::default()
+        }
+    }
+
+    pub fn has_camera(&self) -> bool {
+        self.camera.is_some()
+    }
+    pub fn frame_period_ticks(&self) -> u64 {
+        self.frame_period_ticks
+    }
+    pub fn frame_bytes(&self) -> usize {
+        self.camera.as_ref().map(|c| c.frame_bytes()).unwrap_or(0)
+    }
+
+    /// Renders the current scene into `out`; returns (width, height, stride).
+    pub fn render(&mut self, out: &mut [u8]) -> Result<(u32, u32, u32), String> {
+        let q = self.true_q();
+        match self.camera.as_mut() {
+            Some(cam) => cam.render(&self.world, &self.object, &self.true_chains, &q, out),
+            None => Err("no camera".into()),
+        }
+    }
+}
+
+fn log_rejection(tick: u64, rejection: &CommandRejection, total: u64) {
+    eprintln!("sim_robot: tick {tick}: command rejected: {rejection} ({total} rejected so far)");
+}

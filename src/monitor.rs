@@ -1,0 +1,55 @@
+//! The launcher's view of the running set: heartbeats and controller status.
+
+use poke_contract::*;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::node::Node;
+
+/// Latest heartbeat of each process kind.
+pub struct Monitor {
+    heartbeats: Subscriber<Ipc, Heartbeat, ()>,
+    latest: [Option<Heartbeat>; 4],
+}
+
+impl Monitor {
+    /// Subscribes to the heartbeat topic.
+    pub fn new(node: &Node<Ipc>) -> Result<Self, String> {
+        let heartbeats = heartbeat(node)
+            .map_err(|e| e.to_string())?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| format!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
+        Ok(Monitor { heartbeats, latest: [None; 4] })
+    }
+
+    /// Reads all pending heartbeats.
+    pub fn poll(&mut self) {
+        while let Ok(Some(s)) = self.heartbeats.receive() {
+            let hb = *s.payload();
+            if let Some(kind) = ProcessKind::from_code(hb.process) {
+                self.latest[kind.code() as usize] = Some(hb);
+            }
+        }
+    }
+
+    /// Latest heartbeat of `kind`.
+    pub fn get(&self, kind: ProcessKind) -> Option<&Heartbeat> {
+        self.latest[kind.code() as usize].as_ref()
+    }
+
+    /// True if `kind` reported Ready (from the process with `pid`, if given).
+    pub fn is_ready(&self, kind: ProcessKind, pid: Option<u32>) -> bool {
+        self.get(kind).is_some_and(|h| {
+            h.state == ProcessState::Ready.code() && pid.is_none_or(|p| p == h.pid)
+        })
+    }
+
+    /// A counter of `kind`'s heartbeat (0 if absent).
+    pub fn counter(&self, kind: ProcessKind, i: usize) -> u64 {
+        self.get(kind).map(|h| h.counters[i]).unwrap_or(0)
+    }
+
+    /// Robot time reached by `kind`, s.
+    pub fn robot_time_s(&self, kind: ProcessKind) -> f64 {
+        self.get(kind).map(|h| h.robot_time_ns as f64 * 1e-9).unwrap_or(0.0)
+    }
+}

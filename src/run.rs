@@ -1,0 +1,285 @@
+//! `poke run`: start the set and move the pusher along a commanded path.
+
+use crate::set::{finish, RunningSet, SetOptions};
+use nalgebra::Vector3;
+use poke_contract::client::ControllerClient;
+use poke_contract::process::{self, Args};
+use poke_contract::time::monotonic_ns;
+use poke_contract::*;
+use poke_description::RobotDescription;
+use std::time::{Duration, Instant};
+
+/// A command's failure: bad usage (exit 2) or a failed run (exit 1).
+pub enum CommandError {
+    Usage(String),
+    Failed(String),
+}
+
+const USAGE: &str = "\
+poke run: start the process set and move the pusher along a commanded path
+
+usage: poke run [options]
+
+  --lockstep            simulated time, one tick per controller command, as fast as the CPUs allow (default)
+  --realtime            wall-clock 1 kHz
+  --robot NAME          hoap3 (default) or pa10, or a robot description file
+  --object NAME         object on the table (default: square)
+  --duration S          stop after S seconds of robot time (default: 10; 0 = until Ctrl-C)
+  --domain NAME         iceoryx2 domain (default: default)
+  --speed V             pusher speed along the path, m/s (default: 0.05)
+  --json FILE           write the run's summary (lockstep speed, tracking) as JSON
+  --no-camera           do not render camera frames
+  --data DIR            directory with robots/ objects/ config/
+";
+
+struct RunOptions {
+    set: SetOptions,
+    duration_s: f64,
+    speed: f64,
+    json: Option<String>,
+}
+
+fn parse(argv: Vec<String>) -> Result<RunOptions, String> {
+    let mut a =
+        Args::parse(argv, &["--lockstep", "--realtime", "--no-camera"]).map_err(|e| e.to_string())?;
+    let domain = a.domain().map_err(|e| e.to_string())?;
+    let mut set = SetOptions::new(domain);
+    let lockstep = a.flag("--lockstep");
+    let realtime = a.flag("--realtime");
+    if lockstep && realtime {
+        return Err("--lockstep and --realtime exclude each other".into());
+    }
+    set.lockstep = !realtime;
+    if let Some(r) = a.value("--robot") {
+        set.robot = r;
+    }
+    if let Some(o) = a.value("--object") {
+        set.object = o;
+    }
+    set.data = a.value("--data");
+    set.camera = !a.flag("--no-camera");
+    let duration_s = a
+        .parsed("--duration", 10.0f64, "a number of seconds >= 0", |v: f64| v.is_finite() && v >= 0.0)
+        .map_err(|e| e.to_string())?;
+    let speed = a
+        .parsed("--speed", 0.05f64, "a speed in m/s in (0, 0.5]", |v: f64| v > 0.0 && v <= 0.5)
+        .map_err(|e| e.to_string())?;
+    let json = a.value("--json");
+    a.finish().map_err(|e| e.to_string())?;
+    Ok(RunOptions { set, duration_s, speed, json })
+}
+
+/// Loads the robot description named like the processes do.
+pub fn load_robot(set: &SetOptions) -> Result<RobotDescription, String> {
+    let data = process::data_root(set.data.clone());
+    let path = if set.robot.ends_with(".toml") || set.robot.contains('/') {
+        std::path::PathBuf::from(&set.robot)
+    } else {
+        data.join("robots").join(format!("{}.toml", set.robot))
+    };
+    RobotDescription::load(&path).map_err(|e| e.to_string())
+}
+
+/// The path `poke run` commands: a rectangle at pushing height inside the
+/// first tool's reachable box, traversed counter-clockwise.
+pub fn demo_path(desc: &RobotDescription) -> Vec<Vector3<f64>> {
+    let tool = &desc.tools[0];
+    let lo = Vector3::from(tool.reach_min);
+    let hi = Vector3::from(tool.reach_max);
+    let z = desc.control.pushing_height;
+    let c = (lo + hi) * 0.5;
+    let hx = ((hi.x - lo.x) * 0.35).min(0.05);
+    let hy = ((hi.y - lo.y) * 0.35).min(0.05);
+    vec![
+        Vector3::new(c.x - hx, c.y - hy, z),
+        Vector3::new(c.x + hx, c.y - hy, z),
+        Vector3::new(c.x + hx, c.y + hy, z),
+        Vector3::new(c.x - hx, c.y + hy, z),
+        Vector3::new(c.x - hx, c.y - hy, z),
+    ]
+}
+
+pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return Ok(());
+    }
+    let opts = parse(argv).map_err(CommandError::Usage)?;
+    let desc = load_robot(&opts.set).map_err(CommandError::Failed)?;
+    let path = demo_path(&desc);
+
+    let wall_start = Instant::now();
+    let mut set = RunningSet::start(&opts.set, Duration::from_secs(30)).map_err(CommandError::Failed)?;
+    println!(
+        "poke: {} processes ready in {:.2} s (domain {}, {} mode, robot {})",
+        set.kinds.len(),
+        wall_start.elapsed().as_secs_f64(),
+        set.domain,
+        if opts.set.lockstep { "lockstep" } else { "realtime" },
+        desc.name
+    );
+    let result = drive(&mut set, &opts, &path);
+    let report = set.shutdown();
+    let report = finish(set, report);
+    for (name, how) in &report.exits {
+        println!("poke: {name} {how}");
+    }
+    if report.leftovers.is_empty() {
+        println!("poke: stopped; no shared-memory leftovers in domain {}", opts.set.domain);
+    } else {
+        println!("poke: stopped; leftovers of domain {}:", opts.set.domain);
+        for l in &report.leftovers {
+            println!("  {}", l.display());
+        }
+    }
+    let summary = result.map_err(CommandError::Failed)?;
+    println!("{}", summary.text());
+    if let Some(f) = &opts.json {
+        std::fs::write(f, summary.json() + "\n")
+            .map_err(|e| CommandError::Failed(format!("cannot write {f}: {e}")))?;
+    }
+    Ok(())
+}
+
+struct Summary {
+    lockstep: bool,
+    robot_s: f64,
+    wall_s: f64,
+    goals_done: u64,
+    rms_error_m: f64,
+    max_error_m: f64,
+    max_axis_error_rad: f64,
+    commands_rejected: u64,
+}
+
+impl Summary {
+    fn ratio(&self) -> f64 {
+        if self.wall_s > 0.0 { self.robot_s / self.wall_s } else { 0.0 }
+    }
+    fn text(&self) -> String {
+        format!(
+            "poke: {:.2} s of robot time in {:.2} s wall ({:.2} simulated s per wall s, {}); {} path segments done; tracking error (nominal model) RMS {:.3} mm, max {:.3} mm; axis error max {:.2} deg; {} commands rejected by the hardware",
+            self.robot_s,
+            self.wall_s,
+            self.ratio(),
+            if self.lockstep { "lockstep" } else { "realtime" },
+            self.goals_done,
+            self.rms_error_m * 1e3,
+            self.max_error_m * 1e3,
+            self.max_axis_error_rad.to_degrees(),
+            self.commands_rejected
+        )
+    }
+    fn json(&self) -> String {
+        format!(
+            "{{\"bench\":\"poke_run\",\"mode\":\"{}\",\"robot_s\":{:.4},\"wall_s\":{:.4},\"sim_s_per_wall_s\":{:.4},\"goals_done\":{},\"rms_tracking_error_m\":{:.6e},\"max_tracking_error_m\":{:.6e},\"max_axis_error_rad\":{:.6e},\"commands_rejected\":{}}}",
+            if self.lockstep { "lockstep" } else { "realtime" },
+            self.robot_s,
+            self.wall_s,
+            self.ratio(),
+            self.goals_done,
+            self.rms_error_m,
+            self.max_error_m,
+            self.max_axis_error_rad,
+            self.commands_rejected
+        )
+    }
+}
+
+fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Result<Summary, String> {
+    let mut client = ControllerClient::new(&set.node).map_err(|e| e.to_string())?;
+    let wall_start = Instant::now();
+    let robot_start = set.monitor.robot_time_s(ProcessKind::Hardware);
+    let mut last_print = Instant::now();
+    let mut segment = 0usize;
+    let mut active_goal: Option<u64> = None;
+    let mut goals_done = 0u64;
+    let (mut sum_sq, mut samples, mut max_err, mut max_axis) = (0.0f64, 0u64, 0.0f64, 0.0f64);
+    let mut last_status: Option<ControllerStatus> = None;
+    loop {
+        set.check()?;
+        set.monitor.poll();
+        if process::termination_requested() {
+            println!("poke: interrupted; stopping the set");
+            break;
+        }
+        let robot_s = set.monitor.robot_time_s(ProcessKind::Hardware) - robot_start;
+        if opts.duration_s > 0.0 && robot_s >= opts.duration_s {
+            break;
+        }
+        // Command the next segment of the path when the last one is done.
+        if active_goal.is_none() {
+            let from = path[segment % (path.len() - 1)];
+            let to = path[segment % (path.len() - 1) + 1];
+            let _ = from;
+            let mut goal = PusherGoal {
+                goal_id: client.new_goal_id(),
+                kind: GoalKind::Polyline.code(),
+                n_points: 1,
+                speed: opts.speed,
+                ..PusherGoal::default()
+            };
+            goal.points[0] = [to.x, to.y, to.z];
+            client.send_goal(&goal, Duration::from_secs(5)).map_err(|e| e.to_string())?;
+            active_goal = Some(goal.goal_id);
+        }
+        client.poll_status(|s| {
+            if Some(s.goal_id) == active_goal && s.goal_state == GoalState::Active.code() {
+                sum_sq += s.position_error * s.position_error;
+                samples += 1;
+                max_err = max_err.max(s.position_error);
+                max_axis = max_axis.max(s.axis_error);
+            }
+            if Some(s.goal_id) == active_goal && s.goal_state == GoalState::Done.code() {
+                active_goal = None;
+                goals_done += 1;
+                segment += 1;
+            }
+            if Some(s.goal_id) == active_goal && s.goal_state == GoalState::Aborted.code() {
+                active_goal = None;
+                segment += 1;
+            }
+            last_status = Some(*s);
+        });
+        if last_print.elapsed() >= Duration::from_secs(1) {
+            last_print = Instant::now();
+            print_status(set, &last_status, robot_s, wall_start.elapsed().as_secs_f64());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = monotonic_ns();
+    let robot_s = set.monitor.robot_time_s(ProcessKind::Hardware) - robot_start;
+    Ok(Summary {
+        lockstep: opts.set.lockstep,
+        robot_s,
+        wall_s: wall_start.elapsed().as_secs_f64(),
+        goals_done,
+        rms_error_m: if samples > 0 { (sum_sq / samples as f64).sqrt() } else { 0.0 },
+        max_error_m: max_err,
+        max_axis_error_rad: max_axis,
+        commands_rejected: set.monitor.counter(ProcessKind::Hardware, 2),
+    })
+}
+
+fn print_status(set: &RunningSet, status: &Option<ControllerStatus>, robot_s: f64, wall_s: f64) {
+    let m = &set.monitor;
+    let ctl = match status {
+        Some(s) => format!(
+            "ctl {:?} goal {} err {:.3} mm axis {:.2} deg",
+            ControllerMode::from_code(s.mode).map(|m| format!("{m:?}")).unwrap_or_else(|| "?".into()),
+            s.goal_id & 0xffff_ffff,
+            s.position_error * 1e3,
+            s.axis_error.to_degrees()
+        ),
+        None => "ctl -".into(),
+    };
+    println!(
+        "[{robot_s:7.2} s robot | x{:5.2} | {ctl} | hw ticks {} rejected {} | camera frames {} | perception {} | learner {}]",
+        if wall_s > 0.0 { robot_s / wall_s } else { 0.0 },
+        m.counter(ProcessKind::Hardware, 0),
+        m.counter(ProcessKind::Hardware, 2),
+        m.counter(ProcessKind::Hardware, 7),
+        m.counter(ProcessKind::Perception, 0),
+        m.counter(ProcessKind::Learner, 0),
+    );
+}

@@ -1,0 +1,201 @@
+//! Starting the process set, watching it, and stopping it cleanly.
+
+use crate::monitor::Monitor;
+use crate::supervisor::{leftovers, ProcessSet};
+use iceoryx2::node::Node;
+use poke_contract::*;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Which processes to start and how.
+#[derive(Debug, Clone)]
+pub struct SetOptions {
+    /// The iceoryx2 domain of this instance.
+    pub domain: Domain,
+    /// Lockstep (simulated time) or realtime.
+    pub lockstep: bool,
+    /// Robot name (robots/NAME.toml) or path.
+    pub robot: String,
+    /// Object name (objects/NAME.toml) or path.
+    pub object: String,
+    /// Data directory override.
+    pub data: Option<String>,
+    /// Render camera frames.
+    pub camera: bool,
+    /// Extra arguments for sim_robot.
+    pub sim_args: Vec<String>,
+    /// Start the perception and learner processes too.
+    pub full_set: bool,
+    /// rt_control's latency report file (realtime mode).
+    pub latency_report: Option<PathBuf>,
+}
+
+impl SetOptions {
+    /// The default set: Hoap-3 and the square object, lockstep, all four processes.
+    pub fn new(domain: Domain) -> Self {
+        SetOptions {
+            domain,
+            lockstep: true,
+            robot: "hoap3".into(),
+            object: "square".into(),
+            data: None,
+            camera: true,
+            sim_args: Vec::new(),
+            full_set: true,
+            latency_report: None,
+        }
+    }
+}
+
+/// A running process set.
+pub struct RunningSet {
+    pub procs: ProcessSet,
+    pub node: Node<Ipc>,
+    pub monitor: Monitor,
+    pub domain: Domain,
+    pub kinds: Vec<(ProcessKind, &'static str)>,
+}
+
+/// How a set ended.
+pub struct ShutdownReport {
+    /// How each process ended.
+    pub exits: Vec<(&'static str, String)>,
+    /// Dead nodes whose resources were removed after the stop.
+    pub cleaned_nodes: usize,
+    /// Files of the domain still present afterwards.
+    pub leftovers: Vec<PathBuf>,
+}
+
+impl RunningSet {
+    /// Cleans up after an earlier crash, starts the processes, and waits until
+    /// each one reports Ready (or exits, which is an error naming it).
+    pub fn start(opts: &SetOptions, ready_timeout: Duration) -> Result<Self, String> {
+        let (cleaned, failed) = cleanup_dead_nodes(&opts.domain);
+        if cleaned + failed > 0 {
+            eprintln!(
+                "poke: domain {}: removed the resources of {cleaned} dead node(s) of an earlier run{}",
+                opts.domain,
+                if failed > 0 { format!(", {failed} could not be removed") } else { String::new() }
+            );
+        }
+        let node = create_node(&opts.domain, "poke").map_err(|e| e.to_string())?;
+        let monitor = Monitor::new(&node)?;
+        let mut procs = ProcessSet::default();
+        let mut common = vec!["--domain".to_string(), opts.domain.name().to_string()];
+        common.push(if opts.lockstep { "--lockstep".into() } else { "--realtime".into() });
+        if let Some(d) = &opts.data {
+            common.push("--data".into());
+            common.push(d.clone());
+        }
+        let robot = ["--robot".to_string(), opts.robot.clone()];
+        let mut kinds = Vec::new();
+
+        let mut sim = common.clone();
+        sim.extend(robot.iter().cloned());
+        sim.extend(["--object".to_string(), opts.object.clone()]);
+        if !opts.camera {
+            sim.push("--no-camera".into());
+        }
+        sim.extend(opts.sim_args.iter().cloned());
+        let mut rt = common.clone();
+        rt.extend(robot.iter().cloned());
+        if let Some(p) = &opts.latency_report {
+            rt.extend(["--latency-report".to_string(), p.display().to_string()]);
+        }
+        let spawn = |procs: &mut ProcessSet, name: &'static str, args: &[String]| {
+            procs.spawn(name, args).map_err(|e| e.to_string())
+        };
+        let result = (|| {
+            spawn(&mut procs, "sim_robot", &sim)?;
+            kinds.push((ProcessKind::Hardware, "sim_robot"));
+            spawn(&mut procs, "rt_control", &rt)?;
+            kinds.push((ProcessKind::RtControl, "rt_control"));
+            if opts.full_set {
+                let mut per = common.clone();
+                per.extend(robot.iter().cloned());
+                per.extend(["--object".to_string(), opts.object.clone()]);
+                spawn(&mut procs, "perception", &per)?;
+                kinds.push((ProcessKind::Perception, "perception"));
+                let mut learn = common.clone();
+                learn.extend(["--object".to_string(), opts.object.clone()]);
+                spawn(&mut procs, "learner", &learn)?;
+                kinds.push((ProcessKind::Learner, "learner"));
+            }
+            Ok::<(), String>(())
+        })();
+        let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds };
+        if let Err(e) = result {
+            set.shutdown();
+            return Err(e);
+        }
+        let start = Instant::now();
+        loop {
+            if let Err(e) = set.check() {
+                set.shutdown();
+                return Err(e);
+            }
+            set.monitor.poll();
+            let waiting: Vec<&str> = set
+                .kinds
+                .iter()
+                .filter(|(k, name)| !set.monitor.is_ready(*k, set.procs.pid(name)))
+                .map(|(_, n)| *n)
+                .collect();
+            if waiting.is_empty() {
+                return Ok(set);
+            }
+            if start.elapsed() > ready_timeout {
+                let msg = format!(
+                    "not ready within {:.0} s: {}",
+                    ready_timeout.as_secs_f64(),
+                    waiting.join(", ")
+                );
+                set.shutdown();
+                return Err(msg);
+            }
+            if process::termination_requested() {
+                set.shutdown();
+                return Err("interrupted while starting".into());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Fails, naming the process, as soon as one of the set has exited.
+    pub fn check(&mut self) -> Result<(), String> {
+        match self.procs.poll_exits() {
+            None => Ok(()),
+            Some((name, how)) => {
+                let detail = self
+                    .kinds
+                    .iter()
+                    .find(|(_, n)| *n == name)
+                    .and_then(|(k, _)| self.monitor.get(*k))
+                    .map(|h| h.detail())
+                    .filter(|d| !d.is_empty())
+                    .map(|d| format!(" (last heartbeat: {d})"))
+                    .unwrap_or_default();
+                Err(format!("{name} {how}{detail}"))
+            }
+        }
+    }
+
+    /// Stops all processes, reaps them, removes what dead nodes left, and
+    /// lists any files of the domain that are still there.
+    pub fn shutdown(&mut self) -> ShutdownReport {
+        let exits = self.procs.stop_all(Duration::from_secs(5));
+        let (cleaned_nodes, _) = cleanup_dead_nodes(&self.domain);
+        ShutdownReport { exits, cleaned_nodes, leftovers: Vec::new() }
+    }
+}
+
+/// Drops the launcher's own node, then lists the domain's leftovers.
+pub fn finish(set: RunningSet, mut report: ShutdownReport) -> ShutdownReport {
+    let domain = set.domain.clone();
+    drop(set);
+    let (more, _) = cleanup_dead_nodes(&domain);
+    report.cleaned_nodes += more;
+    remove_domain_if_unused(&domain);
+    report.leftovers = leftovers(&domain);
+    report
+}

@@ -1,0 +1,164 @@
+//! Starting, supervising and stopping the processes of the set.
+//!
+//! The supervisor reaps its children (a killed child that is never reaped
+//! still looks alive to iceoryx2), notices at once when one exits and says
+//! which one and why, and on shutdown stops them all and checks that no
+//! shared-memory resources of the domain are left behind.
+
+use poke_contract::Domain;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// One supervised process.
+pub struct Supervised {
+    /// Its name (the binary's name).
+    pub name: &'static str,
+    child: Child,
+    exited: Option<String>,
+}
+
+/// Why a process of the set could not be started.
+#[derive(Debug)]
+pub enum SpawnError {
+    /// The binary is not next to the launcher.
+    Missing { name: &'static str, path: PathBuf },
+    /// The operating system refused to start it.
+    Os { name: &'static str, error: std::io::Error },
+}
+
+impl std::fmt::Display for SpawnError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SpawnError::Missing { name, path } => write!(
+                f,
+                "the {name} binary is not at {} (build the whole workspace: cargo build --release)",
+                path.display()
+            ),
+            SpawnError::Os { name, error } => write!(f, "cannot start {name}: {error}"),
+        }
+    }
+}
+
+/// The directory of the process binaries: the launcher's own directory.
+pub fn bin_dir() -> PathBuf {
+    std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// The set of supervised processes.
+#[derive(Default)]
+pub struct ProcessSet {
+    pub procs: Vec<Supervised>,
+}
+
+/// Describes an exit status: "exited with status 3" / "killed by signal 9 (SIGKILL)".
+pub fn describe_status(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    if let Some(code) = status.code() {
+        format!("exited with status {code}")
+    } else if let Some(sig) = status.signal() {
+        let name = match sig {
+            libc::SIGKILL => " (SIGKILL)",
+            libc::SIGTERM => " (SIGTERM)",
+            libc::SIGINT => " (SIGINT)",
+            libc::SIGSEGV => " (SIGSEGV)",
+            libc::SIGABRT => " (SIGABRT)",
+            _ => "",
+        };
+        format!("killed by signal {sig}{name}")
+    } else {
+        format!("ended ({status})")
+    }
+}
+
+impl ProcessSet {
+    /// Starts `name` from the binary directory with `args`. Its stderr goes
+    /// to the launcher's stderr; its stdout is discarded (processes log to stderr).
+    pub fn spawn(&mut self, name: &'static str, args: &[String]) -> Result<u32, SpawnError> {
+        let path = bin_dir().join(name);
+        if !path.is_file() {
+            return Err(SpawnError::Missing { name, path });
+        }
+        let child = Command::new(&path)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|error| SpawnError::Os { name, error })?;
+        let pid = child.id();
+        self.procs.push(Supervised { name, child, exited: None });
+        Ok(pid)
+    }
+
+    /// Reaps exited children; returns the first newly exited one as
+    /// (name, description).
+    pub fn poll_exits(&mut self) -> Option<(&'static str, String)> {
+        let mut first = None;
+        for p in &mut self.procs {
+            if p.exited.is_some() {
+                continue;
+            }
+            if let Ok(Some(status)) = p.child.try_wait() {
+                let d = describe_status(status);
+                p.exited = Some(d.clone());
+                if first.is_none() {
+                    first = Some((p.name, d));
+                }
+            }
+        }
+        first
+    }
+
+    /// Pid of a running process by name.
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.procs.iter().find(|p| p.name == name && p.exited.is_none()).map(|p| p.child.id())
+    }
+
+    /// Stops every running child: SIGTERM, then SIGKILL after `grace`; reaps all.
+    /// Returns how each one ended.
+    pub fn stop_all(&mut self, grace: Duration) -> Vec<(&'static str, String)> {
+        for p in &mut self.procs {
+            if p.exited.is_none() {
+                // SAFETY: kill on our own child's pid.
+                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        let deadline = Instant::now() + grace;
+        loop {
+            self.poll_exits();
+            if self.procs.iter().all(|p| p.exited.is_some()) || Instant::now() > deadline {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for p in &mut self.procs {
+            if p.exited.is_none() {
+                let _ = p.child.kill();
+                if let Ok(status) = p.child.wait() {
+                    p.exited = Some(format!("{} after SIGTERM was ignored", describe_status(status)));
+                }
+            }
+        }
+        self.procs.iter().map(|p| (p.name, p.exited.clone().unwrap_or_default())).collect()
+    }
+}
+
+/// Files of `domain` that iceoryx2 left in /dev/shm and its root directory.
+pub fn leftovers(domain: &Domain) -> Vec<PathBuf> {
+    let prefix = domain.prefix();
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    found.push(e.path());
+                }
+            }
+        }
+    }
+    found
+}

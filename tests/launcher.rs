@@ -1,0 +1,164 @@
+//! System tests of the `poke` launcher: supervision, shutdown, cleanup.
+
+mod common;
+
+use common::*;
+use poke_contract::*;
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// `poke run` in `domain`, stdout piped, stderr to a log file.
+fn poke_run(domain: &Domain, extra: &[&str]) -> (std::process::Child, std::path::PathBuf) {
+    let log = log_dir(domain).join("poke.stderr");
+    let child = Command::new(bin("poke"))
+        .args(["run", "--domain", domain.name()])
+        .args(extra)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    (child, log)
+}
+
+/// Reads stdout lines until one contains `needle`; returns all lines read.
+fn read_until(child: &mut std::process::Child, needle: &str, timeout: Duration) -> (Vec<String>, BufReader<std::process::ChildStdout>) {
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut reader = BufReader::new(stdout);
+    let needle = needle.to_string();
+    let handle = std::thread::spawn(move || {
+        let mut lines = Vec::new();
+        loop {
+            let mut line = String::new();
+            if reader.read_line(&mut line).unwrap_or(0) == 0 {
+                break;
+            }
+            let found = line.contains(&needle);
+            lines.push(line);
+            if found {
+                break;
+            }
+        }
+        let _ = tx.send(());
+        (lines, reader)
+    });
+    let _ = rx.recv_timeout(timeout);
+    let (lines, reader) = handle.join().unwrap();
+    (lines, reader)
+}
+
+fn rest(mut reader: BufReader<std::process::ChildStdout>) -> String {
+    let mut s = String::new();
+    let _ = std::io::Read::read_to_string(&mut reader, &mut s);
+    s
+}
+
+fn wait_exit(child: &mut std::process::Child, timeout: Duration) -> Option<std::process::ExitStatus> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(Some(s)) = child.try_wait() {
+            return Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    None
+}
+
+/// The pid a process kind reports in its heartbeat.
+fn pid_of(domain: &Domain, kind: ProcessKind) -> u32 {
+    let n = node(domain);
+    let sub = heartbeat(&n).unwrap().subscriber_builder().create().unwrap();
+    let start = Instant::now();
+    loop {
+        while let Ok(Some(s)) = sub.receive() {
+            if s.payload().process == kind.code() {
+                return s.payload().pid;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "no heartbeat from {kind:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn launcher_says_which_process_died_and_stops_the_rest() {
+    let domain = unique_domain("died");
+    let (mut poke, log) = poke_run(&domain, &["--duration", "0", "--no-camera"]);
+    let (lines, reader) = read_until(&mut poke, "processes ready", Duration::from_secs(60));
+    assert!(lines.iter().any(|l| l.contains("processes ready")), "not ready: {lines:?}\n{}", std::fs::read_to_string(&log).unwrap());
+    let pid = pid_of(&domain, ProcessKind::RtControl);
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    let status = wait_exit(&mut poke, Duration::from_secs(15)).expect("poke did not exit after rt_control died");
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    let stdout = rest(reader);
+    assert_eq!(status.code(), Some(1), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(
+        stderr.contains("rt_control killed by signal 9"),
+        "the launcher did not name the dead process:\n{stderr}"
+    );
+    // The others were stopped, and nothing of the domain is left.
+    assert!(stdout.contains("sim_robot"), "{stdout}");
+    assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
+}
+
+#[test]
+fn launcher_stops_cleanly_on_sigterm() {
+    let domain = unique_domain("sigterm");
+    let (mut poke, log) = poke_run(&domain, &["--duration", "0", "--no-camera"]);
+    let (lines, reader) = read_until(&mut poke, "processes ready", Duration::from_secs(60));
+    assert!(lines.iter().any(|l| l.contains("processes ready")), "not ready: {lines:?}\n{}", std::fs::read_to_string(&log).unwrap());
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe { libc::kill(poke.id() as i32, libc::SIGTERM) };
+    let status = wait_exit(&mut poke, Duration::from_secs(20)).expect("poke did not stop on SIGTERM");
+    let stdout = rest(reader);
+    assert!(status.success(), "exit {status:?}\n{stdout}\n{}", std::fs::read_to_string(&log).unwrap());
+    assert!(stdout.contains("no shared-memory leftovers"), "{stdout}");
+    for name in ["sim_robot", "rt_control", "perception", "learner"] {
+        assert!(stdout.contains(&format!("poke: {name} exited with status 0")), "{name} did not stop cleanly:\n{stdout}");
+    }
+    assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
+}
+
+#[test]
+fn launcher_cleans_up_after_a_crashed_run() {
+    let domain = unique_domain("crashed");
+    {
+        let mut sim = Proc::start_in(&domain, "sim_robot", &["--lockstep", "--no-camera"]);
+        let n = node(&domain);
+        wait_ready(&n, &[ProcessKind::Hardware], &mut [&mut sim], Duration::from_secs(30));
+        sim.signal(libc::SIGKILL);
+        sim.wait_exit(Duration::from_secs(5)).unwrap();
+    }
+    assert!(!leftovers(&domain).is_empty(), "a killed sim_robot left nothing behind: the test cannot see cleanup");
+    let (mut poke, log) = poke_run(&domain, &["--duration", "0.5", "--no-camera"]);
+    let status = wait_exit(&mut poke, Duration::from_secs(60)).expect("poke run did not finish");
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "{stderr}");
+    assert!(stderr.contains("dead node"), "no cleanup reported:\n{stderr}");
+    assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
+}
+
+/// Benchmark, not a timed test: lockstep speed of the full process set
+/// (simulated seconds per wall second), printed and written as JSON.
+#[test]
+fn bench_lockstep_speed_of_the_full_set() {
+    let domain = unique_domain("bench");
+    let json = log_dir(&domain).join("run.json");
+    let (mut poke, log) = poke_run(&domain, &["--duration", "10", "--json", json.to_str().unwrap()]);
+    let status = wait_exit(&mut poke, Duration::from_secs(300)).expect("poke run did not finish");
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "{stderr}");
+    let summary = std::fs::read_to_string(&json).unwrap();
+    println!("{}", summary.trim());
+    assert!(summary.contains("\"mode\":\"lockstep\""));
+    let field = |name: &str| -> f64 {
+        let i = summary.find(&format!("\"{name}\":")).unwrap() + name.len() + 3;
+        summary[i..].split([',', '}']).next().unwrap().parse().unwrap()
+    };
+    assert!(field("robot_s") >= 10.0, "{summary}");
+    assert!(field("goals_done") >= 1.0, "the pusher did not complete a path segment: {summary}");
+    assert!(field("commands_rejected") == 0.0, "{summary}");
+}
