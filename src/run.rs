@@ -4,7 +4,6 @@ use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use poke_contract::client::ControllerClient;
 use poke_contract::process::{self, Args};
-use poke_contract::time::monotonic_ns;
 use poke_contract::*;
 use poke_description::RobotDescription;
 use std::time::{Duration, Instant};
@@ -28,6 +27,7 @@ usage: poke run [options]
   --domain NAME         iceoryx2 domain (default: default)
   --speed V             pusher speed along the path, m/s (default: 0.05)
   --json FILE           write the run's summary (lockstep speed, tracking) as JSON
+  --latency FILE        realtime: rt_control writes its wake-up latency histogram summary (JSON) to FILE
   --no-camera           do not render camera frames
   --data DIR            directory with robots/ objects/ config/
 ";
@@ -65,6 +65,10 @@ fn parse(argv: Vec<String>) -> Result<RunOptions, String> {
         .parsed("--speed", 0.05f64, "a speed in m/s in (0, 0.5]", |v: f64| v > 0.0 && v <= 0.5)
         .map_err(|e| e.to_string())?;
     let json = a.value("--json");
+    set.latency_report = a.value("--latency").map(Into::into);
+    if set.latency_report.is_some() && set.lockstep {
+        return Err("--latency measures the controller's wake-up latency: it needs --realtime".into());
+    }
     a.finish().map_err(|e| e.to_string())?;
     Ok(RunOptions { set, duration_s, speed, json })
 }
@@ -189,7 +193,9 @@ impl Summary {
 fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Result<Summary, String> {
     let mut client = ControllerClient::new(&set.node).map_err(|e| e.to_string())?;
     let wall_start = Instant::now();
-    let robot_start = set.monitor.robot_time_s(ProcessKind::Hardware);
+    // Robot time from the hardware's tick counter: 1 ms per tick in both modes.
+    let robot_time = |set: &RunningSet| set.monitor.counter(ProcessKind::Hardware, 0) as f64 * 1e-3;
+    let robot_start = robot_time(set);
     let mut last_print = Instant::now();
     let mut segment = 0usize;
     let mut active_goal: Option<u64> = None;
@@ -203,7 +209,7 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
             println!("poke: interrupted; stopping the set");
             break;
         }
-        let robot_s = set.monitor.robot_time_s(ProcessKind::Hardware) - robot_start;
+        let robot_s = robot_time(set) - robot_start;
         if opts.duration_s > 0.0 && robot_s >= opts.duration_s {
             break;
         }
@@ -247,8 +253,7 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let _ = monotonic_ns();
-    let robot_s = set.monitor.robot_time_s(ProcessKind::Hardware) - robot_start;
+    let robot_s = robot_time(set) - robot_start;
     Ok(Summary {
         lockstep: opts.set.lockstep,
         robot_s,
@@ -265,8 +270,8 @@ fn print_status(set: &RunningSet, status: &Option<ControllerStatus>, robot_s: f6
     let m = &set.monitor;
     let ctl = match status {
         Some(s) => format!(
-            "ctl {:?} goal {} err {:.3} mm axis {:.2} deg",
-            ControllerMode::from_code(s.mode).map(|m| format!("{m:?}")).unwrap_or_else(|| "?".into()),
+            "ctl {} goal {} err {:.3} mm axis {:.2} deg",
+            ControllerMode::from_code(s.mode).map(|m| format!("{m:?}")).unwrap_or_else(|| "?".to_string()),
             s.goal_id & 0xffff_ffff,
             s.position_error * 1e3,
             s.axis_error.to_degrees()

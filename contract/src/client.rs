@@ -165,9 +165,6 @@ impl ControllerClient {
                         _ => {}
                     }
                 }
-                if s.goal_id != goal_id && s.goal_id != 0 && result.is_none() {
-                    // Another goal took over after ours was accepted.
-                }
             });
             if let Some(r) = result {
                 return r;

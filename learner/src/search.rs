@@ -433,6 +433,21 @@ mod tests {
     }
 
     #[test]
+    #[ignore]
+    fn explore_tmp() {
+        let variants: Vec<(&str, Box<dyn Fn(&mut SearchConfig)>)> = vec![
+            ("restarts3", Box::new(|c: &mut SearchConfig| c.lm.restarts = 3)),
+            ("iter200p20", Box::new(|c: &mut SearchConfig| { c.lm.max_iterations = 200; c.lm.patience = 20; })),
+            ("val0.2", Box::new(|c: &mut SearchConfig| c.validation_fraction = 0.2)),
+        ];
+        for (name, f) in variants {
+            let (res, err) = run(Encoding::Periodic, f);
+            println!("{name}: search {:.2} s {}", res.search_seconds, err.to_json());
+            print!("{}", res.format_table());
+        }
+    }
+
+    #[test]
     fn learns_the_baseline_from_400_pokes() {
         for enc in [Encoding::Raw, Encoding::Periodic] {
             let (res, err) = run(enc, |_| {});

@@ -39,8 +39,8 @@ const G_TABLE: Group = Group::GROUP_1;
 const G_SUPPORT: Group = Group::GROUP_2;
 const G_PRISM: Group = Group::GROUP_3;
 const G_PUSHER: Group = Group::GROUP_4;
-/// A pusher counts as touching when a contact point is closer than this, m.
-const CONTACT_DISTANCE: f32 = 1e-4;
+/// A pusher counts as touching when its normal impulse in the last step is above this, N s.
+const CONTACT_IMPULSE: f32 = 0.0;
 /// Where unused pushers wait: this high above the table (plus 0.2 m per index), m.
 const PARK_HEIGHT: f64 = 1.0;
 
@@ -398,6 +398,11 @@ impl TableWorld {
         let half_h = description.height() * 0.5;
         let body = RigidBodyBuilder::dynamic()
             .pose(Self::object_pose_3d(initial_pose, half_h))
+            // Planar object: no roll or pitch. This also makes every support
+            // point's effective mass equal (1/m), so rapier's regularised
+            // contact solve spreads the weight evenly over the points
+            // instead of loading the centre (see the module docs).
+            .locked_axes(LockedAxes::ROTATION_LOCKED_X | LockedAxes::ROTATION_LOCKED_Y)
             .can_sleep(false)
             .build();
         let object = world.insert_body(body);
@@ -598,11 +603,11 @@ impl TableWorld {
     }
 
     fn pair_touching(&self, collider: ColliderHandle, other: ColliderHandle) -> bool {
+        // rapier recycles manifolds between steps without refreshing the
+        // points' `dist`, so "touching" is judged by the solver's result: a
+        // normal impulse was applied in the last step.
         match self.world.narrow_phase.contact_pair(collider, other) {
-            Some(pair) => pair
-                .manifolds()
-                .iter()
-                .any(|m| m.points.iter().any(|c| c.dist <= CONTACT_DISTANCE)),
+            Some(pair) => pair.total_impulse_magnitude() > CONTACT_IMPULSE,
             None => false,
         }
     }

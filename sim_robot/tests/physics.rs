@@ -288,15 +288,15 @@ fn benchmark_step_time() {
 
 #[test]
 fn zz_debug() {
-        let d = object("square");
-        let p = params();
-        let mut w = TableWorld::new(&p, &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
-        let mut poses = vec![([-0.0502, 0.0, 0.005], UP)];
-        w.set_pushers(&poses).unwrap();
-        for k in 0..260 {
-            if k >= 200 { poses[0].0[0] += 0.00005; }
-            w.set_pushers(&poses).unwrap();
-            w.step();
-            if k > 195 && k % 3 == 0 { println!("k {k} dists {:?} force {:?}", w.debug_pusher_dists(0), w.pusher_force(0)); }
-        }
+    let d = object("square");
+    for (freq, damp, iters, n) in [(30.0, 10.0, 8, 1000), (300.0, 1.0, 8, 300), (300.0, 1.0, 8, 3000), (300.0, 1.0, 32, 300)] {
+        let mut p = params();
+        p.contact_frequency_hz = freq; p.contact_damping_ratio = damp; p.solver_iterations = iters;
+        let mut w = TableWorld::new(&p, &d, &[], [0.0, 0.0, 0.0]).unwrap();
+        for _ in 0..n { w.step(); }
+        let f = w.support_forces();
+        let pts = d.support_points(p.support_points, p.support_radius);
+        println!("f {freq} d {damp} it {iters} n {n}:");
+        for row in 0..5 { let mut s = String::new(); for col in 0..5 { s += &format!("{:.4} ", f[col*5 + (4-row)]); } println!("   {s}   ({:.3},{:.3})", pts[4-row][0], pts[4-row][1]); }
+    }
 }

@@ -5,3 +5,6 @@
 #[allow(dead_code, unused_imports)]
 #[path = "../../../sim_robot/src/camera/mod.rs"]
 pub(crate) mod sim_camera;
+
+mod pipeline;
+mod scenes;

@@ -263,7 +263,7 @@ impl SceneView {
     /// behind the first solid surface (so markers lying on the object top show).
     pub fn first_hit(&self, ray: &Ray) -> Hit {
         let mut hit = self.first_solid_hit(ray);
-        let mut disc = |d: &DiscMarker, s: Surface, hit: &mut Hit| {
+        let disc = |d: &DiscMarker, s: Surface, hit: &mut Hit| {
             if let Some(t) = ray.plane_z(d.centre[2]) {
                 if t <= hit.t + 1e-4 {
                     let p = ray.at(t);
