@@ -4,6 +4,7 @@ mod monitor;
 mod run;
 mod set;
 mod supervisor;
+mod train;
 
 use std::process::ExitCode;
 
@@ -15,6 +16,8 @@ usage: poke <command> [options]
 commands:
   run        start the process set and move the pusher along a commanded path
              poke run [--lockstep|--realtime] [--robot hoap3|pa10] [--duration S] [--domain NAME]
+  train      train the three networks on a poke data set and report (paper Sec. IV)
+             poke train --data-set pokes.csv --object square --out DIR
 
 Run `poke <command> --help` for a command's options.
 ";
@@ -29,6 +32,7 @@ fn main() -> ExitCode {
     let command = argv.remove(0);
     let result = match command.as_str() {
         "run" => run::main(argv),
+        "train" => train::main(argv),
         other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
     };
     match result {

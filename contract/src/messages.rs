@@ -503,3 +503,118 @@ pub struct StepPermit {
     /// `u64::MAX` runs freely.
     pub until_tick: u64,
 }
+
+/// A poke: approach above `start`, descend to `push_height`, push along
+/// `direction` for `push_length` at `speed`, retract, report. All geometry is
+/// in `world`; the client (the learner) computes it from the object pose it
+/// perceives and the poke's point and angle of contact.
+///
+/// Request of service [`POKE`](crate::services::POKE), answered by [`PokeReply`];
+/// progress on topic [`POKE_STATUS`](crate::services::POKE_STATUS).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct PokeRequest {
+    /// Client-chosen id, echoed in the reply and the status.
+    pub poke_id: u64,
+    /// Tool (pusher) index of the robot description.
+    pub tool: u32,
+    /// Padding; write 0.
+    pub reserved: u32,
+    /// Pusher tip position (x, y) where the push starts, m. It should lie
+    /// outside the object, a little before the contact point.
+    pub start: [f64; 2],
+    /// Unit push direction (x, y).
+    pub direction: [f64; 2],
+    /// Push length from `start`, m (0 < length ≤ 0.15).
+    pub push_length: f64,
+    /// Pusher speed during the push, m/s (0 < speed ≤ the robot's limit).
+    pub speed: f64,
+    /// Tip height during the push, m above the table.
+    pub push_height: f64,
+    /// Tip height for the approach and the retraction, m above the table.
+    pub approach_height: f64,
+}
+
+code_enum! {
+    /// Phase of a poke, as reported in [`PokeStatus`].
+    PokePhase {
+        /// Not started yet (queued).
+        Accepted = 0,
+        /// Moving above the start point.
+        Approach = 1,
+        /// Descending beside the object to the push height.
+        Descend = 2,
+        /// Pushing at constant speed along the direction: contact happens in this phase.
+        Push = 3,
+        /// Lifting the pusher after the push.
+        Retract = 4,
+        /// Finished; `push_start_ns`..`push_end_ns` bound the push.
+        Done = 5,
+        /// Aborted; `reason` says why.
+        Aborted = 6,
+    }
+}
+
+code_enum! {
+    /// Why a poke was rejected or aborted.
+    PokeRejection {
+        /// Not a rejection.
+        None = 0,
+        /// A field is NaN or infinite.
+        NotFinite = 1,
+        /// `direction` is not a unit vector; `value` holds its norm.
+        Direction = 2,
+        /// `push_length` outside (0, 0.15] m; `value` holds it.
+        PushLength = 3,
+        /// `speed` outside (0, max tip speed]; `value`, `limit`.
+        Speed = 4,
+        /// Start or end outside the tool's reachable box, or heights outside it.
+        Unreachable = 5,
+        /// `tool` is not a tool of the robot.
+        Tool = 6,
+        /// Another poke or goal is running.
+        Busy = 7,
+        /// The controller faulted during the poke.
+        Fault = 8,
+        /// A new goal preempted the poke.
+        Preempted = 9,
+        /// `approach_height` is not above `push_height`.
+        Heights = 10,
+    }
+}
+
+/// The controller's answer to a [`PokeRequest`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct PokeReply {
+    /// The poke's id.
+    pub poke_id: u64,
+    /// 1 if accepted.
+    pub accepted: u32,
+    /// [`PokeRejection`] code.
+    pub reason: u32,
+    /// The offending value.
+    pub value: f64,
+    /// The allowed limit.
+    pub limit: f64,
+}
+
+/// Progress of the current poke; published on every phase change.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct PokeStatus {
+    /// Robot time of the phase change.
+    pub stamp: Stamp,
+    /// The poke.
+    pub poke_id: u64,
+    /// [`PokePhase`] code.
+    pub phase: u32,
+    /// [`PokeRejection`] code when aborted.
+    pub reason: u32,
+    /// Robot time when the push phase began (0 before).
+    pub push_start_ns: u64,
+    /// Robot time when the push phase ended (0 before).
+    pub push_end_ns: u64,
+    /// Nominal pusher tip position at this change, `world`, m.
+    pub pusher: [f64; 3],
+}

@@ -31,6 +31,10 @@ pub const JOINT_COMMAND: &str = "poke/ctl/joint_command";
 pub const JOINT_COMMAND_READY: &str = "poke/ctl/joint_command_ready";
 /// Request-response `PusherGoal` → `GoalReply`, clients → rt_control.
 pub const PUSHER_GOAL: &str = "poke/ctl/pusher_goal";
+/// Request-response `PokeRequest` → `PokeReply`, learner → rt_control.
+pub const POKE: &str = "poke/ctl/poke";
+/// `PokeStatus`, rt_control → learner, on every phase change.
+pub const POKE_STATUS: &str = "poke/ctl/poke_status";
 /// `ControllerStatus`, rt_control → all, 100 Hz.
 pub const CONTROLLER_STATUS: &str = "poke/ctl/status";
 /// Event: rt_control published a `ControllerStatus`.
@@ -61,6 +65,8 @@ pub const ALL_SERVICES: &[&str] = &[
     JOINT_COMMAND,
     JOINT_COMMAND_READY,
     PUSHER_GOAL,
+    POKE,
+    POKE_STATUS,
     CONTROLLER_STATUS,
     CONTROLLER_STATUS_READY,
     GROUND_TRUTH,
@@ -170,6 +176,14 @@ pub fn joint_command_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> 
 /// [`PUSHER_GOAL`].
 pub fn pusher_goal(node: &Node<Ipc>) -> Result<RequestResponse<PusherGoal, GoalReply>, ServiceOpenError> {
     req_resp(node, PUSHER_GOAL)
+}
+/// [`POKE`].
+pub fn poke(node: &Node<Ipc>) -> Result<RequestResponse<PokeRequest, PokeReply>, ServiceOpenError> {
+    req_resp(node, POKE)
+}
+/// [`POKE_STATUS`]: buffer 64, history 1.
+pub fn poke_status(node: &Node<Ipc>) -> Result<Topic<PokeStatus>, ServiceOpenError> {
+    topic(node, POKE_STATUS, 64, 1, 1)
 }
 /// [`CONTROLLER_STATUS`]: buffer 64, history 1.
 pub fn controller_status(node: &Node<Ipc>) -> Result<Topic<ControllerStatus>, ServiceOpenError> {

@@ -516,6 +516,20 @@ impl ObjectDescription {
         }).sum()
     }
 
+    /// Polar second moment of area about the centroid, ∫(x² + y²) dA, m⁴.
+    /// The yaw inertia of the (uniform) object is `mass · polar_moment / area`.
+    pub fn polar_moment(&self) -> f64 {
+        let n = self.vertices.len();
+        let mut j = 0.0;
+        for i in 0..n {
+            let [x0, y0] = self.vertices[i];
+            let [x1, y1] = self.vertices[(i + 1) % n];
+            let c = x0 * y1 - x1 * y0;
+            j += c * (x0 * x0 + x0 * x1 + x1 * x1 + y0 * y0 + y0 * y1 + y1 * y1);
+        }
+        j / 12.0
+    }
+
     /// Largest distance from the centroid to a vertex, m.
     pub fn circumradius(&self) -> f64 {
         self.vertices.iter().map(|p| norm(*p)).fold(0.0, f64::max)
@@ -583,7 +597,7 @@ impl ObjectDescription {
             let t = cross(a, e) / den;
             let s = cross(a, d) / den;
             let miss = if s < 0.0 { -s } else if s >= 1.0 { s - 1.0 } else { 0.0 };
-            if best.map_or(true, |(_, _, m)| miss < m) {
+            if best.is_none_or(|(_, _, m)| miss < m) {
                 best = Some((i, t, miss));
             }
         }
@@ -774,6 +788,8 @@ colour = [40, 70, 220]
         assert!((d.markers()[0].position[0] - 0.02).abs() < 1e-12);
         assert!((d.markers()[0].position[1]).abs() < 1e-12);
         assert!((d.perimeter() - 0.36).abs() < 1e-12);
+        // Square of side a: J = a^4 / 6.
+        assert!((d.polar_moment() - 0.09f64.powi(4) / 6.0).abs() < 1e-15);
     }
 
     #[test]
@@ -786,6 +802,9 @@ colour = [40, 70, 220]
         assert!((d.file_centroid()[0] - 0.04).abs() < 1e-12);
         assert!((d.file_centroid()[1] - 0.03).abs() < 1e-12);
         assert!((d.area() - 0.5 * 0.12 * 0.09).abs() < 1e-12);
+        // Right triangle with legs b, h about its centroid: J = b h (b² + h²) / 36.
+        let (b, h) = (0.12f64, 0.09f64);
+        assert!((d.polar_moment() - b * h * (b * b + h * h) / 36.0).abs() < 1e-15);
     }
 
     #[test]

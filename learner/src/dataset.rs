@@ -39,6 +39,7 @@ pub struct PokeDataset {
     path: PathBuf,
     file: File,
     len: usize,
+    size: u64,
     repair: Option<TruncationRepair>,
 }
 
@@ -235,10 +236,14 @@ fn split_lines(content: &[u8]) -> (Vec<&[u8]>, Option<&[u8]>) {
     (lines, tail)
 }
 
+/// Parsed file content: the records, a truncated tail `(line, text)`, and
+/// whether a complete header line was present.
+type Parsed = (Vec<PokeRecord>, Option<(usize, String)>, bool);
+
 fn parse_content(
     path: &Path,
     content: &[u8],
-) -> Result<(Vec<PokeRecord>, Option<(usize, String)>, bool), DatasetError> {
+) -> Result<Parsed, DatasetError> {
     let (lines, tail) = split_lines(content);
     if lines.is_empty() {
         // No complete line: the file is empty, or holds a header cut by a crash.
@@ -299,17 +304,28 @@ impl PokeDataset {
             file.sync_all().map_err(io_err(path, "fsync"))?;
             sync_parent_dir(path);
         }
-        Ok(PokeDataset { path: path.to_path_buf(), file, len: records.len(), repair })
+        let size = file.metadata().map_err(io_err(path, "stat"))?.len();
+        Ok(PokeDataset { path: path.to_path_buf(), file, len: records.len(), size, repair })
     }
 
     /// Appends one record as one row; returns after the row is written and
-    /// fsynced. An invalid record is refused and nothing is written.
+    /// fsynced. An invalid record is refused and nothing is written. If the
+    /// write fails (disk full), the file is cut back to its previous length
+    /// (best effort) so a later append does not continue a partial row.
     pub fn append(&mut self, record: &PokeRecord) -> Result<(), DatasetError> {
         record.validate().map_err(DatasetError::Record)?;
         let row = format_row(record);
-        self.file.write_all(row.as_bytes()).map_err(io_err(&self.path, "write"))?;
-        self.file.flush().map_err(io_err(&self.path, "write"))?;
-        self.file.sync_data().map_err(io_err(&self.path, "fsync"))?;
+        let written = self
+            .file
+            .write_all(row.as_bytes())
+            .and_then(|_| self.file.flush())
+            .map_err(io_err(&self.path, "write"))
+            .and_then(|_| self.file.sync_data().map_err(io_err(&self.path, "fsync")));
+        if let Err(e) = written {
+            let _ = self.file.set_len(self.size);
+            return Err(e);
+        }
+        self.size += row.len() as u64;
         self.len += 1;
         Ok(())
     }
@@ -380,7 +396,7 @@ pub fn split_indices(n: usize, validation_fraction: f64, seed: u64) -> Split {
     let frac = if validation_fraction.is_finite() { validation_fraction.clamp(0.0, 1.0) } else { 0.0 };
     let n_val = ((n as f64) * frac).round() as usize;
     let mut idx: Vec<usize> = (0..n).collect();
-    let mut rng = SplitMix64::derived(seed, &[0x5011_7]);
+    let mut rng = SplitMix64::derived(seed, &[0x0005_0117]);
     for i in (1..n).rev() {
         let j = rng.below(i + 1);
         idx.swap(i, j);

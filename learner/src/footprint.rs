@@ -147,7 +147,8 @@ impl Footprint {
         Ok(f)
     }
 
-    /// An axis-aligned rectangle `size_x` by `size_y` centred on the origin.
+    /// An axis-aligned rectangle `size_x` by `size_y` centred on the origin
+    /// (not validated: non-positive sizes fail [`Footprint::validate`]).
     pub fn rectangle(size_x: f64, size_y: f64) -> Self {
         let (a, b) = (size_x / 2.0, size_y / 2.0);
         Footprint { vertices: vec![[-a, -b], [a, -b], [a, b], [-a, b]] }
@@ -170,7 +171,7 @@ impl Footprint {
         for i in 0..n {
             let (a, b) = (v[i], v[(i + 1) % n]);
             let c = orient * cross(a, b);
-            if !(c > 1e-12 * scale * scale) {
+            if c.is_nan() || c <= 1e-12 * scale * scale {
                 return Err(FootprintError::NotStarShaped { edge: i, from: a, to: b });
             }
             total += (c).atan2(a[0] * b[0] + a[1] * b[1]);

@@ -46,19 +46,22 @@ pub mod rng;
 pub mod samples;
 pub mod search;
 
-pub use baseline::{BaselineError, QuasiStaticModel};
-pub use dataset::{split_indices, DatasetError, LoadedDataset, PokeDataset, Split, TruncationRepair};
+pub use baseline::{BaselineError, ContactMode, QuasiStaticModel};
+pub use dataset::{
+    format_row, parse_row, split_indices, DatasetError, LoadedDataset, PokeDataset, Split, TruncationRepair,
+    COLUMNS,
+};
 pub use encoding::{EncodedInput, Encoding};
 pub use evaluation::{evaluate, ResponseErrors};
 pub use footprint::{boundary_point, BoundaryPoint, Footprint, FootprintError};
 pub use lm::{fit_with_restarts, train_lm, LmConfig, LmReport};
-pub use mlp::{Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
+pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
 pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};
-pub use planner::{CostMode, PlanError, Planner, PlannerConfig, PlannerConfigError, PokePlan};
+pub use planner::{CostMode, PlanError, Planner, PlannerConfig, PlannerConfigError, PokePlan, MAX_STARTS};
 pub use record::{quality, PokeRecord, RecordError, Source};
 pub use response::ResponseModel;
 pub use rng::SplitMix64;
 pub use samples::Samples;
 pub use search::{
-    search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult,
+    search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult, MIN_POKES,
 };

@@ -45,7 +45,7 @@ impl Default for LmConfig {
             mu_increase: 10.0,
             mu_decrease: 0.1,
             mu_max: 1e10,
-            restarts: 2,
+            restarts: 3,
         }
     }
 }

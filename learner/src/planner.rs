@@ -444,7 +444,7 @@ impl Planner {
         let w = cfg.weights;
         let wd = [w[0] * des[0], w[1] * des[1], w[2] * des[2]];
         let nd = (wd[0] * wd[0] + wd[1] * wd[1] + wd[2] * wd[2]).sqrt();
-        if !(nd > 1e-300) {
+        if nd.is_nan() || nd <= 1e-300 {
             return Err(PlanError::ZeroDesired { desired: desired_world });
         }
         let u = [wd[0] / nd, wd[1] / nd, wd[2] / nd];
@@ -532,5 +532,200 @@ impl Planner {
         let plan = self.plan_with_reach(model, pose, [dx, dy, 0.0], reachable)?;
         let len = self.push_length(dx.hypot(dy), &plan);
         Ok((plan, len))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baseline::QuasiStaticModel;
+    use crate::encoding::Encoding;
+    use crate::model::tests::random_model;
+    use std::time::Instant;
+
+    fn setup() -> (Footprint, QuasiStaticModel) {
+        let fp = Footprint::rectangle(0.09, 0.09);
+        let m = QuasiStaticModel::new(&fp, 0.3).unwrap();
+        (fp, m)
+    }
+
+    fn angle_of(v: [f64; 2]) -> f64 {
+        v[1].atan2(v[0])
+    }
+
+    /// Under the ellipsoidal limit surface the centre moves parallel to the
+    /// contact force, so a single poke can only move the square's centre within
+    /// `atan(mu)` of a face normal (object frame: 0, 90, 180, 270 degrees).
+    /// The best reachable error for a desired direction is therefore
+    /// `max(0, distance to the nearest normal - atan(mu))`.
+    fn best_possible_error_deg(dir_obj: f64, mu: f64) -> f64 {
+        let d = (0..4)
+            .map(|k| crate::angles::angle_distance(dir_obj, k as f64 * PI / 2.0))
+            .fold(f64::INFINITY, f64::min);
+        (d - mu.atan()).max(0.0).to_degrees()
+    }
+
+    #[test]
+    fn chosen_poke_moves_the_baseline_in_the_desired_direction() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let pose = [0.3, -0.1, 0.7];
+        let mut worst: f64 = 0.0;
+        for k in 0..4 {
+            for off_deg in [-14.0f64, -7.0, 0.0, 5.0, 12.0] {
+                let dir_obj = k as f64 * PI / 2.0 + off_deg.to_radians();
+                let dir = dir_obj + pose[2];
+                let plan = planner.plan(&m, pose, [dir.cos(), dir.sin(), 0.0]).unwrap();
+                // Independent check: ask the baseline itself about the chosen poke,
+                // rotate its response into the world frame.
+                let r = m.response(plan.phi, plan.alpha);
+                let vw = rot(pose[2], [r[0], r[1]]);
+                let err = crate::angles::angle_distance(angle_of(vw), dir).to_degrees();
+                worst = worst.max(err);
+                assert!(err < 2.0, "desired {:.1} deg: got {:.2} deg off ({plan:?})", dir.to_degrees(), err);
+                assert!(vw[0].hypot(vw[1]) > 0.2, "the poke actually moves the object: {vw:?}");
+                assert!((plan.direction_error.to_degrees() - err).abs() < 1e-6);
+                // The contact point lies on the object's boundary, in world.
+                let local = rot(-pose[2], [plan.contact_world[0] - pose[0], plan.contact_world[1] - pose[1]]);
+                assert!((local[0].abs().max(local[1].abs()) - 0.045).abs() < 1e-9, "{local:?}");
+            }
+        }
+        println!("worst direction error over 20 reachable directions: {worst:.3} deg");
+    }
+
+    #[test]
+    fn unreachable_directions_get_the_closest_possible_poke() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let pose = [0.0, 0.0, -0.4];
+        for k in 0..24 {
+            let dir_obj = k as f64 * 15f64.to_radians() + 0.02;
+            let dir = dir_obj + pose[2];
+            let plan = planner.plan(&m, pose, [dir.cos(), dir.sin(), 0.0]).unwrap();
+            let bound = best_possible_error_deg(dir_obj, 0.3);
+            let err = plan.direction_error.to_degrees();
+            assert!(err >= bound - 0.01, "beats physics? {err} < {bound}");
+            assert!(err < bound + 1.0, "dir {:.0} deg: {err:.2} deg, best possible {bound:.2}", dir_obj.to_degrees());
+        }
+    }
+
+    #[test]
+    fn nonzero_rotation_weight_reaches_an_achievable_twist() {
+        let (fp, m) = setup();
+        let c = m.friction_radius();
+        let cfg = PlannerConfig { weights: [1.0, 1.0, c], ..PlannerConfig::default() };
+        let planner = Planner::new(&fp, cfg).unwrap();
+        let pose = [0.0, 0.0, -1.2];
+        for &(phi0, alpha0) in &[(2.9, 0.0), (0.4, -0.3), (4.0, 0.5), (5.5, 0.2)] {
+            let target = m.response(phi0, alpha0);
+            let tw = rot(pose[2], [target[0], target[1]]);
+            let plan = planner.plan(&m, pose, [tw[0], tw[1], target[2]]).unwrap();
+            assert!(plan.cost < 1e-4, "target ({phi0}, {alpha0}) {target:?}: {plan:?}");
+            assert!(plan.direction_error.to_degrees() < 1.0, "{plan:?}");
+            // Compare in the dimensionless space (vx, vy, c * omega).
+            let r = m.response(plan.phi, plan.alpha);
+            let (a, b) = ([target[0], target[1], c * target[2]], [r[0], r[1], c * r[2]]);
+            let cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+                / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt());
+            assert!(cos.acos().to_degrees() < 1.0);
+        }
+        // Pure rotation is asked for: the plan must at least turn the right way.
+        let plan = planner.plan(&m, pose, [0.0, 0.0, 1.0]).unwrap();
+        assert!(m.response(plan.phi, plan.alpha)[2] > 0.0, "{plan:?}");
+    }
+
+    #[test]
+    fn reachability_hook_is_respected() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let pose = [0.2, 0.0, 0.3];
+        // Only contact points on the robot's side (world x below the object's centre).
+        let reach = |c: [f64; 2], _d: [f64; 2]| c[0] < pose[0] - 0.01;
+        // Reachable faces: normals at 17, 107 and -73 degrees (world), each
+        // moving the object within atan(0.3) = 16.7 degrees of its normal.
+        for dir_deg in [10.0f64, 25.0, 100.0, -70.0] {
+            let dir = dir_deg.to_radians();
+            let plan = planner.plan_with_reach(&m, pose, [dir.cos(), dir.sin(), 0.0], reach).unwrap();
+            assert!(plan.reachable && reach(plan.contact_world, plan.push_dir_world), "{plan:?}");
+            assert!(plan.direction_error.to_degrees() < 2.0, "{dir_deg}: {plan:?}");
+        }
+        // Nothing reachable: the plan says so.
+        let plan = planner.plan_with_reach(&m, pose, [1.0, 0.0, 0.0], |_, _| false).unwrap();
+        assert!(!plan.reachable);
+    }
+
+    #[test]
+    fn push_length_shrinks_near_the_waypoint() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let pose = [0.0, 0.0, 0.0];
+        let (plan, far) = planner.plan_towards(&m, pose, [0.2, 0.0], |_, _| true).unwrap();
+        assert_eq!(far, 0.03, "clamped to push_max far away");
+        let speed = plan.predicted[0].hypot(plan.predicted[1]);
+        let near = planner.push_length(0.02, &plan);
+        assert!((near - 0.5 * 0.02 / speed).abs() < 1e-12, "{near}");
+        assert_eq!(planner.push_length(0.0001, &plan), 0.003);
+        assert!(planner.plan_towards(&m, pose, [0.0, 0.0], |_, _| true).is_err());
+    }
+
+    #[test]
+    fn pusher_path_starts_outside_and_touches_the_contact() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let plan = planner.plan(&m, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).unwrap();
+        let [start, touch, end] = plan.pusher_path(0.005, 0.02, 0.01);
+        // Pushing +x: contact on the -x face, the pusher centre 5 mm outside it.
+        assert!((plan.contact_world[0] + 0.045).abs() < 1e-9, "{plan:?}");
+        assert!((touch[0] + 0.050).abs() < 1e-6);
+        assert!(start[0] < touch[0] && end[0] > touch[0]);
+        let d = ((end[0] - touch[0]).powi(2) + (end[1] - touch[1]).powi(2)).sqrt();
+        assert!((d - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_inputs_and_configs_are_refused() {
+        let (fp, m) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let e = planner.plan(&m, [0.0, f64::NAN, 0.0], [1.0, 0.0, 0.0]).unwrap_err();
+        assert_eq!(e.to_string(), "pose[1] = NaN: must be finite");
+        assert!(matches!(planner.plan(&m, [0.0; 3], [0.0, 0.0, 1.0]), Err(PlanError::ZeroDesired { .. })));
+        let e = PlannerConfig::from_toml_str("weights = [1.0, -1.0, 0.0]").unwrap_err();
+        assert!(e.message.contains("planner.weights[1] = -1"), "{}", e.message);
+        let e = PlannerConfig::from_toml_str("starts = 40").unwrap_err();
+        assert!(e.message.contains("planner.starts = 40"), "{}", e.message);
+        let c = PlannerConfig::from_toml_str("cost = \"scaled\"\nalpha_limit = 1.5").unwrap();
+        assert_eq!((c.cost, c.alpha_limit), (CostMode::Scaled, 1.5));
+        // The scaled cost with a limited alpha range also finds the direction.
+        let p = Planner::new(&fp, c).unwrap();
+        let plan = p.plan(&m, [0.0; 3], [0.2, 1.0, 0.0]).unwrap();
+        assert!(plan.direction_error.to_degrees() < 2.0 && plan.alpha.abs() <= 1.5, "{plan:?}");
+    }
+
+    #[test]
+    fn planning_time_benchmark() {
+        let (fp, base) = setup();
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let learned = random_model(Encoding::Periodic, 0, 3);
+        let n = 200;
+        for (name, model) in [("baseline", &base as &dyn ResponseModel), ("learned_11_3_12_6_9_4", &learned)] {
+            let mut evals = 0;
+            let t0 = Instant::now();
+            for k in 0..n {
+                let dir = k as f64 * 0.37;
+                let plan = planner.plan(model, [0.1, 0.2, 0.3], [dir.cos(), dir.sin(), 0.0]).unwrap();
+                evals += plan.evaluations;
+            }
+            let per = t0.elapsed().as_secs_f64() / n as f64;
+            println!(
+                "plan with {name}: {:.3} ms per poke, {} cost evaluations per poke",
+                per * 1e3,
+                evals / n
+            );
+            println!(
+                "{{\"bench\":\"plan_time\",\"model\":\"{name}\",\"ms_per_plan\":{:.4},\"evaluations\":{}}}",
+                per * 1e3,
+                evals / n
+            );
+        }
     }
 }

@@ -433,27 +433,121 @@ mod tests {
     }
 
     #[test]
-    #[ignore]
-    fn explore_tmp() {
-        let variants: Vec<(&str, Box<dyn Fn(&mut SearchConfig)>)> = vec![
-            ("restarts3", Box::new(|c: &mut SearchConfig| c.lm.restarts = 3)),
-            ("iter200p20", Box::new(|c: &mut SearchConfig| { c.lm.max_iterations = 200; c.lm.patience = 20; })),
-            ("val0.2", Box::new(|c: &mut SearchConfig| c.validation_fraction = 0.2)),
-        ];
-        for (name, f) in variants {
-            let (res, err) = run(Encoding::Periodic, f);
-            println!("{name}: search {:.2} s {}", res.search_seconds, err.to_json());
-            print!("{}", res.format_table());
-        }
-    }
-
-    #[test]
     fn learns_the_baseline_from_400_pokes() {
         for enc in [Encoding::Raw, Encoding::Periodic] {
             let (res, err) = run(enc, |_| {});
             println!("encoding {enc}: search {:.2} s, ensemble {:.2} s", res.search_seconds, res.ensemble_seconds);
             print!("{}", res.format_table());
             println!("{{\"bench\":\"learn_baseline_400\",\"encoding\":\"{enc}\",\"search_s\":{:.3},\"errors\":{}}}", res.search_seconds, err.to_json());
+            assert_eq!(res.model.meta.n_pokes, 400);
+            assert_eq!(res.table.len(), 3 * 15 * 8);
+            assert!(err.direction_median_deg <= 5.0, "{enc}: direction median {:.2} deg", err.direction_median_deg);
+            assert!(err.speed_rel_median <= 0.10, "{enc}: speed error median {:.3}", err.speed_rel_median);
+            assert!(err.omega_rmse < 0.8 * err.omega_rms, "{enc}: omega rmse {:.3} vs rms {:.3}", err.omega_rmse, err.omega_rms);
+            assert!(res.search_seconds <= 60.0, "{enc}: search took {:.1} s", res.search_seconds);
+            // Pokes pointing away were learned to leave the object (nearly) still.
+            assert!(err.still_speed_mean < 0.05, "{enc}: still pokes predicted at {:.3}", err.still_speed_mean);
         }
+    }
+
+    fn small(cfg: &mut SearchConfig) {
+        cfg.hidden1 = [1, 4];
+        cfg.hidden2 = [1, 2];
+        cfg.ensemble_members = 2;
+    }
+
+    #[test]
+    fn search_is_deterministic_and_independent_of_the_thread_count() {
+        let truth = QuasiStaticModel::new(&Footprint::rectangle(0.08, 0.05), 0.4).unwrap();
+        let pokes = baseline_pokes(&truth, "box", 120, 3);
+        let mut cfg = SearchConfig::default();
+        small(&mut cfg);
+        let a = search("box", &pokes, &cfg).unwrap();
+        let b = search("box", &pokes, &cfg).unwrap();
+        cfg.threads = 1;
+        let c = search("box", &pokes, &cfg).unwrap();
+        assert_eq!(a.model, b.model);
+        assert_eq!(a.model, c.model);
+        assert_eq!(a.model.ensemble.len(), 2);
+        cfg.seed = 2;
+        assert_ne!(search("box", &pokes, &cfg).unwrap().model, a.model);
+    }
+
+    #[test]
+    fn selection_takes_the_simplest_net_within_the_tolerance() {
+        let truth = QuasiStaticModel::new(&Footprint::rectangle(0.08, 0.05), 0.4).unwrap();
+        let pokes = baseline_pokes(&truth, "box", 120, 4);
+        let mut cfg = SearchConfig { ensemble_members: 0, ..SearchConfig::default() };
+        small(&mut cfg);
+        cfg.ensemble_members = 0;
+        cfg.tolerance = 0.0;
+        let strict = search("box", &pokes, &cfg).unwrap();
+        for sel in &strict.selected {
+            let best = strict
+                .table
+                .iter()
+                .filter(|r| r.output == sel.output)
+                .map(|r| r.report.validation_rmse)
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(sel.report.validation_rmse, best);
+        }
+        cfg.tolerance = 1e9;
+        let loose = search("box", &pokes, &cfg).unwrap();
+        for sel in &loose.selected {
+            assert_eq!((sel.hidden1, sel.hidden2), (1, 1));
+        }
+        // Selected nets are the ones stored in the model.
+        assert_eq!(loose.model.nets[2].hidden1(), 1);
+        assert!(loose.model.ensemble.is_empty());
+        let t = strict.format_table();
+        assert!(t.contains("omega") && t.contains("validation RMSE"), "{t}");
+        assert!(strict.format_grid(NetOutput::Vx).lines().count() == 6);
+    }
+
+    #[test]
+    fn ensemble_uncertainty_is_higher_where_there_are_no_pokes() {
+        let truth = QuasiStaticModel::new(&Footprint::rectangle(0.09, 0.09), 0.3).unwrap();
+        // Pokes only on the half phi in [0, pi), pushing inwards.
+        let pokes: Vec<PokeRecord> = baseline_pokes(&truth, "sq", 600, 8)
+            .into_iter()
+            .filter(|p| p.phi < core::f64::consts::PI && p.alpha.abs() < 1.2)
+            .take(150)
+            .collect();
+        let cfg = SearchConfig { hidden1: [6, 6], hidden2: [3, 3], ensemble_members: 6, ..SearchConfig::default() };
+        let model = search("sq", &pokes, &cfg).unwrap().model;
+        assert_eq!(model.ensemble.len(), 6);
+        let mean_u = |lo: f64| {
+            let mut s = 0.0;
+            for i in 0..60 {
+                for a in [-0.8, -0.3, 0.0, 0.3, 0.8] {
+                    s += model.uncertainty(lo + 0.15 + 2.84 * i as f64 / 60.0, a);
+                }
+            }
+            s / 300.0
+        };
+        let (seen, unseen) = (mean_u(0.0), mean_u(core::f64::consts::PI));
+        println!("uncertainty: seen half {seen:.4}, unseen half {unseen:.4}");
+        // Measured: seen 0.35, unseen 0.70 (seed 1). The members disagree a lot
+        // even on seen data (bootstrap of 105 training pokes, 55 weights).
+        assert!(unseen > 1.5 * seen, "seen {seen}, unseen {unseen}");
+    }
+
+    #[test]
+    fn too_few_pokes_and_bad_configs_are_refused() {
+        let truth = QuasiStaticModel::new(&Footprint::rectangle(0.08, 0.05), 0.4).unwrap();
+        let mut pokes = baseline_pokes(&truth, "box", 30, 5);
+        for p in pokes.iter_mut().skip(5) {
+            p.flags = crate::record::quality::MARKER_LOST;
+        }
+        let e = search("box", &pokes, &SearchConfig::default()).unwrap_err();
+        assert_eq!(e, SearchError::TooFewPokes { object: "box".into(), found: 5, needed: MIN_POKES });
+        let e = SearchConfig::from_toml_str("hidden1 = [3, 40]").unwrap_err();
+        assert!(e.message.contains("search.hidden1 = [3, 40]"), "{}", e.message);
+        let e = SearchConfig::from_toml_str("[lm]\nmu_decrease = 2.0").unwrap_err();
+        assert!(e.message.contains("lm.mu_decrease = 2"), "{}", e.message);
+        let e = SearchConfig::from_toml_str("encoding = \"polar\"").unwrap_err();
+        assert!(e.message.contains("polar"), "{}", e.message);
+        let c = SearchConfig::from_toml_str("encoding = \"raw\"\ntolerance = 0.1\n[lm]\nrestarts = 2").unwrap();
+        assert_eq!((c.encoding, c.tolerance, c.lm.restarts, c.hidden1), (Encoding::Raw, 0.1, 2, [1, 15]));
     }
 }

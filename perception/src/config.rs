@@ -62,8 +62,11 @@ pub struct TrackerConfig {
     /// Accepted range of measured / expected area (expected area needs a
     /// calibration and the marker geometry).
     pub area_ratio: [f64; 2],
-    /// A blob with an occluder pixel within this many pixels is `Occluded`.
+    /// A blob with a pixel of an occluder blob within this many pixels is `Occluded`.
     pub occluder_margin_px: u32,
+    /// Occluder blobs smaller than this are ignored, pixels (colour fringes
+    /// between complementary colours can look grey).
+    pub occluder_min_area_px: u32,
     /// Apply the occluder check to the object markers.
     pub occluder_check_object: bool,
     /// Apply the occluder check to the pusher marker (off by default: the stick
@@ -302,6 +305,7 @@ impl PerceptionConfig {
         check("tracker.area_ratio[0]", t.area_ratio[0], t.area_ratio[0] > 0.0 && t.area_ratio[0] < 1.0, "in (0, 1)")?;
         check("tracker.area_ratio[1]", t.area_ratio[1], t.area_ratio[1] > 1.0 && t.area_ratio[1] < 10.0, "in (1, 10)")?;
         check("tracker.occluder_margin_px", t.occluder_margin_px as f64, t.occluder_margin_px <= 16, "in 0..=16 px")?;
+        check("tracker.occluder_min_area_px", t.occluder_min_area_px as f64, t.occluder_min_area_px >= 1, ">= 1 px")?;
         let p = &self.pose;
         check("pose.centroid_sigma_px", p.centroid_sigma_px, p.centroid_sigma_px > 0.0 && p.centroid_sigma_px < 100.0, "in (0, 100) px")?;
         check("pose.max_distance_error", p.max_distance_error, p.max_distance_error > 0.0 && p.max_distance_error < 1.0, "in (0, 1) m")?;

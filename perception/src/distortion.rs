@@ -83,7 +83,7 @@ impl LensDistortion {
             let j21 = dr * x * y + 2.0 * self.p1 * x + 2.0 * self.p2 * y;
             let j22 = radial + dr * y * y + 6.0 * self.p1 * y + 2.0 * self.p2 * x;
             let det = j11 * j22 - j12 * j21;
-            if !(det.abs() > 1e-9) {
+            if det.abs() <= 1e-9 || det.is_nan() {
                 return None;
             }
             x -= (j22 * ex - j12 * ey) / det;

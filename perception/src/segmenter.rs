@@ -359,9 +359,11 @@ impl Segmenter {
         self.overflow
     }
 
-    /// True if a pixel of class `label` lies within `margin` pixels
-    /// (Chebyshev distance) of blob `blob` in the last frame.
-    pub fn blob_near_label(&self, blob: usize, label: u8, margin: u32) -> bool {
+    /// True if a pixel of a blob of class `label` with at least `min_area`
+    /// pixels lies within `margin` pixels (Chebyshev distance) of blob `blob`
+    /// in the last frame. (Small blobs of the class are ignored: e.g. the thin
+    /// greyish fringe where a blue marker blends into a yellow surface.)
+    pub fn blob_near_label(&self, blob: usize, label: u8, min_area: u32, margin: u32) -> bool {
         let m = margin as i64;
         for (i, run) in self.runs.iter().enumerate() {
             if self.run_blob[i] != blob as u32 {
@@ -371,8 +373,12 @@ impl Segmenter {
             let y1 = ((run.y as i64 + m) as usize).min(self.height - 1);
             for y in y0..=y1 {
                 let (s, e) = (self.row_start[y] as usize, self.row_start[y + 1] as usize);
-                for o in &self.runs[s..e] {
-                    if o.label == label && (o.x0 as i64) < run.x1 as i64 + m && (run.x0 as i64) < o.x1 as i64 + m {
+                for (k, o) in self.runs[s..e].iter().enumerate() {
+                    if o.label == label
+                        && (o.x0 as i64) < run.x1 as i64 + m
+                        && (run.x0 as i64) < o.x1 as i64 + m
+                        && self.blobs.get(self.run_blob[s + k] as usize).is_some_and(|b| b.area >= min_area)
+                    {
                         return true;
                     }
                 }

@@ -307,14 +307,18 @@ impl Tracker {
             } else {
                 (ratio - 1.0) / (cfg.area_ratio[1] - 1.0)
             };
-            confidence *= (1.0 - dev).clamp(0.0, 1.0);
+            confidence *= (1.0 - dev * dev).clamp(0.0, 1.0);
         }
         let ambiguous = second_area as f64 >= cfg.ambiguity_ratio * blob.area as f64;
         if second_area > 0 {
             confidence *= (1.0 - second_area as f64 / blob.area as f64).clamp(0.0, 1.0);
         }
-        let occluded = occluder_check
-            && self.label_occluder.is_some_and(|l| self.seg.blob_near_label(index, l, cfg.occluder_margin_px));
+        // Touching an occluder (arm, stick) or another marker (the pusher
+        // marker over an object marker, say) means part of the marker may be
+        // hidden: its centroid is then biased.
+        let near = |l: u8| self.seg.blob_near_label(index, l, cfg.occluder_min_area_px, cfg.occluder_margin_px);
+        let occluded = (occluder_check && self.label_occluder.is_some_and(near))
+            || [self.label_a, self.label_b, self.label_pusher].iter().any(|&l| l != label && near(l));
         if occluded {
             confidence *= 0.5;
         }

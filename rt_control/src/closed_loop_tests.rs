@@ -8,6 +8,23 @@ fn env_f(name: &str) -> Option<f64> {
     std::env::var(name).ok().and_then(|s| s.parse().ok())
 }
 
+/// Largest |qdot_i| / max_velocity_i the controller commands for a tip
+/// speed `v` in ±x, ±y, ±z at `q`, with the axis held (at a converged pose).
+fn speed_ratio(desc: &poke_description::RobotDescription, ctl: &mut crate::TaskController, q: &JointVector, v: f64) -> f64 {
+    let tip = ctl.chain().tip(q);
+    let mut worst: f64 = 0.0;
+    for dir in [Vector3::x(), Vector3::y(), Vector3::z()] {
+        let target = crate::TaskTarget { position: tip.position, velocity: dir * v, axis: tip.axis };
+        let out = ctl.update(q, &target, 1e-3);
+        // Unsaturated speed: undo the uniform scaling.
+        let scale = ctl.diagnostics().velocity_scale;
+        for (i, j) in desc.joints.iter().enumerate() {
+            worst = worst.max(out.qdot[i].abs() / scale / j.max_velocity);
+        }
+    }
+    worst
+}
+
 /// Prints a map of where each tool reaches pushing height with a vertical axis.
 #[test]
 #[ignore]
@@ -26,67 +43,144 @@ fn explore_reach_maps() {
         let d = dd.to_radians();
         let tool = &mut desc.tools[t];
         tool.tip.xyz = [u * d.sin() - h * d.cos(), env_f("TOOL_S").unwrap_or(0.0), u * d.cos() + h * d.sin()];
-        tool.tip.rpy = [0.0, std::f64::consts::FRAC_PI_2 + d, 0.0];
+        tool.tip.rpy = [0.0, std::f64::consts::FRAC_PI_2 + d, env_f("TOOL_YAW").unwrap_or(0.0).to_radians()];
         println!("tool {t}: xyz {:?} rpy_deg {:?}", tool.tip.xyz, tool.tip.rpy.map(f64::to_degrees));
     }
     let only = env_f("TOOL").map(|t| t as usize);
+    let quiet = std::env::var("QUIET").is_ok();
+    let compact = std::env::var("COMPACT").is_ok();
     for tool in 0..desc.tools.len() {
         if only.is_some_and(|t| t != tool) {
             continue;
         }
-        let (_chain, mut ctl) = controller(&desc, tool);
-        println!("tool {tool} ({}) at z = {z}: rows y, columns x; digits 100*sigma_pos, 10*sigma_axis", desc.tools[tool].name);
-        let (x0, x1, y0, y1, st): (f64, f64, f64, f64, f64) = if name == "pa10" { (-0.3, 0.3, -0.3, 0.3, 0.05) } else { (-0.24, 0.16, -0.34, 0.14, 0.02) };
-        let nx = ((x1 - x0) / st).round() as usize + 1;
-        let ny = ((y1 - y0) / st).round() as usize + 1;
-        let mut prev_row: Vec<Option<JointVector>> = vec![None; nx];
-        let mut rng = Lcg::new(1);
-        let mut good = 0;
-        let mut header = "       ".to_string();
-        for ix in 0..nx {
-            header.push_str(&format!("{:+03.0}", (x0 + ix as f64 * st) * 100.0));
-        }
-        println!("{header}");
-        for iy in 0..ny {
-            let y = y1 - iy as f64 * st;
-            let mut line = format!("{:+.2}  ", y);
-            let mut left: Option<JointVector> = None;
-            let mut row = vec![None; nx];
-            for ix in 0..nx {
-                let x = x0 + ix as f64 * st;
-                let target = Vector3::new(x, y, z);
-                let mut best: Option<(f64, f64, JointVector)> = None;
-                let mut seeds = vec![ready_q(&desc)];
-                seeds.extend(left);
-                seeds.extend(prev_row[ix]);
-                for _ in 0..4 {
-                    seeds.push(random_q(&desc, &mut rng));
+        let (xr, yr, st) = if name == "pa10" { ((-0.3, 0.3), (-0.3, 0.3), 0.05) } else { ((-0.25, 0.33), (-0.45, 0.25), 0.02) };
+        let map = reach_map(&desc, tool, z, xr, yr, st, 3);
+        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        let count: usize = good.iter().map(|r| r.iter().filter(|g| **g).count()).sum();
+        let (side, i, j) = largest_square(&good);
+        if !quiet {
+            println!("tool {tool} ({}) at z = {z}: rows y, columns x; digits 100*sigma_pos, 10*(joint speed / limit at 5 cm/s)", desc.tools[tool].name);
+            let mut header = "       ".to_string();
+            for ix in 0..map[0].len() {
+                if compact {
+                    header.push_str(if ix % 5 == 0 { "|" } else { " " });
+                } else {
+                    header.push_str(&format!("{:+03.0}", (xr.0 + ix as f64 * st) * 100.0));
                 }
-                for seed in seeds {
-                    let (q, ok) = solve_ik(&mut ctl, &seed, target, Vector3::z(), 1200);
-                    if ok {
-                        let d = ctl.diagnostics();
-                        let score = d.position_sigma_min.min(d.axis_sigma_min * 0.1);
-                        if best.map_or(true, |b| score > b.0.min(b.1 * 0.1)) {
-                            best = Some((d.position_sigma_min, d.axis_sigma_min, q));
-                        }
-                    }
-                }
-                line.push_str(&match best {
-                    None => " . ".to_string(),
-                    Some((sp, sa, _)) => {
-                        if sp >= 0.02 && sa >= 0.2 {
-                            good += 1;
-                        }
-                        format!("{:1}{:1} ", ((sp * 100.0) as i64).min(9), ((sa * 10.0) as i64).min(9))
-                    }
-                });
-                left = best.map(|b| b.2);
-                row[ix] = left;
             }
-            prev_row = row;
-            println!("{line}");
+            println!("{header}");
+            for (iy, row) in map.iter().enumerate() {
+                let y = yr.1 - iy as f64 * st;
+                let mut line = format!("{:+.2}  ", y);
+                for (ix, c) in row.iter().enumerate() {
+                    line.push_str(&match c {
+                        Some((_, ratio, _)) if compact => (if *ratio < 0.5 { "#" } else { "+" }).to_string(),
+                        None if compact => ".".to_string(),
+                        None => " . ".to_string(),
+                        Some((sp, ratio, _)) => {
+                            let r = if *ratio >= 1.0 { "+".to_string() } else { format!("{}", (ratio * 10.0) as i64) };
+                            format!("{:1}{r} ", ((sp * 100.0) as i64).min(9))
+                        }
+                    });
+                    if env_f("ROW_Y").is_some_and(|ry| (ry - y).abs() < 1e-6) {
+                        if let Some(b) = c {
+                            let qd: Vec<String> = (0..desc.n_joints()).map(|i| format!("{:6.1}", b.2[i].to_degrees())).collect();
+                            println!("  x={:+.2}: q_deg [{}] ratio {:.2}", xr.0 + ix as f64 * st, qd.join(","), b.1);
+                        }
+                    }
+                }
+                println!("{line}");
+            }
         }
-        println!("good cells (sigma_pos >= 2 cm, sigma_axis >= 0.2): {good} ({} cm^2)", good as f64 * st * st * 1e4);
+        let side_cm = if side > 0 { (side - 1) as f64 * st * 100.0 } else { 0.0 };
+        println!("tool {tool}: {count} good cells (speed ratio < 0.5), largest square {side_cm:.0} cm from x={:.2} y={:.2} (top-left)",
+            xr.0 + j as f64 * st, yr.1 - i as f64 * st);
     }
+}
+
+/// One cell of a reach map: (sigma_pos, speed ratio, q) of the best solution.
+type Cell = Option<(f64, f64, JointVector)>;
+
+/// IK on a grid at height z (rows from y1 down to y0, columns x0..x1).
+fn reach_map(desc: &poke_description::RobotDescription, tool: usize, z: f64, xr: (f64, f64), yr: (f64, f64), st: f64, n_random: usize) -> Vec<Vec<Cell>> {
+    let (_chain, mut ctl) = controller(desc, tool);
+    let nx = ((xr.1 - xr.0) / st).round() as usize + 1;
+    let ny = ((yr.1 - yr.0) / st).round() as usize + 1;
+    let mut rng = Lcg::new(1);
+    let mut rows: Vec<Vec<Cell>> = Vec::new();
+    for iy in 0..ny {
+        let y = yr.1 - iy as f64 * st;
+        let mut row: Vec<Cell> = Vec::new();
+        for ix in 0..nx {
+            let x = xr.0 + ix as f64 * st;
+            let target = Vector3::new(x, y, z);
+            let mut seeds = vec![ready_q(desc)];
+            if ix > 0 { seeds.extend(row[ix - 1].map(|c| c.2)); }
+            if iy > 0 { seeds.extend(rows[iy - 1][ix].map(|c| c.2)); }
+            for _ in 0..n_random { seeds.push(random_q(desc, &mut rng)); }
+            let mut best: Cell = None;
+            for seed in seeds {
+                let (q, ok) = solve_ik(&mut ctl, &seed, target, Vector3::z(), 800);
+                if ok {
+                    let sp = ctl.diagnostics().position_sigma_min;
+                    let ratio = speed_ratio(desc, &mut ctl, &q, 0.05);
+                    if sp >= 0.015 && best.map_or(true, |b| ratio < b.1) {
+                        best = Some((sp, ratio, q));
+                    }
+                }
+            }
+            row.push(best);
+        }
+        rows.push(row);
+    }
+    rows
+}
+
+/// Largest all-good square (in cells) and its top-left (row, col).
+fn largest_square(good: &[Vec<bool>]) -> (usize, usize, usize) {
+    let ny = good.len();
+    let nx = good[0].len();
+    let mut dp = vec![vec![0usize; nx]; ny];
+    let mut best = (0, 0, 0);
+    for i in 0..ny {
+        for j in 0..nx {
+            if good[i][j] {
+                dp[i][j] = if i == 0 || j == 0 { 1 } else { 1 + dp[i - 1][j].min(dp[i][j - 1]).min(dp[i - 1][j - 1]) };
+                if dp[i][j] > best.0 {
+                    best = (dp[i][j], i + 1 - dp[i][j], j + 1 - dp[i][j]);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Random search over Hoap-3 tool geometries for the largest reachable square.
+#[test]
+#[ignore]
+fn search_hoap3_tool() {
+    let mut desc = hoap3();
+    let n = env_f("N").unwrap_or(60.0) as usize;
+    let mut rng = Lcg::new(env_f("SEED").unwrap_or(3.0) as u64);
+    let st = 0.03;
+    let mut results = Vec::new();
+    for k in 0..n {
+        let tip = [rng.uniform(-0.2, 0.1), rng.uniform(-0.15, 0.15), rng.uniform(-0.05, 0.2)];
+        let th = rng.uniform(30.0, 150.0);
+        let ph = rng.uniform(-180.0, 180.0);
+        let bz = rng.uniform(0.15, 0.25);
+        desc.base.xyz[2] = bz;
+        desc.tools[0].tip.xyz = tip;
+        desc.tools[0].tip.rpy = [0.0, th.to_radians(), ph.to_radians()];
+        let map = reach_map(&desc, 0, 0.015, (-0.25, 0.35), (-0.45, 0.25), st, 1);
+        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        let count: usize = good.iter().map(|r| r.iter().filter(|g| **g).count()).sum();
+        let (side, i, j) = largest_square(&good);
+        let side_cm = if side > 0 { (side - 1) as f64 * st * 100.0 } else { 0.0 };
+        println!("#{k}: square {side_cm:.0} cm at x={:.2} y={:.2}, {count} cells; base_z {bz:.3} tip [{:.3}, {:.3}, {:.3}] pitch {th:.0} yaw {ph:.0}",
+            -0.25 + j as f64 * st, 0.25 - i as f64 * st, tip[0], tip[1], tip[2]);
+        results.push((side_cm, count, k));
+    }
+    results.sort_by(|a, b| b.partial_cmp(a).unwrap());
+    println!("best: {:?}", &results[..results.len().min(8)]);
 }

@@ -478,11 +478,13 @@ mod tests {
                 c.tick = if near { 1000 - (rng.next() % 5) + (rng.next() % 2) } else { rng.next() };
                 c.n_joints = if near { 4 + (rng.next() % 3) as u32 } else { rng.next() as u32 };
                 c.mode = if near { (rng.next() % 3) as u32 } else { rng.next() as u32 };
+                const SPECIAL: [f64; 7] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -0.0, 5e-324, -3.0];
                 for v in c.value.iter_mut() {
-                    *v = if near && rng.next() % 8 != 0 {
-                        ((rng.next() % 4001) as f64 - 2000.0) / 1000.0
-                    } else {
-                        f64::from_bits(rng.next())
+                    *v = match (near, rng.next() % 64) {
+                        (true, 0) => SPECIAL[(rng.next() % 7) as usize],
+                        (true, 1..=7) => f64::from_bits(rng.next()),
+                        (true, _) => ((rng.next() % 4001) as f64 - 2000.0) / 1000.0,
+                        (false, _) => f64::from_bits(rng.next()),
                     };
                 }
                 if let Ok(out) = val.check(&c, current) {

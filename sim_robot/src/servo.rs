@@ -46,7 +46,9 @@ pub struct JointServoParams {
 pub struct ServoArrayParams {
     /// Time constant of the encoder velocity estimate filter, s (≥ 0; 0 = raw differences).
     pub velocity_filter_s: f64,
-    /// Gain turning a position error into a velocity in position mode, 1/s (> 0).
+    /// Gain turning a position error into a velocity in position mode, 1/s
+    /// (> 0). Per joint it is capped at `1 / (4 time_constant_s)`, which makes
+    /// the position loop critically damped (no overshoot).
     pub position_gain: f64,
 }
 
@@ -322,9 +324,16 @@ impl ServoArray {
                     ServoMode::Velocity => c,
                     ServoMode::Position => {
                         let e = c.clamp(p.min, p.max) - q;
-                        // Proportional, but never faster than what stops at
-                        // the target under the acceleration limit.
-                        let vp = self.array.position_gain * e.abs();
+                        // Proportional, with the gain capped at 1/(4 tau) so
+                        // the loop through the first-order lag is at least
+                        // critically damped, and never faster than what
+                        // stops at the target under the acceleration limit.
+                        let gain = if p.time_constant_s > 0.0 {
+                            self.array.position_gain.min(0.25 / p.time_constant_s)
+                        } else {
+                            self.array.position_gain
+                        };
+                        let vp = gain * e.abs();
                         let vstop = (2.0 * p.max_acceleration * e.abs()).sqrt();
                         vp.min(vstop).copysign(e)
                     }
@@ -498,12 +507,14 @@ mod tests {
         }
         assert!((s.true_positions()[0] - 0.3).abs() < 1e-6, "{}", s.true_positions()[0]);
         assert!(qmax < 0.3 + 0.003, "overshoot {}", qmax - 0.3);
-        // A target beyond the limit stops at the limit.
+        // A target beyond the limit is approached as the limit itself.
         let cmd = ServoCommand::position(&[9.0]);
         for _ in 0..3000 {
             s.step(&cmd, 0.001);
+            assert!(s.true_positions()[0] <= 1.5);
         }
-        assert_eq!(s.true_positions()[0], 1.5);
+        assert!((s.true_positions()[0] - 1.5).abs() < 1e-9, "{}", s.true_positions()[0]);
+        assert_eq!(s.at_limit_mask(), 1);
     }
 
     #[test]

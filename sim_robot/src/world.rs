@@ -1,25 +1,48 @@
 //! The table physics: one polygonal object on a table, poked by kinematic
 //! cylinder pushers, simulated with rapier3d at 1 ms steps.
 //!
-//! Modelling choices (see `/work/shared/robots.md`, "Pitfalls"):
-//! - the object is a convex prism from its [`ObjectDescription`]; its mass
-//!   sits on the prism (centre of mass at the centroid, mid-height), but the
-//!   prism itself does **not** touch the table: the underside touches through
-//!   small support spheres laid out per the description's `support`
-//!   (a grid for `uniform`, the perimeter for `rim`, the vertices for
-//!   `corners`), flush with the prism's underside. A box on a plane would
-//!   touch at its corners only, which is the `corners` case, not `uniform`;
-//! - one Coulomb friction constraint per contact point
-//!   (`FrictionModel::Coulomb`; the default `Simplified` model suppresses
-//!   turning in the contact plane);
-//! - friction coefficients mean what the description says: every collider
-//!   uses the `Min` combine rule and the table and the pushers carry a
-//!   friction far above any real one, so the object-table pair gets
-//!   `mu_support` and the pusher-object pair gets `mu_pusher`;
+//! Modelling choices (see `/work/shared/robots.md`, "Pitfalls"; every
+//! choice below is pinned by a test in `sim_robot/tests/physics.rs`):
+//! - the object is a convex prism from its [`ObjectDescription`], mass at
+//!   the centroid, mid-height; yaw inertia `mass · polar_moment / area`.
+//!   It is **planar**: roll and pitch are locked (no tipping). The prism
+//!   does not touch the table; in rapier the weight rests on one small
+//!   sphere per vertex, flush with the underside;
+//! - the support *friction* acts at the description's support points (a
+//!   grid for `uniform`, the perimeter for `rim`, the vertices for
+//!   `corners`), each carrying an equal share of the load (a box on a plane
+//!   would touch at its corners only). Rapier itself cannot spread the
+//!   load that way: with roll and pitch free its regularised solve loads
+//!   the centre of a grid ~4x more than the corners;
+//! - **support friction is applied by this module, not by rapier**:
+//!   rapier 0.36's Coulomb friction solves both tangent directions of a
+//!   contact together and caps the result radially, so with an anisotropic
+//!   contact mass (any support point off the centre of a turning body) the
+//!   friction force is not opposite to the sliding velocity (up to 26° off
+//!   at the corners of the 9 cm square, −3.5 % effective friction and
+//!   10–15 % too much turning). Here each support point `i` with normal
+//!   force `N_i` (an equal share of the support load rapier carried in its
+//!   last step) gets exactly `-mu_support · N_i ·
+//!   u_i/|u_i|`, `u_i` its sliding velocity at the start of the step,
+//!   applied as an impulse before rapier's step. If that impulse would
+//!   overshoot (friction doing work on the resulting motion) it is scaled
+//!   down to where it stops doing work: the object stops, it never reverses;
+//! - pusher-object friction is rapier's `FrictionModel::Coulomb` (the default
+//!   `Simplified` model adds a twist constraint that suppresses turning);
+//!   `Min` combine rule with a pass-through coefficient on the pusher, so
+//!   the pair gets the description's `mu_pusher`;
 //! - collision groups: the support spheres touch only the table, the prism
-//!   touches only the pushers;
+//!   only the pushers; contacts are regenerated every step (rapier's
+//!   contact recycling freezes lever arms while bodies slide);
 //! - pushers are kinematic, position-based bodies moved with
 //!   `set_next_kinematic_position`, so rapier sees their true velocity.
+//!
+//! Known limitation: the vertical share of the pusher's friction is
+//! statically indeterminate and rapier resolves it arbitrarily: the pusher
+//! may carry or add up to `mu_pusher` × its normal force vertically. This
+//! changes the support load (and so the push force) by up to that amount,
+//! not the motion: the load stays evenly spread, and the sliding direction
+//! depends only on load ratios.
 //!
 //! Frames: `world` = table frame of the contract (origin at the table centre
 //! on its surface, z up). The table top is at z = 0.
@@ -33,7 +56,9 @@ use serde::Deserialize;
 use std::path::Path;
 
 /// Friction given to the table and the pushers: with the `Min` combine rule
-/// the object's own coefficients win.
+/// the object's own coefficient wins (the pusher-object pair gets
+/// `mu_pusher`; the support spheres carry 0, their friction is applied by
+/// `SupportFriction`).
 const PASS_THROUGH_FRICTION: f32 = 100.0;
 const G_TABLE: Group = Group::GROUP_1;
 const G_SUPPORT: Group = Group::GROUP_2;
@@ -337,6 +362,82 @@ fn v3(p: [f64; 3]) -> Vector {
     Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
 }
 
+/// Coulomb friction of the support points, applied outside rapier (see the
+/// module docs). Pure and allocation-free after construction.
+#[derive(Debug, Clone)]
+struct SupportFriction {
+    /// Support points in the object frame, m.
+    points: Vec<[f64; 2]>,
+    /// Normal force at each point from the last step, N.
+    normals: Vec<f64>,
+    mass: f64,
+    izz: f64,
+    mu: f64,
+}
+
+/// Sliding speeds below this count as rest (no friction direction), m/s.
+const STICK_SPEED: f64 = 1e-7;
+
+impl SupportFriction {
+    /// Sliding velocity of point `p` (world-rotated arm) for twist `v`.
+    fn slip(v: [f64; 3], p: [f64; 2]) -> [f64; 2] {
+        [v[0] - v[2] * p[1], v[1] + v[2] * p[0]]
+    }
+
+    fn arm(&self, i: usize, c: f64, s: f64) -> [f64; 2] {
+        let q = self.points[i];
+        [c * q[0] - s * q[1], s * q[0] + c * q[1]]
+    }
+
+    /// The planar twist after this step's support friction, from twist `v`
+    /// (vx, vy, ω) at `heading`: the Coulomb impulse evaluated at `v`,
+    /// scaled down if it would overshoot.
+    fn apply(&self, v: [f64; 3], heading: f64, dt: f64) -> [f64; 3] {
+        if !(v.iter().all(|x| x.is_finite())) {
+            return v;
+        }
+        let (s, c) = heading.sin_cos();
+        let minv = [1.0 / self.mass, 1.0 / self.mass, 1.0 / self.izz];
+        // Explicit: P = -Σ mu N_i dt û_i(v).
+        let mut p = [0.0; 3];
+        let mut any = false;
+        for i in 0..self.points.len() {
+            let r = self.arm(i, c, s);
+            let u = Self::slip(v, r);
+            let n = u[0].hypot(u[1]);
+            let k = self.mu * self.normals[i] * dt;
+            if n > STICK_SPEED && k > 0.0 {
+                let (gx, gy) = (-k * u[0] / n, -k * u[1] / n);
+                p[0] += gx;
+                p[1] += gy;
+                p[2] += r[0] * gy - r[1] * gx;
+                any = true;
+            }
+        }
+        if !any {
+            return v;
+        }
+        let dv = [p[0] * minv[0], p[1] * minv[1], p[2] * minv[2]];
+        // The friction's power at the resulting twist v + a·dv is linear in
+        // a: P(a) = -Σ N_i û_i·(u_i(v) + a·u_i(dv)). Full step if friction
+        // still opposes the motion at its end; otherwise the step that ends
+        // where it stops doing work (no overshoot, no reversal).
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..self.points.len() {
+            let r = self.arm(i, c, s);
+            let u0 = Self::slip(v, r);
+            let n = u0[0].hypot(u0[1]);
+            if n > STICK_SPEED {
+                let du = Self::slip(dv, r);
+                num += self.normals[i] * n;
+                den -= self.normals[i] * (u0[0] * du[0] + u0[1] * du[1]) / n;
+            }
+        }
+        let a = if den > num { num / den } else { 1.0 };
+        [v[0] + a * dv[0], v[1] + a * dv[1], v[2] + a * dv[2]]
+    }
+}
+
 /// The simulated table with one object and its pushers.
 pub struct TableWorld {
     world: PhysicsWorld,
@@ -345,6 +446,7 @@ pub struct TableWorld {
     object: RigidBodyHandle,
     prism: ColliderHandle,
     supports: Vec<ColliderHandle>,
+    friction: SupportFriction,
     table: ColliderHandle,
     pushers: Vec<Pusher>,
     steps: u64,
@@ -378,9 +480,13 @@ impl TableWorld {
         let soft = SpringCoefficients::new(params.contact_frequency_hz as f32, params.contact_damping_ratio as f32);
         ip.contact_softness = soft;
         ip.static_contact_softness = soft;
-        // Per-pair manifolds go to the solver as they are: every support
-        // point keeps its own contact.
+        // Manifolds go to the solver as they are (no merging of parallel
+        // contact normals across sub-shapes).
         ip.contact_clustering = false;
+        // Recycled contacts keep their lever arms frozen until the bodies
+        // have moved 5 % of `length_unit`: a sliding pusher or a turning
+        // object would then push and rub at stale points. Regenerate every step.
+        ip.contact_recycling = false;
 
         // Table: a fixed box whose top face is z = 0.
         let h = params.thickness * 0.5;
@@ -398,11 +504,11 @@ impl TableWorld {
         let half_h = description.height() * 0.5;
         let body = RigidBodyBuilder::dynamic()
             .pose(Self::object_pose_3d(initial_pose, half_h))
-            // Planar object: no roll or pitch. This also makes every support
-            // point's effective mass equal (1/m), so rapier's regularised
-            // contact solve spreads the weight evenly over the points
-            // instead of loading the centre (see the module docs).
+            // Planar object: no roll or pitch, so no tipping; the lock carries
+            // the pusher's tipping moment, as in the planar quasi-static model.
             .locked_axes(LockedAxes::ROTATION_LOCKED_X | LockedAxes::ROTATION_LOCKED_Y)
+            .linear_damping(0.0)
+            .angular_damping(0.0)
             .can_sleep(false)
             .build();
         let object = world.insert_body(body);
@@ -412,24 +518,35 @@ impl TableWorld {
             hull.push(Vector::new(v[0] as f32, v[1] as f32, half_h as f32));
         }
         let prism_builder = ColliderBuilder::convex_hull(&hull).ok_or(WorldError::Shape)?;
+        let mass = description.mass();
+        let izz = mass * description.polar_moment() / description.area();
+        // Roll and pitch are locked; their inertia only has to be positive.
+        let ixy = mass * description.height().powi(2) / 12.0 + 0.5 * izz;
         let prism = world.insert_collider(
             prism_builder
-                .mass(description.mass() as f32)
+                .mass_properties(MassProperties::new(Vector::ZERO, mass as f32, Vector::new(ixy as f32, ixy as f32, izz as f32)))
                 .friction(description.mu_pusher() as f32)
                 .friction_combine_rule(CoefficientCombineRule::Min)
                 .restitution(0.0)
                 .collision_groups(InteractionGroups::new(G_PRISM, G_PUSHER, InteractionTestMode::And)),
             Some(object),
         );
+        // Friction points: the description's support layout. Rapier only
+        // carries the weight, on one sphere per vertex (roll and pitch are
+        // locked, so where the weight rests does not matter to rapier).
         let r = params.support_radius.min(0.25 * description.height());
         let points = description.support_points(params.support_points, r);
-        let mut supports = Vec::with_capacity(points.len());
-        for p in &points {
+        let mut supports = Vec::with_capacity(description.n_vertices());
+        for v in description.vertices() {
+            // Pull the sphere in so it stays under the footprint.
+            let len = v[0].hypot(v[1]).max(1e-9);
+            let k = (1.0 - 2.0 * r / len).max(0.0);
             let c = world.insert_collider(
                 ColliderBuilder::ball(r as f32)
-                    .translation(Vector::new(p[0] as f32, p[1] as f32, (-half_h + r) as f32))
+                    .translation(Vector::new((v[0] * k) as f32, (v[1] * k) as f32, (-half_h + r) as f32))
                     .density(0.0)
-                    .friction(description.mu_support() as f32)
+                    // Support friction is applied by `SupportFriction`.
+                    .friction(0.0)
                     .friction_combine_rule(CoefficientCombineRule::Min)
                     .restitution(0.0)
                     .collision_groups(InteractionGroups::new(G_SUPPORT, G_TABLE, InteractionTestMode::And)),
@@ -455,8 +572,16 @@ impl TableWorld {
             pusher_list.push(Pusher { body, collider, geometry: *g, tip, axis });
         }
 
+        let friction = SupportFriction {
+            points: points.clone(),
+            normals: vec![0.0; points.len()],
+            mass,
+            izz,
+            mu: description.mu_support(),
+        };
         Ok(TableWorld {
             world,
+            friction,
             params: *params,
             description: description.clone(),
             object,
@@ -505,7 +630,8 @@ impl TableWorld {
     /// along the cylinder, any length > 1e-6)`, one entry per pusher, in order.
     /// A pusher that would move farther than `max_pusher_step` in one step is
     /// teleported instead (no velocity; counted by [`pusher_teleports`](Self::pusher_teleports)).
-    /// On error nothing is changed. Does not allocate.
+    /// On error nothing is changed. Does not allocate. Teleporting a pusher
+    /// into the object makes rapier push the object out of it.
     pub fn set_pushers(&mut self, poses: &[([f64; 3], [f64; 3])]) -> Result<(), WorldError> {
         if poses.len() != self.pushers.len() {
             return Err(WorldError::PusherCount { given: poses.len(), expected: self.pushers.len() });
@@ -542,9 +668,40 @@ impl TableWorld {
         Ok(())
     }
 
-    /// Advances the simulation by one step (`dt`, 1 ms).
+    /// Advances the simulation by one step (`dt`, 1 ms): support friction,
+    /// then rapier (pusher contacts, weight, integration). This module adds
+    /// no allocation; rapier's step may allocate while its buffers grow.
     pub fn step(&mut self) {
+        let dt = self.params.dt;
+        if let Some(b) = self.world.bodies.get_mut(self.object) {
+            let v = b.linvel();
+            let w = b.angvel();
+            let x = *b.rotation() * Vector::X;
+            let heading = (x.y as f64).atan2(x.x as f64);
+            let v0 = [v.x as f64, v.y as f64, w.z as f64];
+            let v1 = self.friction.apply(v0, heading, dt);
+            if v1 != v0 {
+                b.set_linvel(Vector::new(v1[0] as f32, v1[1] as f32, v.z), true);
+                b.set_angvel(Vector::new(w.x, w.y, v1[2] as f32), true);
+            }
+        }
         self.world.step();
+        // Normal forces for the next step's friction: the load the table
+        // carried in this step, in equal shares over the support points (a
+        // flat rigid underside that cannot pitch).
+        let k = 1.0 / dt;
+        let mut total = 0.0;
+        for &s in &self.supports {
+            total += self
+                .world
+                .narrow_phase
+                .contact_pair(s, self.table)
+                .map_or(0.0, |p| p.total_impulse_magnitude() as f64 * k);
+        }
+        let share = total / self.friction.normals.len().max(1) as f64;
+        for n in self.friction.normals.iter_mut() {
+            *n = share;
+        }
         self.steps += 1;
     }
 
@@ -612,15 +769,6 @@ impl TableWorld {
         }
     }
 
-    #[doc(hidden)]
-    pub fn debug_pusher_dists(&self, index: usize) -> Vec<f32> {
-        let p = &self.pushers[index];
-        match self.world.narrow_phase.contact_pair(p.collider, self.prism) {
-            Some(pair) => pair.manifolds().iter().flat_map(|m| m.points.iter().map(|c| c.dist)).collect(),
-            None => vec![-999.0],
-        }
-    }
-
     /// True while any pusher touches the object.
     pub fn in_contact(&self) -> bool {
         (0..self.pushers.len()).any(|i| self.pusher_in_contact(i))
@@ -631,37 +779,51 @@ impl TableWorld {
         self.pushers.get(index).is_some_and(|p| self.pair_touching(p.collider, self.prism))
     }
 
-    /// Normal contact force the pusher `index` applies to the object in the last step, N (world).
+    /// Contact force pusher `index` applied to the object during the last
+    /// step, N, world frame: normal force plus friction.
     pub fn pusher_force(&self, index: usize) -> [f64; 3] {
         let Some(p) = self.pushers.get(index) else { return [0.0; 3] };
         let Some(pair) = self.world.narrow_phase.contact_pair(p.collider, self.prism) else { return [0.0; 3] };
-        let mut imp = pair.total_impulse();
-        // The manifold normal points from collider1 to collider2.
-        if pair.collider1 == self.prism {
-            imp = -imp;
+        // Normal: the manifold normal points from collider1 to collider2,
+        // so the impulse pushes collider2 along it.
+        let mut normal = pair.total_impulse();
+        // Friction: rapier stores the world-space friction impulse of the
+        // last solver substep applied to collider1's body, and the total
+        // over the substeps in the constraint's tangent basis; scale the
+        // former to the latter's magnitude.
+        let mut friction = Vector::ZERO;
+        for m in pair.manifolds() {
+            for c in &m.points {
+                let last = c.data.warmstart_tangent_impulse.norm();
+                if last > 0.0 {
+                    friction += c.data.warmstart_tangent_world * (c.data.tangent_impulse.norm() / last);
+                }
+            }
         }
-        let k = 1.0 / self.params.dt;
-        [imp.x as f64 * k, imp.y as f64 * k, imp.z as f64 * k]
+        if pair.collider1 == self.prism {
+            normal = -normal;
+        } else {
+            friction = -friction;
+        }
+        let f = (normal + friction) / self.params.dt as f32;
+        [f.x as f64, f.y as f64, f.z as f64]
     }
 
-    /// Normal forces at every support point in the last step, N (same order
-    /// as `ObjectDescription::support_points`). Allocates; for tests and tools.
-    pub fn support_forces(&self) -> Vec<f64> {
-        let k = 1.0 / self.params.dt;
-        self.supports
-            .iter()
-            .map(|&s| {
-                self.world
-                    .narrow_phase
-                    .contact_pair(s, self.table)
-                    .map_or(0.0, |p| p.total_impulse_magnitude() as f64 * k)
-            })
-            .collect()
+    /// Normal force at every friction support point in the last step, N:
+    /// equal shares of the load the table carried (same order as
+    /// `ObjectDescription::support_points(table.support_points, ..)`).
+    pub fn support_forces(&self) -> &[f64] {
+        &self.friction.normals
     }
 
-    /// Number of support points of the object.
+    /// The friction support points in the object frame, m.
+    pub fn support_points(&self) -> &[[f64; 2]] {
+        &self.friction.points
+    }
+
+    /// Number of friction support points of the object.
     pub fn n_support_points(&self) -> usize {
-        self.supports.len()
+        self.friction.points.len()
     }
 
     /// Puts the object at rest at `pose = [x, y, heading]` (a person putting it back).

@@ -42,10 +42,12 @@ struct Push {
     end: [f64; 3],
     /// Largest |ω| while pushing (rad/s) with its sign.
     omega_peak: f64,
-    /// Mean ω over the first 100 ms of contact.
+    /// Mean ω over contact steps 20..100 (ms after first contact).
     omega_early: f64,
     /// Mean pusher force along the push direction over the steady part, N.
     force: f64,
+    /// Mean total support normal force over the same steps, N.
+    support: f64,
     /// Time from the pusher stopping until the object stays at rest, s.
     settle_s: f64,
     /// Steps with contact.
@@ -70,6 +72,7 @@ fn push(world: &mut TableWorld, from: [f64; 2], dir: [f64; 2], speed: f64, trave
     let mut omega_peak: f64 = 0.0;
     let mut early = Vec::new();
     let mut forces = Vec::new();
+    let mut supports = Vec::new();
     let mut contact_steps = 0;
     let t0 = Instant::now();
     for k in 1..=n_move {
@@ -83,12 +86,14 @@ fn push(world: &mut TableWorld, from: [f64; 2], dir: [f64; 2], speed: f64, trave
         }
         if world.in_contact() {
             contact_steps += 1;
-            if contact_steps <= 100 {
+            // Skip the impact transient of the first 20 ms.
+            if (20..100).contains(&contact_steps) {
                 early.push(w);
             }
             if k > n_move / 2 {
                 let f = world.pusher_force(0);
                 forces.push(f[0] * dir[0] + f[1] * dir[1]);
+                supports.push(world.support_forces().iter().sum::<f64>());
             }
         }
     }
@@ -109,32 +114,96 @@ fn push(world: &mut TableWorld, from: [f64; 2], dir: [f64; 2], speed: f64, trave
         omega_peak,
         omega_early: mean(&early),
         force: mean(&forces),
+        support: mean(&supports),
         settle_s: last_moving as f64 * dt,
         contact_steps,
         us_per_step,
     }
 }
 
-/// Quasi-static prediction (ellipsoidal limit surface, sticking contact) of
-/// the initial ω for a push at speed `v` along +x on the face x = -s at
-/// offset `d`: ω = -d v / (c² + s² + d²), with c = (1/A)∫|r| dA.
-fn quasi_static_omega(s: f64, d: f64, v: f64, c: f64) -> f64 {
-    -d * v / (c * c + s * s + d * d)
+/// Friction wrench (fx, fy, moment) per unit support load and unit
+/// friction coefficient of a uniform-pressure footprint sampled at `pts`,
+/// for the planar twist (vx, vy, ω): Σ -u_i/|u_i| / n, u_i = v + ω × r_i.
+fn friction_wrench(pts: &[[f64; 2]], vx: f64, vy: f64, w: f64) -> [f64; 3] {
+    let (mut fx, mut fy, mut m) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (ux, uy) = (vx - w * p[1], vy + w * p[0]);
+        let n = ux.hypot(uy);
+        if n < 1e-15 {
+            continue;
+        }
+        let (gx, gy) = (-ux / n, -uy / n);
+        fx += gx;
+        fy += gy;
+        m += p[0] * gy - p[1] * gx;
+    }
+    let k = 1.0 / pts.len() as f64;
+    [fx * k, fy * k, m * k]
 }
 
-/// c = (1/A)∫|r| dA for a square of half-side s (numerical midpoint rule).
-fn square_c(s: f64) -> f64 {
-    let n = 400;
-    let h = 2.0 * s / n as f64;
-    let mut sum = 0.0;
-    for i in 0..n {
-        for j in 0..n {
-            let x = -s + (i as f64 + 0.5) * h;
-            let y = -s + (j as f64 + 0.5) * h;
-            sum += x.hypot(y);
+fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let mut flo = f(lo);
+    assert!(flo * f(hi) < 0.0, "test bug: no sign change in [{lo}, {hi}]");
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        let fm = f(mid);
+        if (fm > 0.0) == (flo > 0.0) {
+            lo = mid;
+            flo = fm;
+        } else {
+            hi = mid;
         }
     }
-    sum / (n * n) as f64
+    0.5 * (lo + hi)
+}
+
+/// Exact quasi-static prediction of ω for a point pusher moving at `vp`
+/// along +x that touches the footprint at `c` on a face with normal -x:
+/// Coulomb support friction with uniform pressure (exact limit surface,
+/// sampled on `pts`), Coulomb friction `mu_p` at the contact. Tries the
+/// sticking solution; if it needs more than `mu_p` tangential force, solves
+/// the sliding one. Returns (ω, sliding?).
+fn quasi_static_omega(pts: &[[f64; 2]], c: [f64; 2], vp: f64, mu_p: f64) -> (f64, bool) {
+    // Sticking: the contact point moves with the pusher.
+    let stick = |w: f64| {
+        let (vx, vy) = (vp + w * c[1], -w * c[0]);
+        let f = friction_wrench(pts, vx, vy, w);
+        // Pusher force F = -f; moment balance m_f + c x F = 0.
+        (f[2] + c[0] * -f[1] - c[1] * -f[0], f)
+    };
+    let w = bisect(|w| stick(w).0, -5.0, 5.0);
+    let f = stick(w).1;
+    let t = f[1] / f[0];
+    if t.abs() <= mu_p {
+        return (w, false);
+    }
+    // Sliding: F on the friction cone edge, F ∝ (1, t), t = ±mu_p.
+    let t = mu_p * t.signum();
+    let vy_for = |w: f64| {
+        let vx = vp + w * c[1];
+        bisect(|vy| { let f = friction_wrench(pts, vx, vy, w); f[1] - t * f[0] }, -1.0, 1.0)
+    };
+    let w = bisect(
+        |w| {
+            let f = friction_wrench(pts, vp + w * c[1], vy_for(w), w);
+            f[2] - f[0] * (c[0] * t - c[1])
+        },
+        -3.0,
+        3.0,
+    );
+    (w, true)
+}
+
+/// A uniform n × n sampling of the square of half-side `s`.
+fn square_grid(s: f64, n: usize) -> Vec<[f64; 2]> {
+    let h = 2.0 * s / n as f64;
+    let mut v = Vec::with_capacity(n * n);
+    for i in 0..n {
+        for j in 0..n {
+            v.push([-s + (i as f64 + 0.5) * h, -s + (j as f64 + 0.5) * h]);
+        }
+    }
+    v
 }
 
 #[test]
@@ -157,39 +226,49 @@ fn push_through_centre_translates_without_turning() {
 }
 
 #[test]
-fn steady_push_force_equals_support_friction() {
-    // Quasi-static translation: pushing force = mu_support m g (independent
-    // of rapier's combine rule defaults: a pass-through of the object's own mu).
+fn regression_steady_push_friction_ratio_is_mu_support_not_0_386() {
+    // Steady translation: pushing force / support normal load = mu_support.
+    // Pins the combine rules (the object's coefficient passes through) and
+    // the support friction direction: rapier's own coupled tangent solve
+    // skewed the friction at off-centre points and gave 0.386 for 0.4.
     let d = object("square");
     let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
     let r = push(&mut w, [-0.06, 0.0], [1.0, 0.0], 0.03, 0.05);
-    let expect = d.mu_support() * d.mass() * params().gravity;
-    println!("steady push force {:.4} N, mu_support m g = {:.4} N", r.force, expect);
-    assert!((r.force - expect).abs() < 0.05 * expect, "force {} vs {}", r.force, expect);
+    let mg = d.mass() * params().gravity;
+    let ratio = r.force / r.support;
+    println!(
+        "steady push: force {:.4} N, support load {:.4} N (m g = {:.4} N), ratio {:.4} (mu_support {})",
+        r.force, r.support, mg, ratio, d.mu_support()
+    );
+    assert!((ratio - d.mu_support()).abs() < 0.01 * d.mu_support(), "ratio {ratio}");
+    // The pusher contact's vertical friction may carry (or add) up to
+    // mu_pusher x the push force: rapier resolves that statically
+    // indeterminate share arbitrarily. It does not change the motion.
+    assert!((r.support - mg).abs() <= d.mu_pusher() * r.force * 1.05 + 0.01 * mg, "support {}", r.support);
 }
 
 #[test]
 fn off_centre_push_turns_away_from_the_contact_side() {
     let d = object("square");
-    let c = square_c(0.045);
-    for offset in [0.02, -0.02, 0.01] {
+    let grid = square_grid(0.045, 40);
+    for offset in [0.02, -0.02, 0.01, 0.03] {
         let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
         let r = push(&mut w, [-0.06, offset], [1.0, 0.0], 0.05, 0.03);
         let dh = wrap(r.end[2] - r.start[2]);
-        let predicted = quasi_static_omega(0.045, offset, 0.05, c);
+        let (predicted, sliding) = quasi_static_omega(&grid, [-0.045, offset], 0.05, d.mu_pusher());
         println!(
-            "offset {:+.0} mm: dheading = {:+.2} deg, early omega = {:+.3} rad/s (quasi-static ellipsoid {:+.3}), peak {:+.3}, settle {:.0} ms",
-            offset * 1e3, dh.to_degrees(), r.omega_early, predicted, r.omega_peak, r.settle_s * 1e3
+            "offset {:+.0} mm: dheading = {:+.2} deg, omega (contact 20..100 ms) = {:+.3} rad/s, quasi-static {:+.3} rad/s ({}), peak {:+.3}",
+            offset * 1e3, dh.to_degrees(), r.omega_early, predicted,
+            if sliding { "sliding" } else { "sticking" }, r.omega_peak
         );
         // Contact above the centre line (y > 0) pushed along +x: the
         // contact side moves ahead, the object turns clockwise (dheading < 0).
         assert_eq!(dh.signum(), -offset.signum(), "offset {offset}: dheading {dh}");
         assert!(dh.abs() > 2f64.to_radians(), "offset {offset}: turned only {} deg", dh.to_degrees());
-        assert!(r.omega_early.signum() == -offset.signum());
-        // Within 35 % of the ellipsoidal quasi-static model (itself ~10-20 %
-        // off the exact limit surface).
+        // The rate agrees with the exact quasi-static model of the same
+        // object (uniform pressure, Coulomb friction at both contacts).
         assert!(
-            (r.omega_early - predicted).abs() < 0.35 * predicted.abs(),
+            (r.omega_early - predicted).abs() < 0.15 * predicted.abs(),
             "omega {} vs quasi-static {}",
             r.omega_early,
             predicted
@@ -262,20 +341,21 @@ fn heading_and_frames_follow_a_rotated_object() {
 }
 
 #[test]
-fn uniform_support_spreads_the_weight() {
+fn support_load_is_the_weight_spread_over_the_grid() {
     let d = object("square");
-    let mut w = TableWorld::new(&params(), &d, &[], [0.0, 0.0, 0.0]).unwrap();
+    let p = params();
+    let mut w = TableWorld::new(&p, &d, &[], [0.0, 0.0, 0.0]).unwrap();
     for _ in 0..300 {
         w.step();
     }
     let f = w.support_forces();
-    let n = f.len() as f64;
-    let mean = f.iter().sum::<f64>() / n;
-    let max = f.iter().cloned().fold(f64::MIN, f64::max);
-    let min = f.iter().cloned().fold(f64::MAX, f64::min);
-    println!("{} support points: mean {:.4} N, min {:.4} N, max {:.4} N, z = {:.5} m", f.len(), mean, min, max, w.object_z());
-    assert!((mean * n - d.mass() * 9.81).abs() < 0.02 * d.mass() * 9.81);
-    assert!(min > 0.5 * mean && max < 1.5 * mean, "uneven support: min {min} max {max} mean {mean}");
+    let total: f64 = f.iter().sum();
+    println!("{} support points, total load {:.5} N (m g = {:.5} N), z = {:.6} m", f.len(), total, d.mass() * p.gravity, w.object_z());
+    assert_eq!(f.len(), 25);
+    assert_eq!(w.support_points(), d.support_points(p.support_points, p.support_radius).as_slice());
+    assert!((total - d.mass() * p.gravity).abs() < 1e-3 * d.mass() * p.gravity);
+    assert!(f.iter().all(|&x| (x - total / 25.0).abs() < 1e-12));
+    assert!((w.object_z() - 0.5 * d.height()).abs() < 1e-5);
 }
 
 #[test]
@@ -286,17 +366,121 @@ fn benchmark_step_time() {
     println!("benchmark: {:.1} us per step (25 support points, 2 pushers, in contact {} ms)", r.us_per_step, r.contact_steps);
 }
 
+fn with_support(name: &str, support: &str) -> ObjectDescription {
+    let text = std::fs::read_to_string(repo(&format!("objects/{name}.toml"))).unwrap();
+    let text = text.replace("support = \"uniform\"", &format!("support = \"{support}\""));
+    ObjectDescription::from_toml_str(&text, name).unwrap()
+}
+
 #[test]
-fn zz_debug() {
+fn rim_and_corner_support_turn_as_their_quasi_static_models() {
+    // Load on the boundary resists turning more than uniform pressure: the
+    // same off-centre push turns the object less.
+    let p = params();
+    let mut omegas = Vec::new();
+    for support in ["uniform", "rim", "corners"] {
+        let d = with_support("square", support);
+        // Independent, finer sampling of the same pressure distribution.
+        let fine = match support {
+            "uniform" => square_grid(0.045, 40),
+            _ => d.support_points(400, p.support_radius),
+        };
+        let fine = if support == "corners" { d.support_points(4, p.support_radius) } else { fine };
+        let (predicted, sliding) = quasi_static_omega(&fine, [-0.045, 0.02], 0.05, d.mu_pusher());
+        let mut w = TableWorld::new(&p, &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+        let r = push(&mut w, [-0.06, 0.02], [1.0, 0.0], 0.05, 0.03);
+        println!(
+            "{support:8} ({} points): omega {:+.3} rad/s, quasi-static {:+.3} ({}), dheading {:+.2} deg",
+            w.n_support_points(), r.omega_early, predicted, if sliding { "sliding" } else { "sticking" },
+            wrap(r.end[2] - r.start[2]).to_degrees()
+        );
+        assert!((r.omega_early - predicted).abs() < 0.15 * predicted.abs(), "{support}: {} vs {}", r.omega_early, predicted);
+        omegas.push(r.omega_early.abs());
+    }
+    assert!(omegas[0] > omegas[1] && omegas[0] > omegas[2], "{omegas:?}");
+}
+
+#[test]
+fn triangle_pushed_through_its_centroid_does_not_turn() {
+    // The triangle's file frame has its origin at a corner: a wrong centroid
+    // would put the push line off the centre of mass and turn it.
+    let d = object("triangle");
+    let bottom = d.vertices()[0][1]; // the edge y = const below the centroid
+    let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+    let r = push(&mut w, [0.0, bottom - 0.015], [0.0, 1.0], 0.05, 0.04);
+    let dh = wrap(r.end[2] - r.start[2]);
+    let dx = r.end[0] - r.start[0];
+    let dy = r.end[1] - r.start[1];
+    println!("triangle: dy {:.2} mm, drift dx {:.4} mm, dheading {:.4} deg", dy * 1e3, dx * 1e3, dh.to_degrees());
+    assert!((dy - 0.03).abs() < 0.0015 && dx.abs() < 2e-4 && dh.abs() < 0.2f64.to_radians());
+}
+
+#[test]
+fn regression_in_contact_true_while_pushing_despite_stale_manifold_distance() {
+    // rapier keeps the manifold points' `dist` from the first contact while
+    // it recycles them; `in_contact` once read that and stayed false.
     let d = object("square");
-    for (freq, damp, iters, n) in [(30.0, 10.0, 8, 1000), (300.0, 1.0, 8, 300), (300.0, 1.0, 8, 3000), (300.0, 1.0, 32, 300)] {
-        let mut p = params();
-        p.contact_frequency_hz = freq; p.contact_damping_ratio = damp; p.solver_iterations = iters;
-        let mut w = TableWorld::new(&p, &d, &[], [0.0, 0.0, 0.0]).unwrap();
-        for _ in 0..n { w.step(); }
-        let f = w.support_forces();
-        let pts = d.support_points(p.support_points, p.support_radius);
-        println!("f {freq} d {damp} it {iters} n {n}:");
-        for row in 0..5 { let mut s = String::new(); for col in 0..5 { s += &format!("{:.4} ", f[col*5 + (4-row)]); } println!("   {s}   ({:.3},{:.3})", pts[4-row][0], pts[4-row][1]); }
+    let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+    // 1 cm gap to the face (minus the pusher radius) at 5 cm/s: contact after
+    // 200 ms of the 800 ms push.
+    let r = push(&mut w, [-0.06, 0.0], [1.0, 0.0], 0.05, 0.04);
+    println!("contact steps {}", r.contact_steps);
+    assert!((r.contact_steps as i64 - 600).abs() <= 5, "{}", r.contact_steps);
+    // After the pusher stops the object slides on a little and separates.
+    assert!(!w.in_contact());
+}
+
+#[test]
+fn a_pusher_jumping_from_its_parking_place_is_teleported() {
+    let d = object("square");
+    let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+    w.set_pushers(&[([-0.06, 0.0, TIP_Z], UP)]).unwrap();
+    w.step();
+    assert_eq!(w.pusher_teleports(), 1);
+    // Not into contact and not flung: the object stays put.
+    for _ in 0..100 {
+        w.step();
+    }
+    let p = w.object_pose();
+    assert!(p[0].abs() < 1e-6 && p[1].abs() < 1e-6 && !w.in_contact(), "{p:?}");
+    assert_eq!(w.pusher_tip(0), [-0.06, 0.0, TIP_Z]);
+}
+
+#[test]
+fn every_object_file_rests_on_the_table() {
+    let p = params();
+    for name in ["square", "rectangle", "triangle", "small_square"] {
+        let d = object(name);
+        let mut w = TableWorld::new(&p, &d, &[PUSHER], [0.05, -0.05, 1.0]).unwrap();
+        for _ in 0..200 {
+            w.step();
+        }
+        let pose = w.object_pose();
+        let total: f64 = w.support_forces().iter().sum();
+        assert!((pose[0] - 0.05).abs() < 1e-6 && (pose[1] + 0.05).abs() < 1e-6 && (pose[2] - 1.0).abs() < 1e-6, "{name}: {pose:?}");
+        assert!((w.object_z() - 0.5 * d.height()).abs() < 2e-5, "{name}: z {}", w.object_z());
+        assert!((total - d.mass() * p.gravity).abs() < 1e-3 * d.mass() * p.gravity, "{name}: load {total}");
+    }
+}
+
+#[test]
+fn turning_per_push_distance_does_not_depend_on_speed() {
+    // Quasi-static pushing: the turn per metre pushed depends on where and
+    // how the object is pushed, not on the speed (the paper's premise).
+    // Holds from 2 mm/s (below mu g dt = 3.9 mm/s, where a naive splitting
+    // sticks every step) up to 5 cm/s; printed beyond, where inertia starts
+    // to matter (physically).
+    let d = object("square");
+    let grid = square_grid(0.045, 40);
+    for v in [0.002, 0.005, 0.02, 0.05, 0.1, 0.3] {
+        let (qs, _) = quasi_static_omega(&grid, [-0.045, 0.02], v, d.mu_pusher());
+        let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+        // 0.5 mm gap, 10 mm push: 9.5 mm in contact.
+        let r = push(&mut w, [-0.0505, 0.02], [1.0, 0.0], v, 0.01);
+        let rate = wrap(r.end[2] - r.start[2]) / 0.0095;
+        println!("v {:5.3} m/s: dheading per push distance {:+.3} rad/m, quasi-static {:+.3} rad/m ({:+.1} %)", v, rate, qs / v, 100.0 * (rate / (qs / v) - 1.0));
+        if v <= 0.05 {
+            assert!((rate - qs / v).abs() < 0.05 * (qs / v).abs(), "v {v}: {rate} vs {}", qs / v);
+        }
     }
 }

@@ -66,7 +66,7 @@ pub fn measure_poses(tracker: &mut Tracker, cal: &Calibration, n: usize, map_hei
     let mut ok = 0;
     let mut refused = 0;
     for _ in 0..n {
-        let pose = [rng.range(-0.14, 0.24), rng.range(-0.19, 0.19), rng.range(-3.14, 3.14)];
+        let pose = [rng.range(-0.14, 0.24), rng.range(-0.19, 0.19), rng.range(-std::f64::consts::PI, std::f64::consts::PI)];
         let mut scene = SceneView::default();
         add_square(&mut scene, &sq, pose);
         r.render(&scene, &mut frame).unwrap();
@@ -102,6 +102,45 @@ pub fn measure_poses(tracker: &mut Tracker, cal: &Calibration, n: usize, map_hei
     }
 }
 
+/// The default calibration from rendered pusher-marker frames, computed once.
+pub fn shared_calibration() -> &'static CalibrationReport {
+    static CAL: std::sync::OnceLock<CalibrationReport> = std::sync::OnceLock::new();
+    CAL.get_or_init(|| {
+        let mut tracker = Tracker::new(&perception_config()).unwrap();
+        let (samples, _) = collect_calibration_samples(&mut tracker);
+        Calibration::fit(&samples, &CalibrationOptions::new(640, 480)).unwrap()
+    })
+}
+
+#[test]
+fn single_plane_calibration_misplaces_markers_on_a_different_height() {
+    // The paper's plain mapping, calibrated on the pusher-marker plane only
+    // (tip on the table, marker at 4.5 cm), applied to object markers on the
+    // object's top at 3 cm: the parallax puts the object centimetres off.
+    let mut tracker = Tracker::new(&perception_config()).unwrap();
+    let (samples, _) = collect_calibration_samples(&mut tracker);
+    let low: Vec<CalibrationSample> = samples.into_iter().filter(|s| s.world[2] < 0.05).collect();
+    let rep = Calibration::fit(&low, &CalibrationOptions::new(640, 480)).unwrap();
+    let cal = rep.calibration;
+    assert_eq!(cal.kind, CalibrationKind::Plane);
+    assert!(cal.image_to_plane([320.0, 240.0], 0.03).is_err(), "a plane calibration must refuse other heights");
+    // Map the object markers with the plane's own height (the naive use).
+    let e = measure_poses(&mut tracker, &cal, 40, Some(cal.height_range[0]));
+    eprintln!(
+        "single plane at z = {:.3} m ({} points, rms {:.3} px / {:.3} mm) used for markers at z = 0.03: \
+         pos rms {:.2} mm (max {:.2}), heading rms {:.3} deg",
+        cal.height_range[0],
+        cal.n_points,
+        cal.residuals.rms_px,
+        cal.residuals.rms_m * 1e3,
+        e.rms_pos * 1e3,
+        e.max_pos * 1e3,
+        e.rms_heading.to_degrees()
+    );
+    assert!(cal.residuals.rms_m < 0.5e-3, "the plane fit itself is good on its own plane");
+    assert!(e.rms_pos > 5e-3, "parallax of 1.5 cm height must show: {:.2} mm", e.rms_pos * 1e3);
+}
+
 #[test]
 fn calibrated_pose_meets_1mm_and_half_degree_on_rendered_images() {
     let cfg = perception_config();
@@ -117,8 +156,9 @@ fn calibrated_pose_meets_1mm_and_half_degree_on_rendered_images() {
         let c = rep.calibration;
         let e = measure_poses(&mut tracker, &c, 100, None);
         eprintln!(
-            "{terms:?}: DLT rms {:.3} px / {:.3} mm; refined rms {:.3} px (max {:.3}) / {:.3} mm (max {:.3}); rejected {}; \
+            "{terms:?} ({} LM iterations): DLT rms {:.3} px / {:.3} mm; refined rms {:.3} px (max {:.3}) / {:.3} mm (max {:.3}); rejected {}; \
              pose over {} (refused {}): pos rms {:.3} mm (max {:.3}), heading rms {:.3} deg (max {:.3}); predicted std {:.3} mm, {:.3} deg",
+            rep.iterations,
             rep.dlt.rms_px,
             rep.dlt.rms_m * 1e3,
             c.residuals.rms_px,
@@ -133,7 +173,7 @@ fn calibrated_pose_meets_1mm_and_half_degree_on_rendered_images() {
             e.rms_heading.to_degrees(),
             e.max_heading.to_degrees(),
             e.mean_std_pos * 1e3,
-            e.mean_std_heading.to_degrees()
+            e.mean_std_heading.to_degrees(),
         );
         results.push((terms, c, e));
     }

@@ -89,9 +89,8 @@ pub fn add_pusher(scene: &mut SceneView, tip: [f64; 3]) -> [f64; 3] {
     // The stick leaves the pusher's side 1.5 cm below the marker, towards the
     // robot's hand (behind-right, up).
     let a = [tip[0] - 0.004, tip[1], marker[2] - 0.015];
-    let d = [-0.75, -0.25, 0.6];
-    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64;
-    let n = n.sqrt();
+    let d: [f64; 3] = [-0.75, -0.25, 0.6];
+    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let len = 0.14;
     let b = [a[0] + len * d[0] / n, a[1] + len * d[1] / n, a[2] + len * d[2] / n];
     let _ = scene.occluders.push(Capsule { a, b, radius: 0.004, rgb: OCCLUDER_GREY });

@@ -52,15 +52,38 @@ pub fn point_in_polygon(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
 /// First intersection (t > 0) of a ray with a unit direction and a capsule
 /// (segment a–b, radius r), with the outward unit normal there.
 pub fn ray_capsule(ray: &Ray, a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64, [f64; 3])> {
-    let pa = Vector3::from(*a);
-    let pb = Vector3::from(*b);
-    let ba = pb - pa;
-    let oa = ray.origin - pa;
-    let baba = ba.dot(&ba);
-    let bard = ba.dot(&ray.dir);
-    let baoa = ba.dot(&oa);
-    let rdoa = ray.dir.dot(&oa);
-    let oaoa = oa.dot(&oa);
+    capsule_raw([ray.origin.x, ray.origin.y, ray.origin.z], [ray.dir.x, ray.dir.y, ray.dir.z], a, b, r)
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// [`ray_capsule`] on plain arrays: origin `o`, unit direction `d`.
+pub fn capsule_raw(o: [f64; 3], d: [f64; 3], a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64, [f64; 3])> {
+    let pa = *a;
+    let ba = sub(*b, pa);
+    // Quick reject with the bounding sphere.
+    let mid = [pa[0] + 0.5 * ba[0], pa[1] + 0.5 * ba[1], pa[2] + 0.5 * ba[2]];
+    let oc = sub(o, mid);
+    let baba = dot(ba, ba);
+    let big = 0.5 * baba.sqrt() + r;
+    let bq = dot(d, oc);
+    let occ = dot(oc, oc) - big * big;
+    if bq * bq - occ < 0.0 || (bq > 0.0 && occ > 0.0) {
+        return None;
+    }
+    let oa = sub(o, pa);
+    let bard = dot(ba, d);
+    let baoa = dot(ba, oa);
+    let rdoa = dot(d, oa);
+    let oaoa = dot(oa, oa);
     let mut t_hit: Option<f64> = None;
     // Cylinder body (Inigo Quilez's capsule intersection).
     let aa = baba - bard * bard;
@@ -78,10 +101,10 @@ pub fn ray_capsule(ray: &Ray, a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64
     }
     if t_hit.is_none() {
         // End caps: spheres at a and b.
-        for c in [pa, pb] {
-            let oc = ray.origin - c;
-            let bq = ray.dir.dot(&oc);
-            let cq = oc.dot(&oc) - r * r;
+        for c in [pa, *b] {
+            let oc = sub(o, c);
+            let bq = dot(d, oc);
+            let cq = dot(oc, oc) - r * r;
             let h = bq * bq - cq;
             if h >= 0.0 {
                 let t = -bq - h.sqrt();
@@ -92,8 +115,12 @@ pub fn ray_capsule(ray: &Ray, a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64
         }
     }
     let t = t_hit?;
-    let p = ray.at(t);
-    let s = if baba > 0.0 { ((p - pa).dot(&ba) / baba).clamp(0.0, 1.0) } else { 0.0 };
-    let n = (p - (pa + ba * s)) / r;
-    Some((t, [n.x, n.y, n.z]))
+    let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
+    let s = if baba > 0.0 { (dot(sub(p, pa), ba) / baba).clamp(0.0, 1.0) } else { 0.0 };
+    let n = [
+        (p[0] - (pa[0] + ba[0] * s)) / r,
+        (p[1] - (pa[1] + ba[1] * s)) / r,
+        (p[2] - (pa[2] + ba[2] * s)) / r,
+    ];
+    Some((t, n))
 }

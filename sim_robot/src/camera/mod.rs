@@ -18,14 +18,16 @@
 //! This module is self-contained (it uses only nalgebra, heapless, serde and
 //! toml), so perception's tests can include it to render test images.
 
+#![warn(missing_docs)]
+
 pub mod geometry;
 pub mod renderer;
 pub mod scene;
 
-pub use geometry::{point_in_polygon, ray_capsule, Ray};
+pub use geometry::{capsule_raw, point_in_polygon, ray_capsule, Ray};
 pub use renderer::{FrameInfo, RenderError, Renderer};
 pub use scene::{
-    Capsule, DiscMarker, ObjectView, SceneError, SceneView, Surface, TableView, MAX_DISCS,
+    Capsule, DiscMarker, Element, Hit, ObjectView, SceneError, SceneView, Surface, TableView, MAX_DISCS,
     MAX_OCCLUDERS, MAX_POLYGON_VERTICES, OCCLUDER_GREY,
 };
 
@@ -498,7 +500,7 @@ impl CameraModel {
     }
 
     /// True if the world point projects into the image and nothing of the
-    /// scene (table, object, occluders) lies between it and the camera
+    /// scene (table, object, occluders, discs) lies between it and the camera
     /// (surfaces within 1 mm of the point do not count).
     pub fn is_visible(&self, scene: &SceneView, p: [f64; 3]) -> bool {
         if self.project(p).is_none() {
@@ -507,7 +509,7 @@ impl CameraModel {
         let d = Vector3::from(p) - self.centre;
         let dist = d.norm();
         let ray = Ray { origin: self.centre, dir: d / dist };
-        let hit = scene.first_solid_hit(&ray);
+        let hit = scene.first_hit(&ray);
         hit.t >= dist - 1e-3
     }
 

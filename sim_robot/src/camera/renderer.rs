@@ -11,11 +11,11 @@
 //! elements (object, markers, occluders) are traced. All buffers are
 //! allocated in [`Renderer::new`]: [`Renderer::render`] does not allocate.
 
-use super::scene::{SceneError, SceneView, Surface, TableView};
+use super::scene::{Element, SceneError, SceneView, Surface, TableView};
 use super::{splitmix64, Blur, CameraModel, Ray};
 use core::fmt;
 use nalgebra::Vector3;
-use poke_contract::PixelFormat;
+use poke_contract::{FrameHeader, PixelFormat, Stamp};
 
 /// Description of a rendered frame (the fields of the contract's `FrameHeader`
 /// except the stamp, which the caller sets).
@@ -63,6 +63,14 @@ impl fmt::Display for RenderError {
 
 impl std::error::Error for RenderError {}
 
+impl FrameInfo {
+    /// The contract's frame header for this frame, with the caller's stamp
+    /// (exposure time and sequence number).
+    pub fn header(&self, stamp: Stamp) -> FrameHeader {
+        FrameHeader { stamp, width: self.width, height: self.height, stride: self.stride, format: self.format }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Rect {
     x0: usize,
@@ -78,12 +86,25 @@ impl Rect {
     fn overlaps(&self, o: &Rect) -> bool {
         self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
     }
+    fn expand(&self, m: usize, w: usize, h: usize) -> Rect {
+        Rect { x0: self.x0.saturating_sub(m), y0: self.y0.saturating_sub(m), x1: (self.x1 + m).min(w), y1: (self.y1 + m).min(h) }
+    }
     fn union(&self, o: &Rect) -> Rect {
         Rect { x0: self.x0.min(o.x0), y0: self.y0.min(o.y0), x1: self.x1.max(o.x1), y1: self.y1.max(o.y1) }
     }
 }
 
 const MAX_RECTS: usize = 16;
+
+/// Where a world box falls in the image.
+enum BoxRect {
+    /// Entirely outside the image.
+    Empty,
+    /// Inside this rectangle (clipped to the image).
+    Rect(Rect),
+    /// Cannot be bounded (behind the camera): trace the whole image.
+    Full,
+}
 
 /// Ray-traces frames of a [`SceneView`] as seen by a [`CameraModel`].
 pub struct Renderer {
@@ -104,14 +125,18 @@ pub struct Renderer {
     frame: Vec<f32>,
     /// Unblurred scratch for the dynamic rectangles.
     work: Vec<f32>,
-    /// Two rows of corner samples.
-    corner_rows: [Vec<[f32; 3]>; 2],
+    /// Scratch of the separable blur.
+    tmp: Vec<f32>,
+    /// Two rows of corner samples (colour and surface).
+    corner_rows: [Vec<([f32; 3], Surface)>; 2],
     /// The table the background was rendered for.
     bg_table: Option<TableView>,
     rects: heapless::Vec<Rect, MAX_RECTS>,
     noise: [f32; 256],
     rng: u64,
     frame_index: u64,
+    /// Normalized radius² beyond which the distortion polynomial is not trusted.
+    limit_r2: f64,
 }
 
 fn rgb_f(c: [u8; 3], gain: f32) -> [f32; 3] {
@@ -120,7 +145,7 @@ fn rgb_f(c: [u8; 3], gain: f32) -> [f32; 3] {
 
 /// Inverse of the standard normal CDF (Acklam's rational approximation, |error| < 1.2e-9).
 fn norm_inv(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const A: [f64; 6] = [-3.969_683_028_665_376e1, 2.209_460_984_245_205e2, -2.759_285_104_469_687e2, 1.383_577_518_672_69e2, -3.066_479_806_614_716e1, 2.506_628_277_459_239];
     const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
     const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
     const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
@@ -175,6 +200,13 @@ impl Renderer {
             let s = model.noise_sigma as f32 / var.sqrt();
             noise.iter_mut().for_each(|x| *x *= s);
         }
+        let mut limit_r2: f64 = 0.0;
+        for &(u, v) in &[(-0.5, -0.5), (w as f64 - 0.5, -0.5), (-0.5, h as f64 - 0.5), (w as f64 - 0.5, h as f64 - 0.5)] {
+            if let Some((x, y)) = model.distortion.undistort((u - model.cx) / model.fx, (v - model.cy) / model.fy) {
+                limit_r2 = limit_r2.max(x * x + y * y);
+            }
+        }
+        let limit_r2 = limit_r2 * 1.5;
         let mut seed = model.seed;
         let rng = splitmix64(&mut seed) | 1;
         Renderer {
@@ -187,12 +219,14 @@ impl Renderer {
             bg_blur: vec![0.0; w * h * 3],
             frame: vec![0.0; w * h * 3],
             work: vec![0.0; w * h * 3],
-            corner_rows: [vec![[0.0; 3]; w + 1], vec![[0.0; 3]; w + 1]],
+            tmp: vec![0.0; w * h * 3],
+            corner_rows: [vec![([0.0; 3], Surface::Background); w + 1], vec![([0.0; 3], Surface::Background); w + 1]],
             bg_table: None,
             rects: heapless::Vec::new(),
             noise,
             rng,
             frame_index: 0,
+            limit_r2,
             model,
         }
     }
@@ -223,57 +257,26 @@ impl Renderer {
         if self.bg_table != Some(scene.table) {
             self.render_background(scene);
         }
-        // Rectangles around the dynamic elements.
-        self.rects.clear();
+        // Image rectangles around the dynamic elements.
         let mut full = false;
-        let model = &self.model;
+        let mut elems: heapless::Vec<(Element, Rect), MAX_RECTS> = heapless::Vec::new();
+        scene.for_each_dynamic_box(|lo, hi, e| match self.box_rect(lo, hi) {
+            BoxRect::Empty => {}
+            BoxRect::Rect(r) => {
+                if elems.push((e, r)).is_err() {
+                    full = true;
+                }
+            }
+            BoxRect::Full => full = true,
+        });
         let (w, h) = (self.w, self.h);
         let mut rects: heapless::Vec<Rect, MAX_RECTS> = heapless::Vec::new();
-        let limit_r2 = {
-            // Normalized radius beyond which the distortion polynomial is not trusted.
-            let mut m: f64 = 0.0;
-            for &(u, v) in &[(-0.5, -0.5), (w as f64 - 0.5, -0.5), (-0.5, h as f64 - 0.5), (w as f64 - 0.5, h as f64 - 0.5)] {
-                let xd = (u - model.cx) / model.fx;
-                let yd = (v - model.cy) / model.fy;
-                if let Some((x, y)) = model.distortion.undistort(xd, yd) {
-                    m = m.max(x * x + y * y);
-                }
-            }
-            m * 1.5
-        };
-        scene.for_each_dynamic_box(|lo, hi| {
-            if full {
-                return;
-            }
-            let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-            for k in 0..8 {
-                let p = [
-                    if k & 1 == 0 { lo.x } else { hi.x },
-                    if k & 2 == 0 { lo.y } else { hi.y },
-                    if k & 4 == 0 { lo.z } else { hi.z },
-                ];
-                let c = model.world_to_camera(p);
-                if c.z < 1e-3 || (c.x * c.x + c.y * c.y) / (c.z * c.z) > limit_r2 {
-                    full = true;
-                    return;
-                }
-                let (xd, yd) = model.distortion.distort(c.x / c.z, c.y / c.z);
-                let (u, v) = (model.fx * xd + model.cx, model.fy * yd + model.cy);
-                u0 = u0.min(u);
-                v0 = v0.min(v);
-                u1 = u1.max(u);
-                v1 = v1.max(v);
-            }
-            // Margin: lens curvature of box edges, the anti-aliasing footprint
-            // and the blur.
-            let m = 3.0 + 0.03 * (u1 - u0).max(v1 - v0);
-            let x0 = (u0 - m).floor().max(0.0) as usize;
-            let y0 = (v0 - m).floor().max(0.0) as usize;
-            let x1 = ((u1 + m).ceil() + 1.0).min(w as f64).max(0.0) as usize;
-            let y1 = ((v1 + m).ceil() + 1.0).min(h as f64).max(0.0) as usize;
-            if x1 > x0 && y1 > y0 {
-                let mut r = Rect { x0, y0, x1, y1 };
+        if full {
+            let _ = rects.push(Rect { x0: 0, y0: 0, x1: w, y1: h });
+        } else {
+            for &(_, r0) in &elems {
                 // Merge with overlapping rectangles when that does not grow the work.
+                let mut r = r0;
                 let mut i = 0;
                 while i < rects.len() {
                     let u = r.union(&rects[i]);
@@ -285,21 +288,27 @@ impl Renderer {
                         i += 1;
                     }
                 }
-                if rects.push(r).is_err() {
-                    full = true;
-                }
+                let _ = rects.push(r);
             }
-        });
-        if full {
-            rects.clear();
-            let _ = rects.push(Rect { x0: 0, y0: 0, x1: w, y1: h });
         }
         self.rects = rects;
         let mut traced = 0u64;
         for k in 0..self.rects.len() {
             let r = self.rects[k];
             traced += r.area() as u64;
-            self.draw_rect(scene, r);
+            if full {
+                self.draw_rect(scene, r);
+            } else {
+                // Only the elements whose rectangles meet this one can show in it.
+                let r1 = r.expand(1, w, h);
+                let mut sub = SceneView { table: scene.table, ..SceneView::default() };
+                for &(e, er) in &elems {
+                    if er.overlaps(&r1) {
+                        sub.add_element(scene, e);
+                    }
+                }
+                self.draw_rect(&sub, r);
+            }
         }
         self.emit(out);
         // Restore the background in the rectangles for the next frame.
@@ -323,12 +332,65 @@ impl Renderer {
         Ok(info)
     }
 
+    /// The image rectangle (with margins for lens curvature, anti-aliasing
+    /// and blur) that contains the projection of a world box.
+    fn box_rect(&self, lo: Vector3<f64>, hi: Vector3<f64>) -> BoxRect {
+        let m = &self.model;
+        let (w, h) = (self.w as f64, self.h as f64);
+        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let mut grow = |u: f64, v: f64| {
+            u0 = u0.min(u);
+            v0 = v0.min(v);
+            u1 = u1.max(u);
+            v1 = v1.max(v);
+        };
+        let mut beyond = false;
+        for k in 0..8 {
+            let p = [
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            ];
+            let c = m.world_to_camera(p);
+            if c.z < 1e-3 {
+                return BoxRect::Full;
+            }
+            let (x, y) = (c.x / c.z, c.y / c.z);
+            if x * x + y * y > self.limit_r2 {
+                beyond = true;
+            } else {
+                let (xd, yd) = m.distortion.distort(x, y);
+                grow(m.fx * xd + m.cx, m.fy * yd + m.cy);
+            }
+            // The undistorted projection: with barrel distortion the observed
+            // point lies between it and the principal point.
+            grow(m.fx * x + m.cx, m.fy * y + m.cy);
+        }
+        if beyond {
+            grow(m.cx, m.cy);
+        }
+        let margin = 3.0 + 0.03 * (u1 - u0).max(v1 - v0).min(w.max(h));
+        let (u0, v0, u1, v1) = (u0 - margin, v0 - margin, u1 + margin, v1 + margin);
+        if u1 < 0.0 || v1 < 0.0 || u0 > w - 1.0 || v0 > h - 1.0 {
+            return BoxRect::Empty;
+        }
+        let x0 = u0.floor().max(0.0) as usize;
+        let y0 = v0.floor().max(0.0) as usize;
+        let x1 = (u1.ceil() + 1.0).min(w) as usize;
+        let y1 = (v1.ceil() + 1.0).min(h) as usize;
+        if x1 > x0 && y1 > y0 {
+            BoxRect::Rect(Rect { x0, y0, x1, y1 })
+        } else {
+            BoxRect::Empty
+        }
+    }
+
     /// Colour of one ray (linear, gain applied).
-    fn shade(&self, scene: &SceneView, d: &[f32; 3]) -> [f32; 3] {
-        let ray = Ray { origin: self.model.centre, dir: Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64) };
-        let hit = scene.first_hit(&ray);
+    fn shade(&self, scene: &SceneView, d: &[f32; 3]) -> ([f32; 3], Surface) {
+        let c = &self.model.centre;
+        let hit = scene.first_hit_raw([c.x, c.y, c.z], [d[0] as f64, d[1] as f64, d[2] as f64]);
         let g = self.gain;
-        match hit.surface {
+        let colour = match hit.surface {
             Surface::Background => rgb_f(self.model.background_rgb, g),
             Surface::Table => rgb_f(scene.table.rgb, g),
             Surface::ObjectTop => rgb_f(scene.object.as_ref().map_or([0; 3], |o| o.top_rgb), g),
@@ -343,30 +405,42 @@ impl Renderer {
                 let s = (0.55 + 0.45 * lam) as f32;
                 rgb_f(scene.occluders[i as usize].rgb, g * s)
             }
-        }
+        };
+        (colour, hit.surface)
     }
 
-    /// Anti-aliased, unblurred colours of the pixels of `r` into `dst` (row-major w × h × 3).
+    /// Anti-aliased, unblurred colours of the pixels of `r` into `dst`
+    /// (row-major w × h × 3): the pixel centre's ray with weight 1/2 and the
+    /// four corners' with 1/8 each; where all four corners see the same
+    /// surface the centre is taken as their mean (one ray per pixel).
+    #[allow(clippy::needless_range_loop)] // indices shared by several rows
     fn trace_rect(&mut self, scene: &SceneView, r: Rect, background_only: bool) {
         let w = self.w;
         let mut rows = core::mem::take(&mut self.corner_rows);
         let mut dst = if background_only { core::mem::take(&mut self.bg_lin) } else { core::mem::take(&mut self.work) };
-        let shade = |s: &Self, d: &[f32; 3]| s.shade(scene, d);
         // Corner row y0.
         for i in r.x0..=r.x1 {
-            rows[0][i] = shade(self, &self.dir_corner[r.y0 * (w + 1) + i]);
+            rows[0][i] = self.shade(scene, &self.dir_corner[r.y0 * (w + 1) + i]);
         }
         for y in r.y0..r.y1 {
             let (top, bottom) = rows.split_at_mut(1);
             let (top, bottom) = (&mut top[0], &mut bottom[0]);
             for i in r.x0..=r.x1 {
-                bottom[i] = shade(self, &self.dir_corner[(y + 1) * (w + 1) + i]);
+                bottom[i] = self.shade(scene, &self.dir_corner[(y + 1) * (w + 1) + i]);
             }
             for x in r.x0..r.x1 {
-                let c = shade(self, &self.dir_centre[y * w + x]);
+                let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
                 let o = (y * w + x) * 3;
-                for ch in 0..3 {
-                    dst[o + ch] = 0.5 * c[ch] + 0.125 * (top[x][ch] + top[x + 1][ch] + bottom[x][ch] + bottom[x + 1][ch]);
+                let px = &mut dst[o..o + 3];
+                if a.1 == b.1 && a.1 == c.1 && a.1 == d.1 {
+                    for ch in 0..3 {
+                        px[ch] = 0.25 * (a.0[ch] + b.0[ch] + c.0[ch] + d.0[ch]);
+                    }
+                } else {
+                    let m = self.shade(scene, &self.dir_centre[y * w + x]).0;
+                    for ch in 0..3 {
+                        px[ch] = 0.5 * m[ch] + 0.125 * (a.0[ch] + b.0[ch] + c.0[ch] + d.0[ch]);
+                    }
                 }
             }
             rows.swap(0, 1);
@@ -384,7 +458,7 @@ impl Renderer {
         let all = Rect { x0: 0, y0: 0, x1: self.w, y1: self.h };
         self.trace_rect(&bg_scene, all, true);
         let (w, h, blur) = (self.w, self.h, self.model.blur);
-        blur_rect(&self.bg_lin, &mut self.bg_blur, w, h, all_rect(w, h), blur);
+        blur_rect(&self.bg_lin, &mut self.bg_blur, &mut self.tmp, w, h, all_rect(w, h), blur);
         self.frame.copy_from_slice(&self.bg_blur);
         self.bg_table = Some(scene.table);
     }
@@ -399,7 +473,7 @@ impl Renderer {
         };
         self.trace_rect(scene, r1, false);
         let (w, h, blur) = (self.w, self.h, self.model.blur);
-        blur_rect(&self.work, &mut self.frame, w, h, (r.x0, r.y0, r.x1, r.y1), blur);
+        blur_rect(&self.work, &mut self.frame, &mut self.tmp, w, h, (r.x0, r.y0, r.x1, r.y1), blur);
     }
 
     /// Noise and quantization of `frame` into `out`.
@@ -410,17 +484,31 @@ impl Renderer {
         let mut rng = self.rng;
         let noise = &self.noise;
         let sigma0 = self.model.noise_sigma == 0.0;
-        for (dchunk, schunk) in dst.chunks_mut(8).zip(src.chunks(8)) {
+        let next = |rng: &mut u64| {
             // xorshift64*
-            rng ^= rng >> 12;
-            rng ^= rng << 25;
-            rng ^= rng >> 27;
-            let mut bits = rng.wrapping_mul(0x2545_F491_4F6C_DD1D);
-            for (d, s) in dchunk.iter_mut().zip(schunk) {
-                let nz = if sigma0 { 0.0 } else { noise[(bits & 0xFF) as usize] };
-                bits >>= 8;
-                *d = (s + nz + 0.5).clamp(0.0, 255.0) as u8;
-            }
+            *rng ^= *rng >> 12;
+            *rng ^= *rng << 25;
+            *rng ^= *rng >> 27;
+            rng.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        };
+        let mut dchunks = dst.chunks_exact_mut(8);
+        let mut schunks = src.chunks_exact(8);
+        for (d, s) in (&mut dchunks).zip(&mut schunks) {
+            let bits = if sigma0 { 0 } else { next(&mut rng) };
+            // `as u8` saturates (and maps NaN to 0): no clamp needed.
+            d[0] = (s[0] + noise[(bits & 0xFF) as usize] + 0.5) as u8;
+            d[1] = (s[1] + noise[((bits >> 8) & 0xFF) as usize] + 0.5) as u8;
+            d[2] = (s[2] + noise[((bits >> 16) & 0xFF) as usize] + 0.5) as u8;
+            d[3] = (s[3] + noise[((bits >> 24) & 0xFF) as usize] + 0.5) as u8;
+            d[4] = (s[4] + noise[((bits >> 32) & 0xFF) as usize] + 0.5) as u8;
+            d[5] = (s[5] + noise[((bits >> 40) & 0xFF) as usize] + 0.5) as u8;
+            d[6] = (s[6] + noise[((bits >> 48) & 0xFF) as usize] + 0.5) as u8;
+            d[7] = (s[7] + noise[(bits >> 56) as usize] + 0.5) as u8;
+        }
+        let bits = next(&mut rng);
+        for (k, (d, s)) in dchunks.into_remainder().iter_mut().zip(schunks.remainder()).enumerate() {
+            let nz = if sigma0 { 0.0 } else { noise[((bits >> (8 * k)) & 0xFF) as usize] };
+            *d = (s + nz + 0.5) as u8;
         }
         self.rng = rng;
     }
@@ -431,8 +519,8 @@ fn all_rect(w: usize, h: usize) -> (usize, usize, usize, usize) {
 }
 
 /// Blurs `src` into `dst` over the rectangle (x0, y0, x1, y1), clamping at the
-/// image border.
-fn blur_rect(src: &[f32], dst: &mut [f32], w: usize, h: usize, r: (usize, usize, usize, usize), blur: Blur) {
+/// image border; separable, through the scratch `tmp` (same size as `src`).
+fn blur_rect(src: &[f32], dst: &mut [f32], tmp: &mut [f32], w: usize, h: usize, r: (usize, usize, usize, usize), blur: Blur) {
     let (x0, y0, x1, y1) = r;
     let k: [f32; 3] = match blur {
         Blur::None => {
@@ -446,22 +534,34 @@ fn blur_rect(src: &[f32], dst: &mut [f32], w: usize, h: usize, r: (usize, usize,
         Blur::Box3 => [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
         Blur::Gauss3 => [0.25, 0.5, 0.25],
     };
-    for y in y0..y1 {
-        let ys = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
+    let row = w * 3;
+    // Horizontal pass over the rows the vertical pass needs.
+    let (ya, yb) = (y0.saturating_sub(1), (y1 + 1).min(h));
+    for y in ya..yb {
+        let s = &src[y * row..(y + 1) * row];
+        let t = &mut tmp[y * row..(y + 1) * row];
         for x in x0..x1 {
-            let xs = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
-            let mut acc = [0f32; 3];
-            for (jy, &yy) in ys.iter().enumerate() {
-                for (jx, &xx) in xs.iter().enumerate() {
-                    let wgt = k[jy] * k[jx];
-                    let o = (yy * w + xx) * 3;
-                    acc[0] += wgt * src[o];
-                    acc[1] += wgt * src[o + 1];
-                    acc[2] += wgt * src[o + 2];
-                }
-            }
-            let o = (y * w + x) * 3;
-            dst[o..o + 3].copy_from_slice(&acc);
+            let l = if x == 0 { 0 } else { x - 1 } * 3;
+            let c = x * 3;
+            let rr = if x + 1 == w { x } else { x + 1 } * 3;
+            let (sl, sc, sr) = (&s[l..l + 3], &s[c..c + 3], &s[rr..rr + 3]);
+            let o = &mut t[c..c + 3];
+            o[0] = k[0] * sl[0] + k[1] * sc[0] + k[2] * sr[0];
+            o[1] = k[0] * sl[1] + k[1] * sc[1] + k[2] * sr[1];
+            o[2] = k[0] * sl[2] + k[1] * sc[2] + k[2] * sr[2];
+        }
+    }
+    // Vertical pass.
+    for y in y0..y1 {
+        let yu = if y == 0 { 0 } else { y - 1 };
+        let yd = if y + 1 == h { y } else { y + 1 };
+        let (a, b) = (x0 * 3, x1 * 3);
+        let up = &tmp[yu * row + a..yu * row + b];
+        let mid = &tmp[y * row + a..y * row + b];
+        let down = &tmp[yd * row + a..yd * row + b];
+        let out = &mut dst[y * row + a..y * row + b];
+        for (((o, u), m), d) in out.iter_mut().zip(up).zip(mid).zip(down) {
+            *o = k[0] * u + k[1] * m + k[2] * d;
         }
     }
 }

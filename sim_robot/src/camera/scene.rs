@@ -1,7 +1,7 @@
 //! What the camera sees: a fixed-capacity description of the scene, rebuilt
 //! by the simulator for every frame (no heap allocation).
 
-use super::geometry::{point_in_polygon, ray_capsule, Ray};
+use super::geometry::{capsule_raw, point_in_polygon, Ray};
 use core::fmt;
 use nalgebra::Vector3;
 
@@ -117,8 +117,6 @@ pub struct Hit {
     pub t: f64,
     /// The surface hit.
     pub surface: Surface,
-    /// For occluders: z component of the outward surface normal; else 1.
-    pub normal_z: f64,
     /// For occluders: the unit outward surface normal; else +z.
     pub normal: [f64; 3],
 }
@@ -214,21 +212,34 @@ impl SceneView {
     /// The first solid surface (table, object, occluders; not the flat discs)
     /// along a ray with a unit direction.
     pub fn first_solid_hit(&self, ray: &Ray) -> Hit {
-        let mut best = Hit { t: f64::INFINITY, surface: Surface::Background, normal_z: 1.0, normal: [0.0, 0.0, 1.0] };
+        self.first_solid_hit_raw([ray.origin.x, ray.origin.y, ray.origin.z], [ray.dir.x, ray.dir.y, ray.dir.z])
+    }
+
+    /// [`SceneView::first_solid_hit`] on plain arrays (the renderer's hot path:
+    /// scalar code, fast even in unoptimized builds).
+    pub fn first_solid_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
+        let mut best = Hit { t: f64::INFINITY, surface: Surface::Background, normal: [0.0, 0.0, 1.0] };
+        let plane = |z: f64| -> Option<f64> {
+            if d[2].abs() < 1e-12 {
+                return None;
+            }
+            let t = (z - o[2]) / d[2];
+            (t > 0.0).then_some(t)
+        };
         // Table plane z = 0.
-        let t_table = ray.plane_z(0.0);
+        let t_table = plane(0.0);
         if let Some(t) = t_table {
-            let p = ray.at(t);
+            let (x, y) = (o[0] + t * d[0], o[1] + t * d[1]);
             let tb = &self.table;
-            if p.x >= tb.x[0] && p.x <= tb.x[1] && p.y >= tb.y[0] && p.y <= tb.y[1] {
+            if x >= tb.x[0] && x <= tb.x[1] && y >= tb.y[0] && y <= tb.y[1] {
                 best.t = t;
                 best.surface = Surface::Table;
             }
         }
-        if let Some(o) = &self.object {
-            if let Some(t_top) = ray.plane_z(o.top_z) {
-                let top = ray.at(t_top);
-                if point_in_polygon(&o.vertices, top.x, top.y) {
+        if let Some(ob) = &self.object {
+            if let Some(t_top) = plane(ob.top_z) {
+                let top = [o[0] + t_top * d[0], o[1] + t_top * d[1]];
+                if point_in_polygon(&ob.vertices, top[0], top[1]) {
                     if t_top < best.t {
                         best.t = t_top;
                         best.surface = Surface::ObjectTop;
@@ -237,8 +248,8 @@ impl SceneView {
                     // The ray passes the top plane outside the polygon; it hits
                     // a side face where its path down to z = 0 first crosses
                     // the polygon's boundary.
-                    let bottom = ray.at(t0);
-                    if let Some(s) = first_crossing(&o.vertices, [top.x, top.y], [bottom.x, bottom.y]) {
+                    let bottom = [o[0] + t0 * d[0], o[1] + t0 * d[1]];
+                    if let Some(s) = first_crossing(&ob.vertices, top, bottom) {
                         let t = t_top + s * (t0 - t_top);
                         if t < best.t {
                             best.t = t;
@@ -249,9 +260,9 @@ impl SceneView {
             }
         }
         for (i, c) in self.occluders.iter().enumerate() {
-            if let Some((t, n)) = ray_capsule(ray, &c.a, &c.b, c.radius) {
+            if let Some((t, n)) = capsule_raw(o, d, &c.a, &c.b, c.radius) {
                 if t < best.t {
-                    best = Hit { t, surface: Surface::Occluder(i as u8), normal_z: n[2], normal: n };
+                    best = Hit { t, surface: Surface::Occluder(i as u8), normal: n };
                 }
             }
         }
@@ -262,23 +273,29 @@ impl SceneView {
     /// the ray reaches its plane inside its radius no farther than 0.1 mm
     /// behind the first solid surface (so markers lying on the object top show).
     pub fn first_hit(&self, ray: &Ray) -> Hit {
-        let mut hit = self.first_solid_hit(ray);
-        let disc = |d: &DiscMarker, s: Surface, hit: &mut Hit| {
-            if let Some(t) = ray.plane_z(d.centre[2]) {
-                if t <= hit.t + 1e-4 {
-                    let p = ray.at(t);
-                    let (dx, dy) = (p.x - d.centre[0], p.y - d.centre[1]);
-                    if dx * dx + dy * dy <= d.radius * d.radius {
-                        *hit = Hit { t, surface: s, normal_z: 1.0, normal: [0.0, 0.0, 1.0] };
-                    }
+        self.first_hit_raw([ray.origin.x, ray.origin.y, ray.origin.z], [ray.dir.x, ray.dir.y, ray.dir.z])
+    }
+
+    /// [`SceneView::first_hit`] on plain arrays.
+    pub fn first_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
+        let mut hit = self.first_solid_hit_raw(o, d);
+        let disc = |m: &DiscMarker, s: Surface, hit: &mut Hit| {
+            if d[2].abs() < 1e-12 {
+                return;
+            }
+            let t = (m.centre[2] - o[2]) / d[2];
+            if t > 0.0 && t <= hit.t + 1e-4 {
+                let (dx, dy) = (o[0] + t * d[0] - m.centre[0], o[1] + t * d[1] - m.centre[1]);
+                if dx * dx + dy * dy <= m.radius * m.radius {
+                    *hit = Hit { t, surface: s, normal: [0.0, 0.0, 1.0] };
                 }
             }
         };
-        for (i, d) in self.object_markers.iter().enumerate() {
-            disc(d, Surface::ObjectMarker(i as u8), &mut hit);
+        for (i, m) in self.object_markers.iter().enumerate() {
+            disc(m, Surface::ObjectMarker(i as u8), &mut hit);
         }
-        if let Some(d) = &self.pusher_marker {
-            disc(d, Surface::PusherMarker, &mut hit);
+        if let Some(m) = &self.pusher_marker {
+            disc(m, Surface::PusherMarker, &mut hit);
         }
         hit
     }
@@ -286,7 +303,7 @@ impl SceneView {
     /// Axis-aligned world bounding boxes (min, max corners) of the dynamic
     /// elements: the object (with its markers), the pusher marker and each
     /// occluder. `f` is called once per element.
-    pub fn for_each_dynamic_box(&self, mut f: impl FnMut(Vector3<f64>, Vector3<f64>)) {
+    pub fn for_each_dynamic_box(&self, mut f: impl FnMut(Vector3<f64>, Vector3<f64>, Element)) {
         if let Some(o) = &self.object {
             let mut lo = Vector3::new(f64::INFINITY, f64::INFINITY, 0.0);
             let mut hi = Vector3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, o.top_z);
@@ -304,25 +321,60 @@ impl SceneView {
                 hi.y = hi.y.max(d.centre[1] + d.radius);
                 hi.z = hi.z.max(d.centre[2]);
             }
-            f(lo, hi);
-        } else {
+            f(lo, hi, Element::Object);
+        } else if !self.object_markers.is_empty() {
+            let mut lo = Vector3::repeat(f64::INFINITY);
+            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
             for d in &self.object_markers {
                 let c = Vector3::from(d.centre);
                 let r = Vector3::new(d.radius, d.radius, 0.0);
-                f(c - r, c + r);
+                lo = lo.inf(&(c - r));
+                hi = hi.sup(&(c + r));
             }
+            f(lo, hi, Element::ObjectMarkers);
         }
         if let Some(d) = &self.pusher_marker {
             let c = Vector3::from(d.centre);
             let r = Vector3::new(d.radius, d.radius, 0.0);
-            f(c - r, c + r);
+            f(c - r, c + r, Element::PusherMarker);
         }
-        for c in &self.occluders {
+        for (i, c) in self.occluders.iter().enumerate() {
             let (a, b) = (Vector3::from(c.a), Vector3::from(c.b));
             let r = Vector3::repeat(c.radius);
-            f(a.inf(&b) - r, a.sup(&b) + r);
+            f(a.inf(&b) - r, a.sup(&b) + r, Element::Occluder(i as u8));
         }
     }
+
+    /// Adds one dynamic element of `from` to this scene (the renderer builds
+    /// per-rectangle scenes holding only the elements that can appear there).
+    pub fn add_element(&mut self, from: &SceneView, e: Element) {
+        match e {
+            Element::Object => {
+                self.object = from.object.clone();
+                self.object_markers = from.object_markers.clone();
+            }
+            Element::ObjectMarkers => self.object_markers = from.object_markers.clone(),
+            Element::PusherMarker => self.pusher_marker = from.pusher_marker,
+            Element::Occluder(i) => {
+                if let Some(c) = from.occluders.get(i as usize) {
+                    let _ = self.occluders.push(*c);
+                }
+            }
+        }
+    }
+}
+
+/// A dynamic element of a [`SceneView`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Element {
+    /// The object with its markers.
+    Object,
+    /// The object markers when there is no object polygon.
+    ObjectMarkers,
+    /// The pusher marker.
+    PusherMarker,
+    /// Occluder `i`.
+    Occluder(u8),
 }
 
 /// Smallest parameter s in [0, 1] at which the segment p→q crosses an edge of
