@@ -2,7 +2,7 @@
 
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use poke_contract::client::ControllerClient;
+use poke_contract::client::{ControllerClient, StepGate};
 use poke_contract::process::{self, Args};
 use poke_contract::*;
 use poke_description::RobotDescription;
@@ -192,16 +192,24 @@ impl Summary {
 
 fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Result<Summary, String> {
     let mut client = ControllerClient::new(&set.node).map_err(|e| e.to_string())?;
+    // Robot time from the joint-state stream (tick × 1 ms, both modes). In
+    // lockstep the run ends exactly at --duration: a step permit parks the
+    // simulator there.
+    let mut gate = StepGate::new(&set.node).map_err(|e| e.to_string())?;
+    let start_tick = gate.latest_state().map(|s| s.tick).unwrap_or(0);
+    let end_tick = start_tick + (opts.duration_s * 1000.0).round() as u64;
+    let bounded = opts.duration_s > 0.0;
+    if opts.set.lockstep && bounded {
+        gate.hold_at(end_tick);
+    }
     let wall_start = Instant::now();
-    // Robot time from the hardware's tick counter: 1 ms per tick in both modes.
-    let robot_time = |set: &RunningSet| set.monitor.counter(ProcessKind::Hardware, 0) as f64 * 1e-3;
-    let robot_start = robot_time(set);
     let mut last_print = Instant::now();
     let mut segment = 0usize;
     let mut active_goal: Option<u64> = None;
     let mut goals_done = 0u64;
     let (mut sum_sq, mut samples, mut max_err, mut max_axis) = (0.0f64, 0u64, 0.0f64, 0.0f64);
     let mut last_status: Option<ControllerStatus> = None;
+    let mut tick = start_tick;
     loop {
         set.check()?;
         set.monitor.poll();
@@ -209,15 +217,15 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
             println!("poke: interrupted; stopping the set");
             break;
         }
-        let robot_s = robot_time(set) - robot_start;
-        if opts.duration_s > 0.0 && robot_s >= opts.duration_s {
+        if let Some(s) = gate.latest_state() {
+            tick = s.tick;
+        }
+        if bounded && tick >= end_tick {
             break;
         }
         // Command the next segment of the path when the last one is done.
         if active_goal.is_none() {
-            let from = path[segment % (path.len() - 1)];
             let to = path[segment % (path.len() - 1) + 1];
-            let _ = from;
             let mut goal = PusherGoal {
                 goal_id: client.new_goal_id(),
                 kind: GoalKind::Polyline.code(),
@@ -247,17 +255,21 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
             }
             last_status = Some(*s);
         });
+        let robot_s = (tick - start_tick) as f64 * 1e-3;
         if last_print.elapsed() >= Duration::from_secs(1) {
             last_print = Instant::now();
             print_status(set, &last_status, robot_s, wall_start.elapsed().as_secs_f64());
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(Duration::from_millis(2));
     }
-    let robot_s = robot_time(set) - robot_start;
+    let wall_s = wall_start.elapsed().as_secs_f64();
+    if let Some(s) = gate.latest_state() {
+        tick = s.tick;
+    }
     Ok(Summary {
         lockstep: opts.set.lockstep,
-        robot_s,
-        wall_s: wall_start.elapsed().as_secs_f64(),
+        robot_s: (tick - start_tick) as f64 * 1e-3,
+        wall_s,
         goals_done,
         rms_error_m: if samples > 0 { (sum_sq / samples as f64).sqrt() } else { 0.0 },
         max_error_m: max_err,

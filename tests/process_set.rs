@@ -38,7 +38,13 @@ fn test_line(desc: &RobotDescription) -> (Vector3<f64>, Vector3<f64>) {
 }
 
 fn start_pair(domain: &Domain, robot: &str) -> (Proc, Proc) {
-    let mut sim = Proc::start_in(domain, "sim_robot", &["--lockstep", "--robot", robot, "--no-camera"]);
+    start_pair_with(domain, robot, &[])
+}
+
+fn start_pair_with(domain: &Domain, robot: &str, sim_extra: &[&str]) -> (Proc, Proc) {
+    let mut args = vec!["--lockstep", "--robot", robot, "--no-camera"];
+    args.extend_from_slice(sim_extra);
+    let mut sim = Proc::start_in(domain, "sim_robot", &args);
     let mut rt = Proc::start_in(domain, "rt_control", &["--lockstep", "--robot", robot]);
     let n = node(domain);
     wait_ready(&n, &[ProcessKind::Hardware, ProcessKind::RtControl], &mut [&mut sim, &mut rt], Duration::from_secs(30));
@@ -123,8 +129,8 @@ fn reproducible_run(domain: &Domain) -> JointState {
     let desc = hoap3();
     let n = node(domain);
     let mut gate = StepGate::new(&n).unwrap();
-    gate.hold_at(0); // park the simulator at tick 0 before it starts
-    let (_sim, _rt) = start_pair(domain, "hoap3");
+    // The simulator starts parked at tick 0: nothing runs before the test says so.
+    let (_sim, _rt) = start_pair_with(domain, "hoap3", &["--park"]);
     let mut client = ControllerClient::new(&n).unwrap();
     gate.run_until(100, Duration::from_secs(30)).unwrap();
     let (a, _) = test_line(&desc);

@@ -9,6 +9,7 @@ use iceoryx2::node::Node;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use std::time::{Duration, Instant};
 
 /// Why a client operation failed.
@@ -256,6 +257,9 @@ impl StepGate {
             if start.elapsed() > timeout {
                 return Err(ClientError::Timeout { what: "simulator to reach the permitted tick", waited_s: timeout.as_secs_f64() });
             }
+            // A simulator that subscribed after our last permit gets it only
+            // when we update connections (iceoryx2 delivers history then).
+            let _ = self.permits.update_connections();
             let _ = self.state_ready.timed_wait(|_| {}, Duration::from_millis(20));
         }
     }

@@ -32,15 +32,18 @@
 
 pub mod angles;
 pub mod baseline;
+pub mod curve;
 pub mod dataset;
 pub mod encoding;
 pub mod evaluation;
+pub mod figures;
 pub mod footprint;
 pub mod lm;
 pub mod mlp;
 pub mod model;
 pub mod planner;
 pub mod record;
+pub mod report;
 pub mod response;
 pub mod rng;
 pub mod samples;

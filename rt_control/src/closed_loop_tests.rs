@@ -1,20 +1,192 @@
-//! Closed-loop kinematic tests of the controller with the robot files.
+//! Closed-loop kinematic tests of the controller with the robot files, and
+//! (ignored) exploration tools used to design the Hoap-3 tools.
 
-use crate::kinematic_chain::JointVector;
+use crate::kinematic_chain::{JointVector, KinematicChain};
+use crate::polyline_trajectory::PolylineTrajectory;
+use crate::task_controller::{TaskController, TaskTarget};
 use crate::test_support::*;
 use nalgebra::Vector3;
+use poke_contract::controller_faults::{JOINT_LIMIT, VELOCITY_SATURATED};
+use poke_description::RobotDescription;
+
+/// A kinematic servo model: first-order velocity lag with the description's
+/// time constant, and encoders quantized to its pulses per degree.
+struct ServoModel {
+    q: JointVector,
+    v: JointVector,
+    alpha: f64,
+    pulses_per_rad: f64,
+}
+
+impl ServoModel {
+    fn new(desc: &RobotDescription, q: JointVector, dt: f64) -> Self {
+        ServoModel {
+            q,
+            v: JointVector::zeros(),
+            alpha: 1.0 - (-dt / desc.servo.time_constant).exp(),
+            pulses_per_rad: desc.servo.pulses_per_degree * 180.0 / std::f64::consts::PI,
+        }
+    }
+    fn measured(&self) -> JointVector {
+        self.q.map(|x| (x * self.pulses_per_rad).round() / self.pulses_per_rad)
+    }
+    fn step(&mut self, cmd: &JointVector, dt: f64) {
+        let v0 = self.v;
+        self.v += (cmd - self.v) * self.alpha;
+        self.q += (v0 + self.v) * (0.5 * dt);
+    }
+}
+
+/// Tracking statistics of one measured trajectory.
+#[derive(Debug, Default)]
+struct Tracking {
+    rms_error: f64,
+    max_error: f64,
+    max_axis_tilt_deg: f64,
+    max_true_offset: f64,
+    flags: u32,
+    samples: usize,
+    final_q: JointVector,
+}
+
+/// Runs the controller against the servo model along `points` from the
+/// current tip position, at `speed`, holding the axis vertical. `measure`
+/// selects whether errors are recorded. Returns the statistics and the servo.
+fn run(desc: &RobotDescription, ctl: &mut TaskController, servo: &mut ServoModel, truth: &KinematicChain, points: &[Vector3<f64>], speed: f64, settle: f64) -> Tracking {
+    let dt = 1e-3;
+    let chain = *ctl.chain();
+    let start = chain.tip(&servo.q).position;
+    let traj = PolylineTrajectory::new(start, points, speed).unwrap();
+    let n_ticks = ((traj.duration() + settle) / dt).ceil() as usize;
+    let mut st = Tracking::default();
+    let mut sum_sq = 0.0;
+    for k in 0..n_ticks {
+        let t = k as f64 * dt;
+        let (p, v, _) = traj.sample(t);
+        let out = ctl.update(&servo.measured(), &TaskTarget { position: p, velocity: v, axis: Vector3::z() }, dt);
+        st.flags |= out.flags;
+        servo.step(&out.qdot, dt);
+        // Compare the target of this tick with where the arm is after it.
+        let (p_next, _, _) = traj.sample(t + dt);
+        let tip = chain.tip(&servo.q);
+        let e = (p_next - tip.position).norm();
+        sum_sq += e * e;
+        st.max_error = st.max_error.max(e);
+        st.max_axis_tilt_deg = st.max_axis_tilt_deg.max(tip.axis.angle(&Vector3::z()).to_degrees());
+        st.max_true_offset = st.max_true_offset.max((truth.tip(&servo.q).position - tip.position).norm());
+        st.samples += 1;
+    }
+    let _ = desc;
+    st.rms_error = (sum_sq / st.samples as f64).sqrt();
+    st.final_q = servo.q;
+    st
+}
+
+/// From the ready pose: approach `line[0]` (not measured), settle, then
+/// follow the line at 5 cm/s (measured).
+fn line_test(desc: &RobotDescription, tool: usize, line: &[Vector3<f64>]) -> Tracking {
+    let (_chain, mut ctl) = controller(desc, tool);
+    let truth = KinematicChain::perturbed(desc, tool).unwrap();
+    let mut servo = ServoModel::new(desc, ready_q(desc), 1e-3);
+    let approach = run(desc, &mut ctl, &mut servo, &truth, &line[..1], 0.03, 1.0);
+    assert!(approach.max_error.is_finite());
+    let st = run(desc, &mut ctl, &mut servo, &truth, &line[1..], 0.05, 0.3);
+    let q = st.final_q;
+    let qd: Vec<String> = (0..desc.n_joints()).map(|i| format!("{:.1}", q[i].to_degrees())).collect();
+    println!(
+        "{} tool {tool} ({}): {:?} -> {:?}: RMS error {:.3} mm, max {:.3} mm, max axis tilt {:.2} deg, \
+         flags {:#x}, |true - nominal tip| up to {:.1} mm; final q_deg [{}]",
+        desc.name,
+        desc.tools[tool].name,
+        line[0].as_slice(),
+        line[line.len() - 1].as_slice(),
+        st.rms_error * 1e3,
+        st.max_error * 1e3,
+        st.max_axis_tilt_deg,
+        st.flags,
+        st.max_true_offset * 1e3,
+        qd.join(", ")
+    );
+    st
+}
+
+fn assert_tracking(st: &Tracking) {
+    assert!(st.rms_error < 0.5e-3, "RMS tracking error {:.3} mm >= 0.5 mm", st.rms_error * 1e3);
+    assert!(st.max_axis_tilt_deg < 2.0, "axis tilt {:.2} deg >= 2 deg", st.max_axis_tilt_deg);
+    assert_eq!(st.flags & (JOINT_LIMIT | VELOCITY_SATURATED), 0, "limits hit: flags {:#x}", st.flags);
+}
+
+/// A point of a tool's reachable box at pushing height: fractions (fx, fy) of the box.
+fn box_point(desc: &RobotDescription, tool: usize, fx: f64, fy: f64) -> Vector3<f64> {
+    let t = &desc.tools[tool];
+    Vector3::new(
+        t.reach_min[0] + fx * (t.reach_max[0] - t.reach_min[0]),
+        t.reach_min[1] + fy * (t.reach_max[1] - t.reach_min[1]),
+        desc.control.pushing_height,
+    )
+}
+
+#[test]
+fn hoap3_near_tool_tracks_a_10cm_line_at_5cm_per_s() {
+    let desc = hoap3();
+    let a = box_point(&desc, 0, 0.5, 0.2);
+    let line = [a, a + Vector3::new(0.0, 0.10, 0.0)];
+    assert_tracking(&line_test(&desc, 0, &line));
+}
+
+#[test]
+fn hoap3_far_tool_tracks_a_10cm_line_at_5cm_per_s() {
+    let desc = hoap3();
+    let a = box_point(&desc, 1, 0.5, 0.2);
+    let line = [a, a + Vector3::new(0.0, 0.10, 0.0)];
+    assert_tracking(&line_test(&desc, 1, &line));
+}
+
+#[test]
+fn hoap3_tools_track_10cm_lines_across_their_boxes() {
+    let desc = hoap3();
+    for tool in 0..2 {
+        // Diagonal and along x, at pushing height.
+        let a = box_point(&desc, tool, 0.1, 0.1);
+        let b = box_point(&desc, tool, 0.9, 0.9);
+        let d = (b - a).normalize() * 0.10;
+        let c = 0.5 * (a + b);
+        assert_tracking(&line_test(&desc, tool, &[c - d * 0.5, c + d * 0.5]));
+        let c = box_point(&desc, tool, 0.5, 0.5);
+        let w = (desc.tools[tool].reach_max[0] - desc.tools[tool].reach_min[0]) * 0.9;
+        let l = w.min(0.10);
+        assert_tracking(&line_test(&desc, tool, &[c - Vector3::new(l * 0.5, 0.0, 0.0), c + Vector3::new(l * 0.5, 0.0, 0.0)]));
+    }
+}
+
+#[test]
+fn pa10_tracks_the_sides_of_the_30cm_square() {
+    let desc = pa10();
+    let h = desc.control.pushing_height;
+    let c = [
+        Vector3::new(-0.15, -0.15, h),
+        Vector3::new(0.15, -0.15, h),
+        Vector3::new(0.15, 0.15, h),
+        Vector3::new(-0.15, 0.15, h),
+        Vector3::new(-0.15, -0.15, h),
+    ];
+    // One side, as the requirement asks, then the whole square.
+    assert_tracking(&line_test(&desc, 0, &c[..2]));
+    assert_tracking(&line_test(&desc, 0, &c));
+}
 
 fn env_f(name: &str) -> Option<f64> {
     std::env::var(name).ok().and_then(|s| s.parse().ok())
 }
 
 /// Largest |qdot_i| / max_velocity_i the controller commands for a tip
-/// speed `v` in ±x, ±y, ±z at `q`, with the axis held (at a converged pose).
+/// speed `v` in x, y (and v/2 in z) at `q`, with the axis held (at a converged pose).
 fn speed_ratio(desc: &poke_description::RobotDescription, ctl: &mut crate::TaskController, q: &JointVector, v: f64) -> f64 {
     let tip = ctl.chain().tip(q);
     let mut worst: f64 = 0.0;
-    for dir in [Vector3::x(), Vector3::y(), Vector3::z()] {
-        let target = crate::TaskTarget { position: tip.position, velocity: dir * v, axis: tip.axis };
+    // Vertical moves (lift, descend) are planned at half the pushing speed.
+    for (dir, f) in [(Vector3::x(), 1.0), (Vector3::y(), 1.0), (Vector3::z(), 0.5)] {
+        let target = crate::TaskTarget { position: tip.position, velocity: dir * v * f, axis: tip.axis };
         let out = ctl.update(q, &target, 1e-3);
         // Unsaturated speed: undo the uniform scaling.
         let scale = ctl.diagnostics().velocity_scale;
@@ -55,7 +227,15 @@ fn explore_reach_maps() {
         }
         let (xr, yr, st) = if name == "pa10" { ((-0.3, 0.3), (-0.3, 0.3), 0.05) } else { ((-0.25, 0.33), (-0.45, 0.25), 0.02) };
         let map = reach_map(&desc, tool, z, xr, yr, st, 3);
-        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        let mut good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        if let Some(z2) = env_f("Z2") {
+            let map2 = reach_map(&desc, tool, z2, xr, yr, st, 3);
+            for (g, r) in good.iter_mut().zip(map2.iter()) {
+                for (g, c) in g.iter_mut().zip(r.iter()) {
+                    *g = *g && c.is_some_and(|c| c.1 < 0.5);
+                }
+            }
+        }
         let count: usize = good.iter().map(|r| r.iter().filter(|g| **g).count()).sum();
         let (side, i, j) = largest_square(&good);
         if !quiet {

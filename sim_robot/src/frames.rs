@@ -98,8 +98,10 @@ impl Camera {
         if let Some(chain) = chains.first() {
             let points = chain.joint_positions(q);
             let pts = points.as_slice();
-            // Links of the arm (all but the last segment, which is the stick).
-            for w in pts.windows(2).take(pts.len().saturating_sub(2)) {
+            // Links of the arm: all but the first segment (body centre to
+            // shoulder: the torso, at the image's lower edge, away from the
+            // table) and the last (the stick, drawn per tool below).
+            for w in pts.windows(2).take(pts.len().saturating_sub(2)).skip(1) {
                 if (w[1] - w[0]).norm() > 1e-3 {
                     let _ = scene.occluders.push(Capsule {
                         a: [w[0].x, w[0].y, w[0].z],
@@ -115,10 +117,12 @@ impl Camera {
             let pts = points.as_slice();
             if pts.len() >= 2 {
                 let (a, b) = (pts[pts.len() - 2], pts[pts.len() - 1]);
-                // The stick ends at the marker, above the tip.
+                // The stick's last point is the pusher marker; end the capsule
+                // (round cap included) just below the marker's plane so that
+                // it does not cover the marker it carries.
                 let _ = scene.occluders.push(Capsule {
                     a: [a.x, a.y, a.z],
-                    b: [b.x, b.y, b.z + 0.0],
+                    b: [b.x, b.y, b.z - STICK_RADIUS - 0.001],
                     radius: STICK_RADIUS,
                     rgb: OCCLUDER_GREY,
                 });

@@ -11,6 +11,7 @@ mod hardware;
 pub use frames::Camera;
 
 use hardware::{Hardware, HardwareConfig};
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use poke_contract::process::{self, Args, HeartbeatPublisher};
 use poke_contract::time::{monotonic_ns, PeriodicClock};
@@ -35,6 +36,7 @@ usage: sim_robot [--lockstep | --realtime] [options]
                        (default: centre of the first tool's reachable box)
   --data DIR           directory with robots/ objects/ config/ (default: the checkout)
   --lockstep           advance one tick per controller command (default)
+  --park               lockstep: start parked at tick 0 until a step permit arrives
   --realtime           run at wall-clock 1 kHz
 ";
 
@@ -64,11 +66,12 @@ fn main() -> ExitCode {
 struct Config {
     domain: Domain,
     lockstep: bool,
+    park: bool,
     hardware: HardwareConfig,
 }
 
 fn parse(argv: Vec<String>) -> Result<Config, String> {
-    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-camera", "--no-kinematic-error"])
+    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-camera", "--no-kinematic-error", "--park"])
         .map_err(|e| e.to_string())?;
     let domain = a.domain().map_err(|e| e.to_string())?;
     let lockstep_flag = a.flag("--lockstep");
@@ -91,6 +94,10 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     let camera =
         a.value("--camera-config").map(Into::into).unwrap_or_else(|| data.join("config/camera.toml"));
     let no_camera = a.flag("--no-camera");
+    let park = a.flag("--park");
+    if park && realtime {
+        return Err("--park needs --lockstep (step permits exist only in simulated time)".into());
+    }
     let kinematic_error = !a.flag("--no-kinematic-error");
     let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(|e| e.to_string())?;
     let object_pose = match a.value("--object-pose") {
@@ -107,6 +114,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     Ok(Config {
         domain,
         lockstep: !realtime,
+        park,
         hardware: HardwareConfig {
             robot,
             object,
@@ -220,6 +228,7 @@ fn run(config: Config) -> Result<(), String> {
     let mut state_seq = 0u64;
     let mut truth_seq = 0u64;
     let mut frame_seq = 0u64;
+    let mut render_ns = 0u64;
     let mut tick: u64 = 0;
     let start_ns = monotonic_ns();
     let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
@@ -255,7 +264,8 @@ fn run(config: Config) -> Result<(), String> {
 
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
-    let mut permit = u64::MAX;
+    // --park: hold at tick 0 until a client's step permit arrives.
+    let mut permit = if config.park { 0 } else { u64::MAX };
     let frame_period_ticks = hw.frame_period_ticks();
 
     while !process::termination_requested() {
@@ -281,6 +291,11 @@ fn run(config: Config) -> Result<(), String> {
                 }
                 match command_ready.timed_wait(|_| {}, Duration::from_millis(100)) {
                     Ok(0) => {
+                        // A subscriber that connected after our last send gets
+                        // the history (this tick's state) only when we update
+                        // connections; then announce it again.
+                        let _ = state_pub.update_connections();
+                        let _ = truth_pub.update_connections();
                         let _ = state_ready.notify();
                         heartbeat.set_counters(robot_time(tick), &counters.as_array());
                         heartbeat.tick();
@@ -340,7 +355,10 @@ fn run(config: Config) -> Result<(), String> {
             let len = hw.frame_bytes();
             if let Ok(sample) = image_pub.loan_slice_uninit(len) {
                 let mut sample = sample.write_from_fn(|_| 0u8);
-                match hw.render(sample.payload_mut()) {
+                let t0 = monotonic_ns();
+                let rendered = hw.render(sample.payload_mut());
+                render_ns += monotonic_ns() - t0;
+                match rendered {
                     Ok((width, height, stride)) => {
                         *sample.user_header_mut() = FrameHeader {
                             stamp: Stamp { t_ns: robot_time(tick), seq: frame_seq },
@@ -369,12 +387,14 @@ fn run(config: Config) -> Result<(), String> {
 
     heartbeat.set_state(ProcessState::Stopping, "terminated");
     eprintln!(
-        "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts",
+        "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts; {} camera frames, {:.2} ms mean render time",
         counters.commands_applied,
         counters.commands_rejected,
         counters.commands_clamped,
         counters.commands_stale,
-        counters.command_timeouts
+        counters.command_timeouts,
+        counters.frames,
+        if counters.frames > 0 { render_ns as f64 / counters.frames as f64 / 1e6 } else { 0.0 }
     );
     Ok(())
 }
