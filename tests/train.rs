@@ -313,6 +313,7 @@ fn trains_on_baseline_data_and_writes_model_report_and_figure() {
     assert!(svg.starts_with("<svg ") && svg.trim_end().ends_with("</svg>"));
     assert_eq!(svg.matches("class=\"cell\"").count(), 3 * 60 * 40);
     assert_eq!(svg.matches("class=\"pt\"").count(), 3 * 300);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 impl Json {
@@ -344,6 +345,7 @@ fn corrupt_csv_fails_with_the_line_numbers() {
     assert!(err.contains("line 6: 3 columns"), "{err}");
     assert!(err.contains("2 bad rows"), "{err}");
     assert!(!dir.join("o").exists(), "nothing written");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -411,6 +413,7 @@ fn learning_curve_of_random_and_active_pokes() {
     assert_eq!(svg.matches("class=\"series\"").count(), 6);
     let md = std::fs::read_to_string(out_dir.join("train_report.md")).unwrap();
     assert!(md.contains("## Learning curve") && md.contains("| 100 |"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The timing target: 400 pokes, the default 15 x 8 grid, one encoding, on this machine.

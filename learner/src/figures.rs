@@ -99,7 +99,7 @@ impl Svg {
         );
     }
 
-    fn line(&mut self, x1: f64, y1: f64, x2: f64, y2: f64, stroke: &str, width: f64, dash: bool) {
+    fn line(&mut self, (x1, y1): (f64, f64), (x2, y2): (f64, f64), stroke: &str, width: f64, dash: bool) {
         let _ = writeln!(
             self.s,
             "<line x1=\"{x1:.2}\" y1=\"{y1:.2}\" x2=\"{x2:.2}\" y2=\"{y2:.2}\" stroke=\"{stroke}\" stroke-width=\"{width}\"{}/>",
@@ -240,17 +240,17 @@ pub fn fig7_svg<M: ResponseModel>(model: &M, pokes: &[PokeRecord], opts: &Fig7Op
         for &x0 in &[left_x, right_x] {
             for a in [-90.0, 90.0] {
                 let y = y0 + ph - (a + 180.0) / 360.0 * ph;
-                svg.line(x0, y, x0 + pw, y, "#666", 0.8, true);
+                svg.line((x0, y), (x0 + pw, y), "#666", 0.8, true);
             }
             svg.frame(x0, y0, pw, ph);
             for d in [0.0, 90.0, 180.0, 270.0, 360.0] {
                 let x = x0 + d / 360.0 * pw;
-                svg.line(x, y0 + ph, x, y0 + ph + 5.0, "black", 1.0, false);
+                svg.line((x, y0 + ph), (x, y0 + ph + 5.0), "black", 1.0, false);
                 svg.text(x, y0 + ph + 18.0, 11.0, "middle", &format!("{d:.0}"));
             }
             for d in [-180.0, -90.0, 0.0, 90.0, 180.0] {
                 let y = y0 + ph - (d + 180.0) / 360.0 * ph;
-                svg.line(x0 - 5.0, y, x0, y, "black", 1.0, false);
+                svg.line((x0 - 5.0, y), (x0, y), "black", 1.0, false);
                 svg.text(x0 - 8.0, y + 4.0, 11.0, "end", &format!("{d:.0}"));
             }
             svg.text(x0 + pw / 2.0, y0 + ph + 36.0, 12.0, "middle", "point of contact phi (deg)");
@@ -271,13 +271,16 @@ pub fn fig7_svg<M: ResponseModel>(model: &M, pokes: &[PokeRecord], opts: &Fig7Op
         svg.frame(bar_x, y0, 16.0, ph);
         for f in [-1.0, -0.5, 0.0, 0.5, 1.0] {
             let y = y0 + ph - (f + 1.0) / 2.0 * ph;
-            svg.line(bar_x + 16.0, y, bar_x + 20.0, y, "black", 1.0, false);
+            svg.line((bar_x + 16.0, y), (bar_x + 20.0, y), "black", 1.0, false);
             svg.text(bar_x + 23.0, y + 4.0, 11.0, "start", &tick(f * l, l));
         }
         svg.text_rotated(bar_x + 82.0, y0 + ph / 2.0, 12.0, label);
     }
     svg.finish()
 }
+
+/// A panel of the learning curve: its title and the error it shows.
+type Measure = (&'static str, fn(&crate::evaluation::ResponseErrors) -> f64);
 
 /// The learning curve: direction error median, speed error median and omega
 /// RMSE against the number of pokes (log x axis), random vs active.
@@ -298,7 +301,7 @@ pub fn learning_curve_svg(curve: &LearningCurve) -> String {
     );
     svg.text(width / 2.0, 46.0, 11.0, "middle", &format!("evaluated on {}", curve.evaluation_description()));
     let colours = ["#1f77b4", "#e66101"];
-    let measures: [(&str, fn(&crate::evaluation::ResponseErrors) -> f64); 3] = [
+    let measures: [Measure; 3] = [
         ("direction error, median (deg)", |e| e.direction_median_deg),
         ("speed error, median (relative)", |e| e.speed_rel_median),
         ("omega RMSE, all pokes (rad/m)", |e| e.omega_rmse),
@@ -324,8 +327,8 @@ pub fn learning_curve_svg(curve: &LearningCurve) -> String {
                 continue;
             }
             let x = px(n);
-            svg.line(x, y0, x, y0 + ph, "#ddd", 0.8, false);
-            svg.line(x, y0 + ph, x, y0 + ph + 5.0, "black", 1.0, false);
+            svg.line((x, y0), (x, y0 + ph), "#ddd", 0.8, false);
+            svg.line((x, y0 + ph), (x, y0 + ph + 5.0), "black", 1.0, false);
             svg.text(x, y0 + ph + 18.0, 11.0, "middle", &format!("{n:.0}"));
         }
         // 2 x 10^k in 4 steps of 0.5 x 10^k, the others in 5 steps.
@@ -334,7 +337,7 @@ pub fn learning_curve_svg(curve: &LearningCurve) -> String {
         for f in 0..=steps {
             let v = ymax * f as f64 / steps as f64;
             let y = py(v);
-            svg.line(x0 - 5.0, y, x0, y, "black", 1.0, false);
+            svg.line((x0 - 5.0, y), (x0, y), "black", 1.0, false);
             svg.text(x0 - 8.0, y + 4.0, 11.0, "end", &tick(v, ymax));
         }
         svg.text(x0 + pw / 2.0, y0 - 8.0, 13.0, "middle", label);
@@ -372,7 +375,7 @@ pub fn learning_curve_svg(curve: &LearningCurve) -> String {
     for (k, s) in curve.series.iter().enumerate() {
         let y = height - 22.0;
         let x = width / 2.0 - 260.0 + k as f64 * 300.0;
-        svg.line(x, y, x + 30.0, y, colours[k], 2.0, false);
+        svg.line((x, y), (x + 30.0, y), colours[k], 2.0, false);
         svg.text(x + 36.0, y + 4.0, 12.0, "start", &format!("{} ({} pokes available)", s.name, s.available));
     }
     svg.finish()

@@ -10,6 +10,11 @@ use nalgebra::Vector3;
 use poke_contract::process::{self, Args, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
+use perception::{
+    Calibration, MarkerGeometry, ObjectMarkers, ObjectPoseEstimator, PerceptionConfig, PusherBlend, Tracker,
+    VelocityFilter,
+};
+use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -54,30 +59,81 @@ fn main() -> ExitCode {
 struct Config {
     domain: Domain,
     robot: RobotDescription,
-    calibration: Option<std::path::PathBuf>,
+    object: ObjectDescription,
+    perception: PerceptionConfig,
+    calibration: Option<Calibration>,
+    calibration_path: Option<std::path::PathBuf>,
 }
 
 fn parse(argv: Vec<String>) -> Result<Config, String> {
     let mut a = Args::parse(argv, &["--lockstep", "--realtime"]).map_err(|e| e.to_string())?;
     let domain = a.domain().map_err(|e| e.to_string())?;
     let data = process::data_root(a.value("--data"));
-    let robot = a.value("--robot").unwrap_or_else(|| "hoap3".into());
-    let robot_path = if robot.ends_with(".toml") || robot.contains('/') {
-        robot.into()
-    } else {
-        data.join("robots").join(format!("{robot}.toml"))
+    let resolve = |v: Option<String>, dir: &str, default: &str| -> std::path::PathBuf {
+        let v = v.unwrap_or_else(|| default.to_string());
+        if v.ends_with(".toml") || v.contains('/') { v.into() } else { data.join(dir).join(format!("{v}.toml")) }
     };
-    let _ = (a.flag("--lockstep"), a.flag("--realtime"), a.value("--object"), a.value("--config"));
-    let calibration = a.value("--calibration").map(Into::into);
+    let robot_path = resolve(a.value("--robot"), "robots", "hoap3");
+    let object_path = resolve(a.value("--object"), "objects", "square");
+    let config_path = a.value("--config").map(Into::into).unwrap_or_else(|| data.join("config/perception.toml"));
+    let _ = (a.flag("--lockstep"), a.flag("--realtime"));
+    let calibration_path: Option<std::path::PathBuf> = a.value("--calibration").map(Into::into);
     a.finish().map_err(|e| e.to_string())?;
     let robot = RobotDescription::load(&robot_path).map_err(|e| e.to_string())?;
-    Ok(Config { domain, robot, calibration })
+    let object = ObjectDescription::load(&object_path).map_err(|e| e.to_string())?;
+    let perception = PerceptionConfig::load(&config_path).map_err(|e| e.to_string())?;
+    let calibration = match &calibration_path {
+        Some(p) => Some(Calibration::load(p).map_err(|e| format!("--calibration {}: {e}", p.display()))?),
+        None => None,
+    };
+    Ok(Config { domain, robot, object, perception, calibration, calibration_path })
+}
+
+/// The object's markers as perception needs them: marker A is the red one
+/// (class `object_a`), B the blue one (`object_b`).
+pub fn object_markers(object: &ObjectDescription) -> ObjectMarkers {
+    let m = object.markers();
+    let redness = |c: [u8; 3]| c[0] as i32 - c[2] as i32;
+    let (a, b) = if redness(m[0].colour) >= redness(m[1].colour) { (&m[0], &m[1]) } else { (&m[1], &m[0]) };
+    ObjectMarkers { a: a.position, b: b.position, radius: a.radius, height: object.height() }
+}
+
+/// Recent joint states, to pair each frame with the arm at its exposure time.
+struct StateHistory {
+    states: heapless::Deque<JointState, 128>,
+}
+
+impl StateHistory {
+    fn push(&mut self, s: JointState) {
+        if self.states.is_full() {
+            self.states.pop_front();
+        }
+        let _ = self.states.push_back(s);
+    }
+    /// The state nearest to `t_ns`.
+    fn at(&self, t_ns: u64) -> Option<JointState> {
+        self.states.iter().min_by_key(|s| s.stamp.t_ns.abs_diff(t_ns)).copied()
+    }
 }
 
 fn run(config: Config) -> Result<(), String> {
     let node = create_node(&config.domain, "perception").map_err(|e| e.to_string())?;
     let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::Perception).map_err(|e| e.to_string())?;
-    let chain = KinematicChain::nominal(&config.robot, 0).map_err(|e| e.to_string())?;
+    let chains: Vec<KinematicChain> = (0..config.robot.tools.len())
+        .map(|t| KinematicChain::nominal(&config.robot, t).map_err(|e| e.to_string()))
+        .collect::<Result<_, _>>()?;
+    let markers = object_markers(&config.object);
+    let mut tracker = Tracker::new(&config.perception).map_err(|e| e.to_string())?;
+    tracker.set_calibration(config.calibration);
+    tracker.set_object_marker_geometry(Some(markers.geometry()));
+    let estimator = ObjectPoseEstimator::new(markers, config.perception.pose).map_err(|e| e.to_string())?;
+    let blend = match &config.calibration {
+        Some(c) => Some(PusherBlend::new(&config.perception.blend, c.reference_height).map_err(|e| e.to_string())?),
+        None => None,
+    };
+    let mut velocity = VelocityFilter::new(&config.perception.velocity);
+    let marker_radius = 0.008;
+
     let frames = camera_image(&node)
         .map_err(|e| e.to_string())?
         .subscriber_builder()
@@ -91,6 +147,7 @@ fn run(config: Config) -> Result<(), String> {
     let states = joint_state(&node)
         .map_err(|e| e.to_string())?
         .subscriber_builder()
+        .buffer_size(4)
         .create()
         .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
     let pose_pub = object_pose(&node)
@@ -103,65 +160,133 @@ fn run(config: Config) -> Result<(), String> {
         .publisher_builder()
         .create()
         .map_err(|e| format!("cannot publish {PUSHER_ESTIMATE}: {e:?}"))?;
-    if config.calibration.is_some() {
-        return Err("--calibration: the marker tracker is not wired into this process yet".into());
-    }
-    let status = "no calibration: object poses invalid, pusher from kinematics";
-    heartbeat.set_state(ProcessState::Ready, status);
+    let status = match &config.calibration_path {
+        Some(p) => format!("calibrated ({})", p.display()),
+        None => "no calibration: object poses invalid, pusher from kinematics".to_string(),
+    };
+    heartbeat.set_state(ProcessState::Ready, &status);
     eprintln!("perception: ready ({status}), domain {}", config.domain);
 
-    let (mut processed, mut rejected, mut seq) = (0u64, 0u64, 0u64);
-    let mut latest_state: Option<JointState> = None;
+    let mut history = StateHistory { states: heapless::Deque::new() };
+    let mut c = [0u64; 7]; // heartbeat counters, CONTRACT.md order
+    let mut seq = 0u64;
+    let mut times = poke_contract::time::LatencyHistogram::default();
+    let mut last_frame_wall = poke_contract::time::monotonic_ns();
+    let mut camera_silent_reported = false;
+    let mut last_pose_error = String::new();
     while !process::termination_requested() {
         let _ = frame_ready.timed_wait(|_| {}, Duration::from_millis(100));
         while let Ok(Some(s)) = states.receive() {
-            latest_state = Some(*s.payload());
+            history.push(*s.payload());
         }
+        let mut got_frame = false;
         while let Ok(Some(frame)) = frames.receive() {
+            got_frame = true;
+            let t0 = poke_contract::time::monotonic_ns();
             let h = *frame.user_header();
-            let len = frame.payload().len();
-            let expected = h.stride as usize * h.height as usize;
-            let ok = PixelFormat::from_code(h.format).is_some()
-                && h.stride >= h.width.saturating_mul(3)
-                && expected <= len
-                && h.width > 0
-                && h.height > 0;
-            if !ok {
-                rejected += 1;
-                if rejected <= 20 || rejected % 1000 == 0 {
-                    eprintln!(
-                        "perception: frame {} rejected: {}x{} stride {} format {} needs {} bytes, payload has {len}",
-                        h.stamp.seq, h.width, h.height, h.stride, h.format, expected
-                    );
-                }
-                continue;
-            }
-            processed += 1;
-            let _ = pose_pub.send_copy(ObjectPoseEstimate {
-                stamp: Stamp { t_ns: h.stamp.t_ns, seq },
-                valid: 0,
-                ..Default::default()
-            });
-            if let Some(js) = latest_state {
+            // The arm at the frame's exposure time: the pusher marker's
+            // height sets the expected marker size and the vision weight.
+            let kin = history.at(h.stamp.t_ns).map(|js| {
                 let mut q = JointVector::zeros();
                 for i in 0..(js.n_joints as usize).min(MAX_JOINTS) {
                     q[i] = js.position[i];
                 }
-                let p: Vector3<f64> = chain.tip(&q).position;
-                let _ = pusher_pub.send_copy(PusherEstimate {
-                    stamp: Stamp { t_ns: h.stamp.t_ns, seq },
-                    valid: 1,
-                    marker_found: 0,
-                    position: [p.x, p.y, p.z],
-                    position_std: [0.005; 3],
-                    vision_weight: 0.0,
-                });
+                let chain = chains
+                    .iter()
+                    .min_by(|a, b| a.tip(&q).position.z.total_cmp(&b.tip(&q).position.z))
+                    .unwrap();
+                let tip: Vector3<f64> = chain.tip(&q).position;
+                let m: Vector3<f64> = chain.marker_position(&q);
+                ([tip.x, tip.y, tip.z], [m.x, m.y, m.z])
+            });
+            if let Some((_, m)) = kin {
+                tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: marker_radius, height: m[2] }));
             }
+            let obs = match tracker.process(&h, frame.payload()) {
+                Ok(o) => o,
+                Err(e) => {
+                    c[1] += 1;
+                    if c[1] <= 20 || c[1] % 1000 == 0 {
+                        eprintln!("perception: frame {} rejected: {e} ({} rejected so far)", h.stamp.seq, c[1]);
+                    }
+                    continue;
+                }
+            };
+            c[0] += 1;
+            let stamp = Stamp { t_ns: h.stamp.t_ns, seq };
             seq += 1;
+            let mut estimate = ObjectPoseEstimate {
+                stamp,
+                markers_found: obs.object_markers_found(),
+                ..Default::default()
+            };
+            if let Some(cal) = &config.calibration {
+                match estimator.estimate(&obs, cal) {
+                    Ok(pose) => {
+                        estimate.valid = 1;
+                        estimate.pose = pose.pose;
+                        estimate.pose_std = pose.std;
+                        estimate.confidence = pose.confidence;
+                        if let Ok(Some(v)) = velocity.update(h.stamp.t_ns, pose.pose) {
+                            estimate.velocity = v;
+                        }
+                        c[2] += 1;
+                        last_pose_error.clear();
+                    }
+                    Err(e) => {
+                        c[3] += 1;
+                        let text = e.to_string();
+                        if text != last_pose_error {
+                            eprintln!("perception: frame {}: object pose invalid: {text}", h.stamp.seq);
+                            last_pose_error = text;
+                        }
+                    }
+                }
+            } else {
+                c[3] += 1;
+            }
+            let _ = pose_pub.send_copy(estimate);
+            if let Some((tip, marker)) = kin {
+                let (position, weight, found) = match (&config.calibration, &blend) {
+                    (Some(cal), Some(b)) => {
+                        let fix = b.estimate(&obs.pusher, cal, tip, marker);
+                        (fix.position, fix.vision_weight, fix.vision_used)
+                    }
+                    _ => (tip, 0.0, false),
+                };
+                let _ = pusher_pub.send_copy(PusherEstimate {
+                    stamp,
+                    valid: 1,
+                    marker_found: obs.pusher.is_found() as u32,
+                    position,
+                    position_std: if found { [0.0005, 0.0005, 0.005] } else { [0.005; 3] },
+                    vision_weight: weight,
+                });
+                c[4] += 1;
+            }
+            times.record(poke_contract::time::monotonic_ns() - t0);
         }
-        heartbeat.set_counters(latest_state.map(|s| s.stamp.t_ns).unwrap_or(0), &[processed, rejected]);
+        let now = poke_contract::time::monotonic_ns();
+        if got_frame {
+            last_frame_wall = now;
+            if camera_silent_reported {
+                eprintln!("perception: camera frames are arriving again");
+                camera_silent_reported = false;
+            }
+        } else if now - last_frame_wall > 2_000_000_000 && !camera_silent_reported {
+            eprintln!("perception: no camera frame for 2 s; waiting (last object pose is stale)");
+            heartbeat.set_state(ProcessState::Ready, "camera silent for 2 s");
+            camera_silent_reported = true;
+        }
+        c[5] = times.quantile_ns(0.5) / 1000;
+        c[6] = times.max_ns() / 1000;
+        heartbeat.set_counters(history.states.back().map(|s| s.stamp.t_ns).unwrap_or(0), &c);
         heartbeat.tick();
     }
     heartbeat.set_state(ProcessState::Stopping, "terminated");
+    eprintln!(
+        "perception: stopped: {} frames processed ({} rejected), {} valid object poses, {} invalid; processing time median {} us, max {} us",
+        c[0], c[1], c[2], c[3], c[5], c[6]
+    );
     Ok(())
 }

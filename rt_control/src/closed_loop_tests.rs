@@ -225,14 +225,14 @@ fn explore_reach_maps() {
         if only.is_some_and(|t| t != tool) {
             continue;
         }
-        let (xr, yr, st) = if name == "pa10" { ((-0.3, 0.3), (-0.3, 0.3), 0.05) } else { ((-0.25, 0.33), (-0.45, 0.25), 0.02) };
+        let (xr, yr, st) = if name == "pa10" { ((-0.3, 0.3), (-0.3, 0.3), 0.05) } else { ((env_f("XMIN").unwrap_or(-0.25), 0.33), (-0.45, 0.25), 0.02) };
         let map = reach_map(&desc, tool, z, xr, yr, st, 3);
-        let mut good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        let mut good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5))).collect()).collect();
         if let Some(z2) = env_f("Z2") {
             let map2 = reach_map(&desc, tool, z2, xr, yr, st, 3);
             for (g, r) in good.iter_mut().zip(map2.iter()) {
                 for (g, c) in g.iter_mut().zip(r.iter()) {
-                    *g = *g && c.is_some_and(|c| c.1 < 0.5);
+                    *g = *g && c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5));
                 }
             }
         }
@@ -254,7 +254,7 @@ fn explore_reach_maps() {
                 let mut line = format!("{:+.2}  ", y);
                 for (ix, c) in row.iter().enumerate() {
                     line.push_str(&match c {
-                        Some((_, ratio, _)) if compact => (if *ratio < 0.5 { "#" } else { "+" }).to_string(),
+                        Some((_, ratio, _)) if compact => (if *ratio < env_f("THRESH").unwrap_or(0.5) { "#" } else { "+" }).to_string(),
                         None if compact => ".".to_string(),
                         None => " . ".to_string(),
                         Some((sp, ratio, _)) => {
@@ -353,7 +353,7 @@ fn search_hoap3_tool() {
         desc.tools[0].tip.xyz = tip;
         desc.tools[0].tip.rpy = [0.0, th.to_radians(), ph.to_radians()];
         let map = reach_map(&desc, 0, 0.015, (-0.25, 0.35), (-0.45, 0.25), st, 1);
-        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < 0.5)).collect()).collect();
+        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5))).collect()).collect();
         let count: usize = good.iter().map(|r| r.iter().filter(|g| **g).count()).sum();
         let (side, i, j) = largest_square(&good);
         let side_cm = if side > 0 { (side - 1) as f64 * st * 100.0 } else { 0.0 };
