@@ -1,5 +1,6 @@
 //! `poke`: the launcher and the user-facing commands of the poke stack.
 
+mod calibrate;
 mod monitor;
 mod run;
 mod set;
@@ -7,6 +8,9 @@ mod supervisor;
 mod train;
 
 use std::process::ExitCode;
+
+/// Radius of the pusher marker disc, m (the simulator draws it this size).
+pub const PUSHER_MARKER_RADIUS: f64 = 0.008;
 
 const USAGE: &str = "\
 poke: learning primitive actions through object exploration (Omrčen, Ude, Kos), on a simulated Hoap-3
@@ -16,6 +20,8 @@ usage: poke <command> [options]
 commands:
   run        start the process set and move the pusher along a commanded path
              poke run [--lockstep|--realtime] [--robot hoap3|pa10] [--duration S] [--domain NAME]
+  calibrate  the robot calibrates the camera with its pusher marker (paper Sec. III)
+             poke calibrate [--robot hoap3] [--grid 8] [--out FILE]
   train      train the three networks on a poke data set and report (paper Sec. IV)
              poke train --data-set pokes.csv --object square --out DIR
 
@@ -33,6 +39,7 @@ fn main() -> ExitCode {
     let result = match command.as_str() {
         "run" => run::main(argv),
         "train" => train::main(argv),
+        "calibrate" => calibrate::main(argv),
         other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
     };
     match result {

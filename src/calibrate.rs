@@ -1,0 +1,297 @@
+//! `poke calibrate`: the robot calibrates its camera itself (paper Sec. III).
+//!
+//! The arm moves the pusher marker over a grid of points at two heights; at
+//! each point the marker's image centroid is paired with the marker position
+//! from the nominal kinematics. The image-to-table mapping is fitted to those
+//! pairs by least squares (normalized DLT, refined by minimizing the
+//! reprojection error) and saved with its residuals. Kinematic errors enter
+//! both sides in the same way, as the paper notes, so the mapping reports
+//! positions in the robot's own (nominal) frame.
+//!
+//! Evaluation only: in simulation the true marker positions (ground truth)
+//! are compared too, and reported separately. The fit never sees them.
+
+use crate::run::CommandError;
+use crate::set::{finish, RunningSet, SetOptions};
+use nalgebra::Vector3;
+use perception::{Calibration, CalibrationOptions, CalibrationSample, PerceptionConfig, Tracker, MarkerGeometry};
+use poke_contract::client::ControllerClient;
+use poke_contract::process::{self, Args};
+use poke_contract::*;
+use poke_description::RobotDescription;
+use rt_control::{JointVector, KinematicChain};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+const USAGE: &str = "\
+poke calibrate: the robot calibrates the camera-to-table mapping with its pusher marker
+
+usage: poke calibrate [options]
+
+  --robot NAME      hoap3 (default) or pa10, or a robot description file
+  --grid N          N x N points per height, two heights (default 8: 128 points)
+  --out FILE        where to save the calibration (default: out/calibration_<robot>.toml)
+  --domain NAME     iceoryx2 domain (default: calibrate)
+  --data DIR        directory with robots/ objects/ config/
+";
+
+/// Settings of one calibration run.
+pub struct CalibrateOptions {
+    pub set: SetOptions,
+    pub grid: usize,
+    pub out: PathBuf,
+}
+
+/// What a calibration run measured.
+pub struct CalibrateResult {
+    pub calibration: Calibration,
+    pub points: usize,
+    pub rejected_frames: usize,
+    /// Evaluation against the simulator's ground truth: RMS and max distance
+    /// between the mapped marker centroid and the true marker position, m.
+    pub truth_rms_m: f64,
+    pub truth_max_m: f64,
+    /// The same for the nominal kinematics alone (the sim's kinematic error).
+    pub kinematic_rms_m: f64,
+    /// Points the fitted mapping cannot invert (outside its valid image region).
+    pub unmapped: usize,
+    pub wall_s: f64,
+}
+
+pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return Ok(());
+    }
+    let opts = parse(argv).map_err(CommandError::Usage)?;
+    let r = calibrate(&opts).map_err(CommandError::Failed)?;
+    print_result(&opts, &r);
+    Ok(())
+}
+
+fn parse(argv: Vec<String>) -> Result<CalibrateOptions, String> {
+    let mut a = Args::parse(argv, &[]).map_err(|e| e.to_string())?;
+    let domain = match a.value("--domain") {
+        Some(d) => Domain::new(&d).map_err(|e| e.to_string())?,
+        None => Domain::new("calibrate").unwrap(),
+    };
+    let mut set = SetOptions::new(domain);
+    set.full_set = false;
+    if let Some(r) = a.value("--robot") {
+        set.robot = r;
+    }
+    set.data = a.value("--data");
+    let grid = a.parsed("--grid", 8usize, "an integer 4..=20", |g| (4..=20).contains(&g)).map_err(|e| e.to_string())?;
+    let out = a.value("--out").map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(format!("out/calibration_{}.toml", set.robot.trim_end_matches(".toml").rsplit('/').next().unwrap_or("robot")))
+    });
+    a.finish().map_err(|e| e.to_string())?;
+    Ok(CalibrateOptions { set, grid, out })
+}
+
+pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
+    let c = &r.calibration;
+    println!(
+        "poke calibrate: {} points ({} frames refused), {} used in the fit, {} rejected as outliers",
+        r.points, r.rejected_frames, c.n_points, c.n_rejected
+    );
+    println!(
+        "  fit residuals: {:.3} px RMS ({:.3} px max), {:.3} mm RMS ({:.3} mm max) on the table plane",
+        c.residuals.rms_px,
+        c.residuals.max_px,
+        c.residuals.rms_m * 1e3,
+        c.residuals.max_m * 1e3
+    );
+    println!(
+        "  evaluation against the simulator's ground truth (not used by the fit): mapped marker vs true marker {:.2} mm RMS, {:.2} mm max; nominal kinematics vs true {:.2} mm RMS; {} points outside the mapping's valid region",
+        r.truth_rms_m * 1e3,
+        r.truth_max_m * 1e3,
+        r.kinematic_rms_m * 1e3,
+        r.unmapped
+    );
+    println!("  saved to {} ({:.1} s wall)", opts.out.display(), r.wall_s);
+}
+
+/// Runs the calibration against a freshly started set and saves it.
+pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
+    let wall = Instant::now();
+    let desc = crate::run::load_robot(&opts.set)?;
+    let data = process::data_root(opts.set.data.clone());
+    let pconfig = PerceptionConfig::load(data.join("config/perception.toml")).map_err(|e| e.to_string())?;
+    // Calibrate on a clear table: the object goes to the table corner
+    // farthest from the arm's reachable box (a person moving it aside).
+    let mut set_opts = opts.set.clone();
+    let t = &desc.tools[0];
+    let c = [(t.reach_min[0] + t.reach_max[0]) * 0.5, (t.reach_min[1] + t.reach_max[1]) * 0.5];
+    let corners = [[0.22, 0.32], [0.22, -0.32], [-0.22, 0.32], [-0.22, -0.32]];
+    let far = corners
+        .iter()
+        .max_by(|a, b| {
+            let da = (a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2);
+            let db = (b[0] - c[0]).powi(2) + (b[1] - c[1]).powi(2);
+            da.total_cmp(&db)
+        })
+        .unwrap();
+    set_opts.sim_args.extend(["--object-pose".to_string(), format!("{},{},0", far[0], far[1])]);
+    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
+    let result = run_points(&mut set, &desc, &pconfig, opts);
+    let report = set.shutdown();
+    let _ = finish(set, report);
+    let (samples, truth_pairs, rejected_frames) = result?;
+    let fit_opts = CalibrationOptions::new(pconfig.image.width, pconfig.image.height);
+    let fit = Calibration::fit(&samples, &fit_opts).map_err(|e| format!("calibration fit failed: {e}"))?;
+    if let Some(parent) = opts.out.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    }
+    fit.calibration.save(&opts.out).map_err(|e| e.to_string())?;
+    // Evaluation only: mapped centroids against the true marker positions.
+    let (mut sq, mut max, mut ksq, mut unmapped) = (0.0, 0.0f64, 0.0, 0usize);
+    for (image, truth, nominal) in &truth_pairs {
+        let Ok(mapped) = fit.calibration.image_to_plane(*image, truth[2]) else {
+            unmapped += 1;
+            continue;
+        };
+        let d = ((mapped[0] - truth[0]).powi(2) + (mapped[1] - truth[1]).powi(2)).sqrt();
+        sq += d * d;
+        max = max.max(d);
+        ksq += (nominal[0] - truth[0]).powi(2) + (nominal[1] - truth[1]).powi(2);
+    }
+    let n = (truth_pairs.len() - unmapped).max(1) as f64;
+    Ok(CalibrateResult {
+        calibration: fit.calibration,
+        points: samples.len(),
+        rejected_frames,
+        truth_rms_m: (sq / n).sqrt(),
+        truth_max_m: max,
+        unmapped,
+        kinematic_rms_m: (ksq / n).sqrt(),
+        wall_s: wall.elapsed().as_secs_f64(),
+    })
+}
+
+type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize);
+
+fn run_points(
+    set: &mut RunningSet,
+    desc: &RobotDescription,
+    pconfig: &PerceptionConfig,
+    opts: &CalibrateOptions,
+) -> Result<Pairs, String> {
+    let node = &set.node;
+    let mut client = ControllerClient::new(node).map_err(|e| e.to_string())?;
+    let frames = camera_image(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
+    let states = joint_state(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
+    let truth = ground_truth(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
+    let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
+    let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
+    let tool = &desc.tools[0];
+    let z0 = desc.control.pushing_height;
+    let heights = [z0, (z0 + 0.04).min(tool.reach_max[2])];
+    let (lo, hi) = (Vector3::from(tool.reach_min), Vector3::from(tool.reach_max));
+    let margin = 0.1;
+    let n = opts.grid;
+    let mut samples = Vec::new();
+    let mut pairs = Vec::new();
+    let mut rejected = 0usize;
+    let mut latest_truth: Option<GroundTruth> = None;
+    let mut latest_state: Option<JointState> = None;
+    for &z in heights.iter() {
+        for i in 0..n {
+            for j in 0..n {
+                set.check()?;
+                if process::termination_requested() {
+                    return Err("interrupted".into());
+                }
+                // Boustrophedon order keeps the moves short.
+                let jj = if i % 2 == 0 { j } else { n - 1 - j };
+                let fx = margin + (1.0 - 2.0 * margin) * i as f64 / (n - 1) as f64;
+                let fy = margin + (1.0 - 2.0 * margin) * jj as f64 / (n - 1) as f64;
+                let target = Vector3::new(lo.x + (hi.x - lo.x) * fx, lo.y + (hi.y - lo.y) * fy, z);
+                let mut goal = PusherGoal {
+                    goal_id: client.new_goal_id(),
+                    kind: GoalKind::Polyline.code(),
+                    n_points: 1,
+                    speed: 0.1_f64.min(desc.control.max_tip_speed),
+                    ..PusherGoal::default()
+                };
+                goal.points[0] = [target.x, target.y, target.z];
+                client.send_goal(&goal, Duration::from_secs(10)).map_err(|e| e.to_string())?;
+                let done = client.wait_goal(goal.goal_id, Duration::from_secs(60), |_| {}).map_err(|e| e.to_string())?;
+                // Let the arm settle, then take a frame exposed after that.
+                let settle_ns = done.stamp.t_ns + 150_000_000;
+                let start = Instant::now();
+                let mut got = None;
+                while got.is_none() {
+                    set.check()?;
+                    while let Ok(Some(s)) = states.receive() {
+                        latest_state = Some(*s.payload());
+                    }
+                    while let Ok(Some(t)) = truth.receive() {
+                        latest_truth = Some(*t.payload());
+                    }
+                    while let Ok(Some(frame)) = frames.receive() {
+                        let h = *frame.user_header();
+                        if h.stamp.t_ns < settle_ns {
+                            continue;
+                        }
+                        let Some(js) = latest_state else { continue };
+                        let mut q = JointVector::zeros();
+                        for k in 0..(js.n_joints as usize).min(MAX_JOINTS) {
+                            q[k] = js.position[k];
+                        }
+                        let marker = chain.marker_position(&q);
+                        tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: crate::PUSHER_MARKER_RADIUS, height: marker.z }));
+                        if let Ok(dir) = std::env::var("POKE_DUMP_FRAMES") {
+                            dump_ppm(&dir, samples.len() + rejected, &h, frame.payload());
+                        }
+                        match tracker.process(&h, frame.payload()) {
+                            Ok(obs) if obs.pusher.is_valid() => got = Some((obs.pusher.centroid, marker)),
+                            other => {
+                                if std::env::var("POKE_DUMP_FRAMES").is_ok() {
+                                    eprintln!("calibrate: point {target:?}: pusher marker not usable: {:?}", other.map(|o| o.pusher));
+                                }
+                                rejected += 1;
+                                got = Some(([f64::NAN; 2], marker));
+                            }
+                        }
+                        break;
+                    }
+                    if start.elapsed() > Duration::from_secs(20) {
+                        return Err(format!("no camera frame after the arm settled at {target:?}"));
+                    }
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                let (image, marker) = got.unwrap();
+                if !image[0].is_finite() {
+                    continue;
+                }
+                samples.push(CalibrationSample { image, world: [marker.x, marker.y, marker.z] });
+                if let Some(t) = latest_truth {
+                    // The true marker: the true tip plus the same marker offset.
+                    let offset = marker - chain.tip(&{
+                        let mut q = JointVector::zeros();
+                        let js = latest_state.unwrap();
+                        for k in 0..(js.n_joints as usize).min(MAX_JOINTS) {
+                            q[k] = js.position[k];
+                        }
+                        q
+                    }).position;
+                    let true_marker = [t.pusher[0] + offset.x, t.pusher[1] + offset.y, t.pusher[2] + offset.z];
+                    pairs.push((image, true_marker, [marker.x, marker.y, marker.z]));
+                }
+            }
+        }
+    }
+    Ok((samples, pairs, rejected))
+}
+
+/// Debugging aid: writes a frame as a binary PPM (`POKE_DUMP_FRAMES=DIR`).
+fn dump_ppm(dir: &str, index: usize, h: &FrameHeader, pixels: &[u8]) {
+    let _ = std::fs::create_dir_all(dir);
+    let mut out = format!("P6\n{} {}\n255\n", h.width, h.height).into_bytes();
+    for row in 0..h.height as usize {
+        let start = row * h.stride as usize;
+        out.extend_from_slice(&pixels[start..start + h.width as usize * 3]);
+    }
+    let _ = std::fs::write(format!("{dir}/frame_{index:04}.ppm"), out);
+}
