@@ -78,7 +78,12 @@ impl fmt::Display for DescriptionError {
         match self {
             DescriptionError::Io { origin, reason } => write!(f, "{origin}: cannot read: {reason}"),
             DescriptionError::Parse { origin, reason } => write!(f, "{origin}: invalid robot description: {reason}"),
-            DescriptionError::Invalid { origin, field, value, allowed } => {
+            DescriptionError::Invalid {
+                origin,
+                field,
+                value,
+                allowed,
+            } => {
                 write!(f, "{origin}: {field} = {value}: {allowed}")
             }
         }
@@ -447,7 +452,11 @@ impl Checker<'_> {
         if len == n {
             Ok(())
         } else {
-            Err(self.invalid(&format!("{field}.len()"), len, format!("must equal the number of joints, {n}")))
+            Err(self.invalid(
+                &format!("{field}.len()"),
+                len,
+                format!("must equal the number of joints, {n}"),
+            ))
         }
     }
 }
@@ -455,23 +464,30 @@ impl Checker<'_> {
 fn pose_from(c: &Checker, field: &str, xyz: [f64; 3], rpy_deg: [f64; 3]) -> Result<Pose, DescriptionError> {
     let xyz = c.finite3(&format!("{field}.xyz"), xyz)?;
     let rpy_deg = c.finite3(&format!("{field}.rpy_deg"), rpy_deg)?;
-    Ok(Pose { xyz, rpy: rpy_deg.map(f64::to_radians) })
+    Ok(Pose {
+        xyz,
+        rpy: rpy_deg.map(f64::to_radians),
+    })
 }
 
 impl RobotDescription {
     /// Reads and validates a robot description file.
     pub fn load(path: &Path) -> Result<Self, DescriptionError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| DescriptionError::Io { origin: origin.clone(), reason: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| DescriptionError::Io {
+            origin: origin.clone(),
+            reason: e.to_string(),
+        })?;
         Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and validates a description from TOML text; `origin` names the
     /// text's source in error messages (and is kept in [`RobotDescription::origin`]).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DescriptionError> {
-        let raw: RawRobot = toml::from_str(text)
-            .map_err(|e| DescriptionError::Parse { origin: origin.to_string(), reason: e.to_string() })?;
+        let raw: RawRobot = toml::from_str(text).map_err(|e| DescriptionError::Parse {
+            origin: origin.to_string(),
+            reason: e.to_string(),
+        })?;
         Self::from_raw(raw, origin)
     }
 
@@ -482,7 +498,11 @@ impl RobotDescription {
             "modified" => DhConvention::Modified,
             "standard" => DhConvention::Standard,
             other => {
-                return Err(c.invalid("convention", format!("{other:?}"), "must be \"modified\" or \"standard\""))
+                return Err(c.invalid(
+                    "convention",
+                    format!("{other:?}"),
+                    "must be \"modified\" or \"standard\"",
+                ))
             }
         };
         let base = pose_from(&c, "base", raw.base.xyz, raw.base.rpy_deg)?;
@@ -506,7 +526,11 @@ impl RobotDescription {
             let min_deg = c.finite(&f("min_deg"), j.min_deg)?;
             let max_deg = c.finite(&f("max_deg"), j.max_deg)?;
             if min_deg >= max_deg {
-                return Err(c.invalid(&f("min_deg"), format!("{min_deg} deg"), format!("must be < max_deg = {max_deg} deg")));
+                return Err(c.invalid(
+                    &f("min_deg"),
+                    format!("{min_deg} deg"),
+                    format!("must be < max_deg = {max_deg} deg"),
+                ));
             }
             let home_deg = c.within(&f("home_deg"), j.home_deg, min_deg, max_deg, " deg")?;
             joints.push(Joint {
@@ -518,7 +542,9 @@ impl RobotDescription {
                 min: min_deg.to_radians(),
                 max: max_deg.to_radians(),
                 max_velocity: c.positive(&f("max_velocity_deg_s"), j.max_velocity_deg_s)?.to_radians(),
-                max_acceleration: c.positive(&f("max_acceleration_deg_s2"), j.max_acceleration_deg_s2)?.to_radians(),
+                max_acceleration: c
+                    .positive(&f("max_acceleration_deg_s2"), j.max_acceleration_deg_s2)?
+                    .to_radians(),
                 home: home_deg.to_radians(),
             });
         }
@@ -532,7 +558,11 @@ impl RobotDescription {
             let axis = c.finite3(&f("axis"), t.axis)?;
             let norm = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
             if !(0.9..=1.1).contains(&norm) {
-                return Err(c.invalid(&f("axis"), format!("{axis:?} (norm {norm})"), "must have a norm in 0.9..=1.1"));
+                return Err(c.invalid(
+                    &f("axis"),
+                    format!("{axis:?} (norm {norm})"),
+                    "must have a norm in 0.9..=1.1",
+                ));
             }
             c.box3(&f("reach_min"), &f("reach_max"), t.reach_min, t.reach_max)?;
             tools.push(Tool {
@@ -553,7 +583,11 @@ impl RobotDescription {
             command_timeout_ticks: if (1..=100_000).contains(&raw.servo.command_timeout_ticks) {
                 raw.servo.command_timeout_ticks as u32
             } else {
-                return Err(c.invalid("servo.command_timeout_ticks", raw.servo.command_timeout_ticks, "must be in 1..=100000"));
+                return Err(c.invalid(
+                    "servo.command_timeout_ticks",
+                    raw.servo.command_timeout_ticks,
+                    "must be in 1..=100000",
+                ));
             },
         };
 
@@ -565,7 +599,13 @@ impl RobotDescription {
             let (lim, ang) = (MAX_SIM_LENGTH_ERROR, MAX_SIM_ANGLE_ERROR_DEG);
             c.within(&format!("sim_error.delta_a[{i}]"), se.delta_a[i], -lim, lim, " m")?;
             c.within(&format!("sim_error.delta_d[{i}]"), se.delta_d[i], -lim, lim, " m")?;
-            c.within(&format!("sim_error.delta_theta_deg[{i}]"), se.delta_theta_deg[i], -ang, ang, " deg")?;
+            c.within(
+                &format!("sim_error.delta_theta_deg[{i}]"),
+                se.delta_theta_deg[i],
+                -ang,
+                ang,
+                " deg",
+            )?;
         }
         let sim_error = SimError {
             enabled: se.enabled,
@@ -575,7 +615,12 @@ impl RobotDescription {
         };
 
         let rc = &raw.control;
-        c.box3("control.workspace_min", "control.workspace_max", rc.workspace_min, rc.workspace_max)?;
+        c.box3(
+            "control.workspace_min",
+            "control.workspace_max",
+            rc.workspace_min,
+            rc.workspace_max,
+        )?;
         let pushing_height = c.within(
             "control.pushing_height",
             rc.pushing_height,
@@ -599,7 +644,10 @@ impl RobotDescription {
         for (i, j) in joints.iter().enumerate() {
             let lo = j.min.to_degrees();
             let hi = j.max.to_degrees();
-            ready.push(c.within(&format!("control.ready_deg[{i}]"), rc.ready_deg[i], lo, hi, " deg")?.to_radians());
+            ready.push(
+                c.within(&format!("control.ready_deg[{i}]"), rc.ready_deg[i], lo, hi, " deg")?
+                    .to_radians(),
+            );
         }
         let control = Control {
             position_gain: c.positive("control.position_gain", rc.position_gain)?,
@@ -608,7 +656,9 @@ impl RobotDescription {
             dls_threshold: c.positive("control.dls_threshold", rc.dls_threshold)?,
             null_space_gain: c.non_negative("control.null_space_gain", rc.null_space_gain)?,
             max_tip_speed: c.positive("control.max_tip_speed", rc.max_tip_speed)?,
-            max_axis_rate: c.positive("control.max_axis_rate_deg_s", rc.max_axis_rate_deg_s)?.to_radians(),
+            max_axis_rate: c
+                .positive("control.max_axis_rate_deg_s", rc.max_axis_rate_deg_s)?
+                .to_radians(),
             joint_limit_margin: margin_deg.to_radians(),
             joint_limit_gain: c.positive("control.joint_limit_gain", rc.joint_limit_gain)?,
             workspace_min: rc.workspace_min,
@@ -617,7 +667,18 @@ impl RobotDescription {
             ready,
         };
 
-        Ok(RobotDescription { origin: origin.to_string(), name, convention, base, base_dh, joints, tools, servo, sim_error, control })
+        Ok(RobotDescription {
+            origin: origin.to_string(),
+            name,
+            convention,
+            base,
+            base_dh,
+            joints,
+            tools,
+            servo,
+            sim_error,
+            control,
+        })
     }
 
     /// Number of joints.
@@ -731,32 +792,47 @@ ready_deg = [10.0, 20.0]
     fn negative_max_velocity_names_field_value_and_range() {
         let e = err_of(&text().replacen("max_velocity_deg_s = 60.0", "max_velocity_deg_s = -1.0", 1));
         let msg = e.to_string();
-        assert_eq!(msg, "test.toml: joint[0].max_velocity_deg_s = -1: must be a finite number > 0");
+        assert_eq!(
+            msg,
+            "test.toml: joint[0].max_velocity_deg_s = -1: must be a finite number > 0"
+        );
     }
 
     #[test]
     fn inverted_limits_are_rejected() {
         let t = text().replacen("min_deg = -90.0", "min_deg = 95.0", 2);
         let msg = err_of(&t).to_string();
-        assert!(msg.contains("joint[0].min_deg = 95 deg: must be < max_deg = 90 deg"), "{msg}");
+        assert!(
+            msg.contains("joint[0].min_deg = 95 deg: must be < max_deg = 90 deg"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn ready_outside_limits_is_rejected() {
         let msg = err_of(&text().replace("ready_deg = [10.0, 20.0]", "ready_deg = [10.0, 120.0]")).to_string();
-        assert!(msg.contains("control.ready_deg[1] = 120 deg: must be in -90..=90 deg"), "{msg}");
+        assert!(
+            msg.contains("control.ready_deg[1] = 120 deg: must be in -90..=90 deg"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn wrong_sim_error_length_is_rejected() {
         let msg = err_of(&text().replace("delta_d = [0.0, 0.0]", "delta_d = [0.0]")).to_string();
-        assert!(msg.contains("sim_error.delta_d.len() = 1: must equal the number of joints, 2"), "{msg}");
+        assert!(
+            msg.contains("sim_error.delta_d.len() = 1: must equal the number of joints, 2"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn unknown_convention_is_rejected() {
         let msg = err_of(&text().replace("\"standard\"", "\"craig\"")).to_string();
-        assert!(msg.contains("convention = \"craig\": must be \"modified\" or \"standard\""), "{msg}");
+        assert!(
+            msg.contains("convention = \"craig\": must be \"modified\" or \"standard\""),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -769,7 +845,10 @@ ready_deg = [10.0, 20.0]
     #[test]
     fn empty_box_is_rejected() {
         let msg = err_of(&text().replace("reach_max = [0.1, 0.1, 0.1]", "reach_max = [0.1, -0.1, 0.1]")).to_string();
-        assert!(msg.contains("tool[0].reach_min[1] = -0.1 m: must be < tool[0].reach_max[1] = -0.1 m"), "{msg}");
+        assert!(
+            msg.contains("tool[0].reach_min[1] = -0.1 m: must be < tool[0].reach_max[1] = -0.1 m"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -47,24 +47,58 @@ struct Tracking {
     flags: u32,
     samples: usize,
     final_q: JointVector,
+    min_sigma_pos: f64,
+    min_sigma_axis: f64,
+    max_speed_fraction: f64,
+    min_limit_distance_deg: f64,
 }
 
 /// Runs the controller against the servo model along `points` from the
-/// current tip position, at `speed`, holding the axis vertical. `measure`
-/// selects whether errors are recorded. Returns the statistics and the servo.
-fn run(desc: &RobotDescription, ctl: &mut TaskController, servo: &mut ServoModel, truth: &KinematicChain, points: &[Vector3<f64>], speed: f64, settle: f64) -> Tracking {
+/// current tip position at `speed`, holding the axis vertical, then `settle`
+/// seconds more. Errors are taken against the nominal model; `truth` (the
+/// perturbed chain) only reports how far the simulator's tip would be off.
+fn run(
+    desc: &RobotDescription,
+    ctl: &mut TaskController,
+    servo: &mut ServoModel,
+    truth: &KinematicChain,
+    points: &[Vector3<f64>],
+    speed: f64,
+    settle: f64,
+) -> Tracking {
     let dt = 1e-3;
     let chain = *ctl.chain();
     let start = chain.tip(&servo.q).position;
     let traj = PolylineTrajectory::new(start, points, speed).unwrap();
     let n_ticks = ((traj.duration() + settle) / dt).ceil() as usize;
-    let mut st = Tracking::default();
+    let mut st = Tracking {
+        min_sigma_pos: f64::INFINITY,
+        min_sigma_axis: f64::INFINITY,
+        min_limit_distance_deg: f64::INFINITY,
+        ..Tracking::default()
+    };
     let mut sum_sq = 0.0;
     for k in 0..n_ticks {
         let t = k as f64 * dt;
         let (p, v, _) = traj.sample(t);
-        let out = ctl.update(&servo.measured(), &TaskTarget { position: p, velocity: v, axis: Vector3::z() }, dt);
+        let out = ctl.update(
+            &servo.measured(),
+            &TaskTarget {
+                position: p,
+                velocity: v,
+                axis: Vector3::z(),
+            },
+            dt,
+        );
         st.flags |= out.flags;
+        let d = ctl.diagnostics();
+        st.min_sigma_pos = st.min_sigma_pos.min(d.position_sigma_min);
+        st.min_sigma_axis = st.min_sigma_axis.min(d.axis_sigma_min);
+        for (i, j) in desc.joints.iter().enumerate() {
+            st.max_speed_fraction = st.max_speed_fraction.max(out.qdot[i].abs() / j.max_velocity);
+            let dist = (servo.q[i] - j.min).min(j.max - servo.q[i]).to_degrees();
+            st.min_limit_distance_deg = st.min_limit_distance_deg.min(dist);
+        }
         servo.step(&out.qdot, dt);
         // Compare the target of this tick with where the arm is after it.
         let (p_next, _, _) = traj.sample(t + dt);
@@ -73,10 +107,11 @@ fn run(desc: &RobotDescription, ctl: &mut TaskController, servo: &mut ServoModel
         sum_sq += e * e;
         st.max_error = st.max_error.max(e);
         st.max_axis_tilt_deg = st.max_axis_tilt_deg.max(tip.axis.angle(&Vector3::z()).to_degrees());
-        st.max_true_offset = st.max_true_offset.max((truth.tip(&servo.q).position - tip.position).norm());
+        st.max_true_offset = st
+            .max_true_offset
+            .max((truth.tip(&servo.q).position - tip.position).norm());
         st.samples += 1;
     }
-    let _ = desc;
     st.rms_error = (sum_sq / st.samples as f64).sqrt();
     st.final_q = servo.q;
     st
@@ -92,18 +127,26 @@ fn line_test(desc: &RobotDescription, tool: usize, line: &[Vector3<f64>]) -> Tra
     assert!(approach.max_error.is_finite());
     let st = run(desc, &mut ctl, &mut servo, &truth, &line[1..], 0.05, 0.3);
     let q = st.final_q;
-    let qd: Vec<String> = (0..desc.n_joints()).map(|i| format!("{:.1}", q[i].to_degrees())).collect();
+    let qd: Vec<String> = (0..desc.n_joints())
+        .map(|i| format!("{:.1}", q[i].to_degrees()))
+        .collect();
     println!(
-        "{} tool {tool} ({}): {:?} -> {:?}: RMS error {:.3} mm, max {:.3} mm, max axis tilt {:.2} deg, \
-         flags {:#x}, |true - nominal tip| up to {:.1} mm; final q_deg [{}]",
+        "{} tool {tool} ({}): {:?} -> {:?} ({} points): RMS error {:.3} mm, max {:.3} mm, max axis tilt {:.2} deg, \
+         flags {:#x}, min sigma_pos {:.3} m, min sigma_axis {:.2}, max |qdot|/limit {:.2}, \
+         min distance to a joint limit {:.1} deg, |true - nominal tip| up to {:.1} mm; final q_deg [{}]",
         desc.name,
         desc.tools[tool].name,
         line[0].as_slice(),
         line[line.len() - 1].as_slice(),
+        line.len(),
         st.rms_error * 1e3,
         st.max_error * 1e3,
         st.max_axis_tilt_deg,
         st.flags,
+        st.min_sigma_pos,
+        st.min_sigma_axis,
+        st.max_speed_fraction,
+        st.min_limit_distance_deg,
         st.max_true_offset * 1e3,
         qd.join(", ")
     );
@@ -111,9 +154,22 @@ fn line_test(desc: &RobotDescription, tool: usize, line: &[Vector3<f64>]) -> Tra
 }
 
 fn assert_tracking(st: &Tracking) {
-    assert!(st.rms_error < 0.5e-3, "RMS tracking error {:.3} mm >= 0.5 mm", st.rms_error * 1e3);
-    assert!(st.max_axis_tilt_deg < 2.0, "axis tilt {:.2} deg >= 2 deg", st.max_axis_tilt_deg);
-    assert_eq!(st.flags & (JOINT_LIMIT | VELOCITY_SATURATED), 0, "limits hit: flags {:#x}", st.flags);
+    assert!(
+        st.rms_error < 0.5e-3,
+        "RMS tracking error {:.3} mm >= 0.5 mm",
+        st.rms_error * 1e3
+    );
+    assert!(
+        st.max_axis_tilt_deg < 2.0,
+        "axis tilt {:.2} deg >= 2 deg",
+        st.max_axis_tilt_deg
+    );
+    assert_eq!(
+        st.flags & (JOINT_LIMIT | VELOCITY_SATURATED),
+        0,
+        "limits hit: flags {:#x}",
+        st.flags
+    );
 }
 
 /// A point of a tool's reachable box at pushing height: fractions (fx, fy) of the box.
@@ -155,7 +211,11 @@ fn hoap3_tools_track_10cm_lines_across_their_boxes() {
         let c = box_point(&desc, tool, 0.5, 0.5);
         let w = (desc.tools[tool].reach_max[0] - desc.tools[tool].reach_min[0]) * 0.9;
         let l = w.min(0.10);
-        assert_tracking(&line_test(&desc, tool, &[c - Vector3::new(l * 0.5, 0.0, 0.0), c + Vector3::new(l * 0.5, 0.0, 0.0)]));
+        assert_tracking(&line_test(
+            &desc,
+            tool,
+            &[c - Vector3::new(l * 0.5, 0.0, 0.0), c + Vector3::new(l * 0.5, 0.0, 0.0)],
+        ));
     }
 }
 
@@ -175,18 +235,170 @@ fn pa10_tracks_the_sides_of_the_30cm_square() {
     assert_tracking(&line_test(&desc, 0, &c));
 }
 
+/// A serpentine over a box: rows along y at 4 values of x, at the bottom
+/// (`z_lo`) and then back at the top (`z_hi`).
+fn serpentine(lo: [f64; 3], hi: [f64; 3], z_lo: f64, z_hi: f64) -> Vec<Vector3<f64>> {
+    let mut pts = Vec::new();
+    for (level, z) in [z_lo, z_hi].into_iter().enumerate() {
+        for r in 0..4 {
+            let r = if level == 0 { r } else { 3 - r };
+            let x = lo[0] + (hi[0] - lo[0]) * r as f64 / 3.0;
+            let (y0, y1) = if (r + level) % 2 == 0 {
+                (lo[1], hi[1])
+            } else {
+                (hi[1], lo[1])
+            };
+            pts.push(Vector3::new(x, y0, z));
+            pts.push(Vector3::new(x, y1, z));
+        }
+    }
+    pts
+}
+
+/// Sweeps each tool's whole reachable box (pushing height, then the box's
+/// top) continuously from the ready pose, at 5 cm/s.
+fn sweep_boxes(desc: &RobotDescription) {
+    for tool in 0..desc.tools.len() {
+        let t = &desc.tools[tool];
+        let lo = [
+            t.reach_min[0].max(desc.control.workspace_min[0]),
+            t.reach_min[1].max(desc.control.workspace_min[1]),
+            0.0,
+        ];
+        let hi = [
+            t.reach_max[0].min(desc.control.workspace_max[0]),
+            t.reach_max[1].min(desc.control.workspace_max[1]),
+            0.0,
+        ];
+        for (z_lo, z_hi) in [
+            (desc.control.pushing_height, t.reach_max[2]),
+            (t.reach_min[2], desc.control.pushing_height),
+        ] {
+            let pts = serpentine(lo, hi, z_lo, z_hi);
+            let st = line_test(desc, tool, &pts);
+            assert_tracking(&st);
+        }
+    }
+}
+
+#[test]
+fn hoap3_sweeps_both_tool_boxes() {
+    sweep_boxes(&hoap3());
+}
+
+#[test]
+fn pa10_sweeps_its_tool_box() {
+    sweep_boxes(&pa10());
+}
+
+#[test]
+fn real_time_functions_do_not_allocate() {
+    let desc = pa10();
+    let (chain, mut ctl) = controller(&desc, 0);
+    let q = ready_q(&desc);
+    let start = chain.tip(&q).position;
+    let mut goal = poke_contract::PusherGoal {
+        kind: 0,
+        n_points: 2,
+        speed: 0.05,
+        ..Default::default()
+    };
+    goal.points[0] = [0.0, 0.0, 0.015];
+    goal.points[1] = [0.1, 0.0, 0.015];
+    let pts = [Vector3::new(0.0, 0.0, 0.015), Vector3::new(0.1, 0.0, 0.015)];
+    let before = allocations();
+    let mut acc = 0.0;
+    let t0 = std::time::Instant::now();
+    let n = 2000;
+    for k in 0..n {
+        let traj = PolylineTrajectory::new(start, &pts, 0.05).unwrap();
+        let (p, v, _) = traj.sample(k as f64 * 1e-3);
+        let out = ctl.update(
+            &q,
+            &TaskTarget {
+                position: p,
+                velocity: v,
+                axis: Vector3::z(),
+            },
+            1e-3,
+        );
+        let (jp, _) = chain.jacobian(&q);
+        acc += out.qdot[0] + jp[(0, 0)] + chain.joint_positions(&q).points[3].x;
+        acc += crate::validate_goal(&desc, &goal).is_ok() as u8 as f64;
+    }
+    let elapsed = t0.elapsed();
+    let after = allocations();
+    println!("{n} cycles (trajectory + update + jacobian + joint_positions + validate_goal): {:.1} us each (test profile), {acc:.1}",
+        elapsed.as_secs_f64() * 1e6 / n as f64);
+    assert_eq!(after - before, 0, "allocations in the real-time path");
+}
+
+#[test]
+fn joints_stay_inside_their_limits_when_the_target_is_unreachable() {
+    for desc in [hoap3(), pa10()] {
+        let mut any_limit = false;
+        for far in [
+            Vector3::new(0.8, -0.6, 0.3),
+            Vector3::new(-0.3, 0.6, 0.0),
+            Vector3::new(-0.3, -0.1, -0.6),
+            Vector3::new(-1.0, -0.1, 0.3),
+        ] {
+            let (_chain, mut ctl) = controller(&desc, 0);
+            let mut servo = ServoModel::new(&desc, ready_q(&desc), 1e-3);
+            let mut flags = 0;
+            let mut worst: f64 = f64::INFINITY;
+            for _ in 0..4000 {
+                let out = ctl.update(
+                    &servo.measured(),
+                    &TaskTarget {
+                        position: far,
+                        velocity: Vector3::zeros(),
+                        axis: Vector3::z(),
+                    },
+                    1e-3,
+                );
+                flags |= out.flags;
+                servo.step(&out.qdot, 1e-3);
+                for (i, j) in desc.joints.iter().enumerate() {
+                    worst = worst.min((servo.q[i] - j.min).min(j.max - servo.q[i]).to_degrees());
+                }
+            }
+            println!(
+                "{}: unreachable target {:?}: closest approach to a joint limit {:.2} deg (margin {:.1} deg), flags {:#x}",
+                desc.name,
+                far.as_slice(),
+                worst,
+                desc.control.joint_limit_margin.to_degrees(),
+                flags
+            );
+            any_limit |= flags & JOINT_LIMIT != 0;
+            assert!(worst > desc.control.joint_limit_margin.to_degrees() - 0.5, "{worst}");
+        }
+        assert!(any_limit, "no target drove a joint into its limit zone");
+    }
+}
+
 fn env_f(name: &str) -> Option<f64> {
     std::env::var(name).ok().and_then(|s| s.parse().ok())
 }
 
 /// Largest |qdot_i| / max_velocity_i the controller commands for a tip
 /// speed `v` in x, y (and v/2 in z) at `q`, with the axis held (at a converged pose).
-fn speed_ratio(desc: &poke_description::RobotDescription, ctl: &mut crate::TaskController, q: &JointVector, v: f64) -> f64 {
+fn speed_ratio(
+    desc: &poke_description::RobotDescription,
+    ctl: &mut crate::TaskController,
+    q: &JointVector,
+    v: f64,
+) -> f64 {
     let tip = ctl.chain().tip(q);
     let mut worst: f64 = 0.0;
     // Vertical moves (lift, descend) are planned at half the pushing speed.
     for (dir, f) in [(Vector3::x(), 1.0), (Vector3::y(), 1.0), (Vector3::z(), 0.5)] {
-        let target = crate::TaskTarget { position: tip.position, velocity: dir * v * f, axis: tip.axis };
+        let target = crate::TaskTarget {
+            position: tip.position,
+            velocity: dir * v * f,
+            axis: tip.axis,
+        };
         let out = ctl.update(q, &target, 1e-3);
         // Unsaturated speed: undo the uniform scaling.
         let scale = ctl.diagnostics().velocity_scale;
@@ -197,7 +409,13 @@ fn speed_ratio(desc: &poke_description::RobotDescription, ctl: &mut crate::TaskC
     worst
 }
 
-/// Prints a map of where each tool reaches pushing height with a vertical axis.
+/// Design tool: prints a map of where each tool reaches height `Z` with a
+/// vertical axis (digits: 100·σ_min of the position Jacobian, 10·joint speed
+/// fraction at 5 cm/s). Environment: ROBOT, Z, Z2 (AND with a second height),
+/// BASE_X, BASE_Z, XMIN, THRESH, COMPACT, QUIET, ROW_Y (print joint angles of
+/// a row), and TOOL with TOOL_U/TOOL_H/TOOL_D/TOOL_S to try a stick geometry
+/// (tip u ahead, h below the hand, s to the side, forearm pitched up by -D deg).
+/// Run: `cargo test -p rt_control --lib explore -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn explore_reach_maps() {
@@ -214,9 +432,21 @@ fn explore_reach_maps() {
         let t = env_f("TOOL").unwrap_or(0.0) as usize;
         let d = dd.to_radians();
         let tool = &mut desc.tools[t];
-        tool.tip.xyz = [u * d.sin() - h * d.cos(), env_f("TOOL_S").unwrap_or(0.0), u * d.cos() + h * d.sin()];
-        tool.tip.rpy = [0.0, std::f64::consts::FRAC_PI_2 + d, env_f("TOOL_YAW").unwrap_or(0.0).to_radians()];
-        println!("tool {t}: xyz {:?} rpy_deg {:?}", tool.tip.xyz, tool.tip.rpy.map(f64::to_degrees));
+        tool.tip.xyz = [
+            u * d.sin() - h * d.cos(),
+            env_f("TOOL_S").unwrap_or(0.0),
+            u * d.cos() + h * d.sin(),
+        ];
+        tool.tip.rpy = [
+            0.0,
+            std::f64::consts::FRAC_PI_2 + d,
+            env_f("TOOL_YAW").unwrap_or(0.0).to_radians(),
+        ];
+        println!(
+            "tool {t}: xyz {:?} rpy_deg {:?}",
+            tool.tip.xyz,
+            tool.tip.rpy.map(f64::to_degrees)
+        );
     }
     let only = env_f("TOOL").map(|t| t as usize);
     let quiet = std::env::var("QUIET").is_ok();
@@ -225,9 +455,20 @@ fn explore_reach_maps() {
         if only.is_some_and(|t| t != tool) {
             continue;
         }
-        let (xr, yr, st) = if name == "pa10" { ((-0.3, 0.3), (-0.3, 0.3), 0.05) } else { ((env_f("XMIN").unwrap_or(-0.25), 0.33), (-0.45, 0.25), 0.02) };
+        let (xr, yr, st) = if name == "pa10" {
+            ((-0.3, 0.3), (-0.3, 0.3), 0.05)
+        } else {
+            ((env_f("XMIN").unwrap_or(-0.25), 0.33), (-0.45, 0.25), 0.02)
+        };
         let map = reach_map(&desc, tool, z, xr, yr, st, 3);
-        let mut good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5))).collect()).collect();
+        let mut good: Vec<Vec<bool>> = map
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|c| c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5)))
+                    .collect()
+            })
+            .collect();
         if let Some(z2) = env_f("Z2") {
             let map2 = reach_map(&desc, tool, z2, xr, yr, st, 3);
             for (g, r) in good.iter_mut().zip(map2.iter()) {
@@ -254,18 +495,34 @@ fn explore_reach_maps() {
                 let mut line = format!("{:+.2}  ", y);
                 for (ix, c) in row.iter().enumerate() {
                     line.push_str(&match c {
-                        Some((_, ratio, _)) if compact => (if *ratio < env_f("THRESH").unwrap_or(0.5) { "#" } else { "+" }).to_string(),
+                        Some((_, ratio, _)) if compact => (if *ratio < env_f("THRESH").unwrap_or(0.5) {
+                            "#"
+                        } else {
+                            "+"
+                        })
+                        .to_string(),
                         None if compact => ".".to_string(),
                         None => " . ".to_string(),
                         Some((sp, ratio, _)) => {
-                            let r = if *ratio >= 1.0 { "+".to_string() } else { format!("{}", (ratio * 10.0) as i64) };
+                            let r = if *ratio >= 1.0 {
+                                "+".to_string()
+                            } else {
+                                format!("{}", (ratio * 10.0) as i64)
+                            };
                             format!("{:1}{r} ", ((sp * 100.0) as i64).min(9))
                         }
                     });
                     if env_f("ROW_Y").is_some_and(|ry| (ry - y).abs() < 1e-6) {
                         if let Some(b) = c {
-                            let qd: Vec<String> = (0..desc.n_joints()).map(|i| format!("{:6.1}", b.2[i].to_degrees())).collect();
-                            println!("  x={:+.2}: q_deg [{}] ratio {:.2}", xr.0 + ix as f64 * st, qd.join(","), b.1);
+                            let qd: Vec<String> = (0..desc.n_joints())
+                                .map(|i| format!("{:6.1}", b.2[i].to_degrees()))
+                                .collect();
+                            println!(
+                                "  x={:+.2}: q_deg [{}] ratio {:.2}",
+                                xr.0 + ix as f64 * st,
+                                qd.join(","),
+                                b.1
+                            );
                         }
                     }
                 }
@@ -282,7 +539,15 @@ fn explore_reach_maps() {
 type Cell = Option<(f64, f64, JointVector)>;
 
 /// IK on a grid at height z (rows from y1 down to y0, columns x0..x1).
-fn reach_map(desc: &poke_description::RobotDescription, tool: usize, z: f64, xr: (f64, f64), yr: (f64, f64), st: f64, n_random: usize) -> Vec<Vec<Cell>> {
+fn reach_map(
+    desc: &poke_description::RobotDescription,
+    tool: usize,
+    z: f64,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    st: f64,
+    n_random: usize,
+) -> Vec<Vec<Cell>> {
     let (_chain, mut ctl) = controller(desc, tool);
     let nx = ((xr.1 - xr.0) / st).round() as usize + 1;
     let ny = ((yr.1 - yr.0) / st).round() as usize + 1;
@@ -295,9 +560,15 @@ fn reach_map(desc: &poke_description::RobotDescription, tool: usize, z: f64, xr:
             let x = xr.0 + ix as f64 * st;
             let target = Vector3::new(x, y, z);
             let mut seeds = vec![ready_q(desc)];
-            if ix > 0 { seeds.extend(row[ix - 1].map(|c| c.2)); }
-            if iy > 0 { seeds.extend(rows[iy - 1][ix].map(|c| c.2)); }
-            for _ in 0..n_random { seeds.push(random_q(desc, &mut rng)); }
+            if ix > 0 {
+                seeds.extend(row[ix - 1].map(|c| c.2));
+            }
+            if iy > 0 {
+                seeds.extend(rows[iy - 1][ix].map(|c| c.2));
+            }
+            for _ in 0..n_random {
+                seeds.push(random_q(desc, &mut rng));
+            }
             let mut best: Cell = None;
             for seed in seeds {
                 let (q, ok) = solve_ik(&mut ctl, &seed, target, Vector3::z(), 800);
@@ -325,7 +596,11 @@ fn largest_square(good: &[Vec<bool>]) -> (usize, usize, usize) {
     for i in 0..ny {
         for j in 0..nx {
             if good[i][j] {
-                dp[i][j] = if i == 0 || j == 0 { 1 } else { 1 + dp[i - 1][j].min(dp[i][j - 1]).min(dp[i - 1][j - 1]) };
+                dp[i][j] = if i == 0 || j == 0 {
+                    1
+                } else {
+                    1 + dp[i - 1][j].min(dp[i][j - 1]).min(dp[i - 1][j - 1])
+                };
                 if dp[i][j] > best.0 {
                     best = (dp[i][j], i + 1 - dp[i][j], j + 1 - dp[i][j]);
                 }
@@ -335,32 +610,24 @@ fn largest_square(good: &[Vec<bool>]) -> (usize, usize, usize) {
     best
 }
 
-/// Random search over Hoap-3 tool geometries for the largest reachable square.
+/// Prints IK solutions at the centre of each tool's box (used to pick `ready`).
 #[test]
 #[ignore]
-fn search_hoap3_tool() {
-    let mut desc = hoap3();
-    let n = env_f("N").unwrap_or(60.0) as usize;
-    let mut rng = Lcg::new(env_f("SEED").unwrap_or(3.0) as u64);
-    let st = 0.03;
-    let mut results = Vec::new();
-    for k in 0..n {
-        let tip = [rng.uniform(-0.2, 0.1), rng.uniform(-0.15, 0.15), rng.uniform(-0.05, 0.2)];
-        let th = rng.uniform(30.0, 150.0);
-        let ph = rng.uniform(-180.0, 180.0);
-        let bz = rng.uniform(0.15, 0.25);
-        desc.base.xyz[2] = bz;
-        desc.tools[0].tip.xyz = tip;
-        desc.tools[0].tip.rpy = [0.0, th.to_radians(), ph.to_radians()];
-        let map = reach_map(&desc, 0, 0.015, (-0.25, 0.35), (-0.45, 0.25), st, 1);
-        let good: Vec<Vec<bool>> = map.iter().map(|r| r.iter().map(|c| c.is_some_and(|c| c.1 < env_f("THRESH").unwrap_or(0.5))).collect()).collect();
-        let count: usize = good.iter().map(|r| r.iter().filter(|g| **g).count()).sum();
-        let (side, i, j) = largest_square(&good);
-        let side_cm = if side > 0 { (side - 1) as f64 * st * 100.0 } else { 0.0 };
-        println!("#{k}: square {side_cm:.0} cm at x={:.2} y={:.2}, {count} cells; base_z {bz:.3} tip [{:.3}, {:.3}, {:.3}] pitch {th:.0} yaw {ph:.0}",
-            -0.25 + j as f64 * st, 0.25 - i as f64 * st, tip[0], tip[1], tip[2]);
-        results.push((side_cm, count, k));
+fn print_box_centre_solutions() {
+    let desc = robot(&std::env::var("ROBOT").unwrap_or("hoap3".into()));
+    for tool in 0..desc.tools.len() {
+        let (_chain, mut ctl) = controller(&desc, tool);
+        let mut c = box_point(&desc, tool, 0.5, 0.5);
+        c.z = env_f("Z").unwrap_or(c.z);
+        let (q, ok) = solve_ik(&mut ctl, &ready_q(&desc), c, Vector3::z(), 4000);
+        let qd: Vec<String> = (0..desc.n_joints())
+            .map(|i| format!("{:.1}", q[i].to_degrees()))
+            .collect();
+        println!(
+            "tool {tool} centre {:?}: ok {ok} q_deg [{}] ratio {:.2}",
+            c.as_slice(),
+            qd.join(", "),
+            speed_ratio(&desc, &mut ctl, &q, 0.05)
+        );
     }
-    results.sort_by(|a, b| b.partial_cmp(a).unwrap());
-    println!("best: {:?}", &results[..results.len().min(8)]);
 }

@@ -24,7 +24,13 @@ pub struct GoalError {
 
 impl GoalError {
     fn new(reason: GoalRejection, index: u32, value: f64, limit: f64) -> Self {
-        GoalError { reason, index, value, limit, coordinate: 0 }
+        GoalError {
+            reason,
+            index,
+            value,
+            limit,
+            coordinate: 0,
+        }
     }
 
     /// The rejecting [`GoalReply`] for goal `goal_id`.
@@ -46,12 +52,18 @@ impl fmt::Display for GoalError {
         let xyz = ["x", "y", "z"][(self.coordinate as usize).min(2)];
         match self.reason {
             GoalRejection::None => write!(f, "goal accepted"),
-            GoalRejection::UnknownKind => write!(f, "kind = {}: must be 0 (polyline), 1 (hold) or 2 (stop)", self.value),
+            GoalRejection::UnknownKind => {
+                write!(f, "kind = {}: must be 0 (polyline), 1 (hold) or 2 (stop)", self.value)
+            }
             GoalRejection::PointCount => write!(f, "n_points = {}: must be in 1..={}", self.value, MAX_WAYPOINTS),
             GoalRejection::NotFinite => write!(f, "points[{}].{xyz} = {}: must be finite", self.index, self.value),
             GoalRejection::Speed => write!(f, "speed = {} m/s: must be > 0 and <= {} m/s", self.value, self.limit),
             GoalRejection::Unreachable => {
-                write!(f, "points[{}].{xyz} = {} m: outside the reachable box (bound {} m)", self.index, self.value, self.limit)
+                write!(
+                    f,
+                    "points[{}].{xyz} = {} m: outside the reachable box (bound {} m)",
+                    self.index, self.value, self.limit
+                )
             }
             GoalRejection::Tool => write!(f, "tool = {}: must be < {}", self.value, self.limit),
             GoalRejection::Axis => write!(f, "|axis| = {}: must be in 0.9..=1.1", self.value),
@@ -96,12 +108,20 @@ pub fn validate_goal(desc: &RobotDescription, goal: &PusherGoal) -> Result<(), G
     let n = goal.n_points as usize;
     if n == 0 || n > MAX_WAYPOINTS {
         let limit = if n == 0 { 1.0 } else { MAX_WAYPOINTS as f64 };
-        return Err(GoalError::new(GoalRejection::PointCount, 0, goal.n_points as f64, limit));
+        return Err(GoalError::new(
+            GoalRejection::PointCount,
+            0,
+            goal.n_points as f64,
+            limit,
+        ));
     }
     for (i, p) in goal.points[..n].iter().enumerate() {
         for (c, v) in p.iter().enumerate() {
             if !v.is_finite() {
-                return Err(GoalError { coordinate: c as u32, ..GoalError::new(GoalRejection::NotFinite, i as u32, *v, 0.0) });
+                return Err(GoalError {
+                    coordinate: c as u32,
+                    ..GoalError::new(GoalRejection::NotFinite, i as u32, *v, 0.0)
+                });
             }
         }
     }
@@ -177,19 +197,58 @@ mod tests {
         };
         check(PusherGoal { kind: 9, ..g }, GoalRejection::UnknownKind, 0, 9.0, 0.0);
         check(PusherGoal { n_points: 0, ..g }, GoalRejection::PointCount, 0, 0.0, 1.0);
-        check(PusherGoal { n_points: 33, ..g }, GoalRejection::PointCount, 0, 33.0, 32.0);
+        check(
+            PusherGoal { n_points: 33, ..g },
+            GoalRejection::PointCount,
+            0,
+            33.0,
+            32.0,
+        );
         let mut bad = g;
         bad.points[1][2] = f64::NAN;
         let msg = check(bad, GoalRejection::NotFinite, 1, f64::NAN, 0.0);
         assert_eq!(msg, "points[1].z = NaN: must be finite");
         let max = d.control.max_tip_speed;
-        let msg = check(PusherGoal { speed: 2.0 * max, ..g }, GoalRejection::Speed, 0, 2.0 * max, max);
-        assert_eq!(msg, format!("speed = {} m/s: must be > 0 and <= {} m/s", 2.0 * max, max));
+        let msg = check(
+            PusherGoal { speed: 2.0 * max, ..g },
+            GoalRejection::Speed,
+            0,
+            2.0 * max,
+            max,
+        );
+        assert_eq!(
+            msg,
+            format!("speed = {} m/s: must be > 0 and <= {} m/s", 2.0 * max, max)
+        );
         check(PusherGoal { speed: 0.0, ..g }, GoalRejection::Speed, 0, 0.0, max);
-        check(PusherGoal { speed: f64::NAN, ..g }, GoalRejection::Speed, 0, f64::NAN, max);
+        check(
+            PusherGoal { speed: f64::NAN, ..g },
+            GoalRejection::Speed,
+            0,
+            f64::NAN,
+            max,
+        );
         check(PusherGoal { tool: 2, ..g }, GoalRejection::Tool, 0, 2.0, 2.0);
-        check(PusherGoal { axis: [0.0, 0.0, 2.0], ..g }, GoalRejection::Axis, 0, 2.0, 1.1);
-        check(PusherGoal { axis: [0.0, 0.0, 0.0], ..g }, GoalRejection::Axis, 0, 0.0, 0.9);
+        check(
+            PusherGoal {
+                axis: [0.0, 0.0, 2.0],
+                ..g
+            },
+            GoalRejection::Axis,
+            0,
+            2.0,
+            1.1,
+        );
+        check(
+            PusherGoal {
+                axis: [0.0, 0.0, 0.0],
+                ..g
+            },
+            GoalRejection::Axis,
+            0,
+            0.0,
+            0.9,
+        );
         let mut far = g;
         let hi = d.tools[0].reach_max[1].min(d.control.workspace_max[1]);
         far.points[1][1] = hi + 0.01;
@@ -204,10 +263,23 @@ mod tests {
     #[test]
     fn hold_and_stop_need_fewer_fields() {
         let d = hoap3();
-        let hold = PusherGoal { kind: GoalKind::Hold.code(), n_points: 0, speed: 0.0, ..goal(&d, 1) };
+        let hold = PusherGoal {
+            kind: GoalKind::Hold.code(),
+            n_points: 0,
+            speed: 0.0,
+            ..goal(&d, 1)
+        };
         assert_eq!(validate_goal(&d, &hold), Ok(()));
-        assert_eq!(validate_goal(&d, &PusherGoal { tool: 9, ..hold }).unwrap_err().reason, GoalRejection::Tool);
-        let stop = PusherGoal { kind: GoalKind::Stop.code(), tool: 9, axis: [0.0; 3], ..hold };
+        assert_eq!(
+            validate_goal(&d, &PusherGoal { tool: 9, ..hold }).unwrap_err().reason,
+            GoalRejection::Tool
+        );
+        let stop = PusherGoal {
+            kind: GoalKind::Stop.code(),
+            tool: 9,
+            axis: [0.0; 3],
+            ..hold
+        };
         assert_eq!(validate_goal(&d, &stop), Ok(()));
     }
 }

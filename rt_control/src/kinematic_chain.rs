@@ -70,7 +70,10 @@ impl fmt::Display for ChainError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ChainError::Tool { index, count } => {
-                write!(f, "tool = {index}: must be < {count} (the number of tools of the description)")
+                write!(
+                    f,
+                    "tool = {index}: must be < {count} (the number of tools of the description)"
+                )
             }
             ChainError::JointCount { count } => write!(f, "joints = {count}: must be in 1..={MAX_JOINTS}"),
         }
@@ -143,7 +146,10 @@ impl KinematicChain {
         if n == 0 || n > MAX_JOINTS {
             return Err(ChainError::JointCount { count: n });
         }
-        let t = desc.tools.get(tool).ok_or(ChainError::Tool { index: tool, count: desc.tools.len() })?;
+        let t = desc.tools.get(tool).ok_or(ChainError::Tool {
+            index: tool,
+            count: desc.tools.len(),
+        })?;
         let mut a = [0.0; MAX_JOINTS];
         let mut alpha = [0.0; MAX_JOINTS];
         let mut d = [0.0; MAX_JOINTS];
@@ -189,7 +195,10 @@ impl KinematicChain {
     /// The same arm with another tool of `desc` (keeps this chain's joint
     /// parameters, so a perturbed chain stays perturbed).
     pub fn with_tool(&self, desc: &RobotDescription, tool: usize) -> Result<Self, ChainError> {
-        let t = desc.tools.get(tool).ok_or(ChainError::Tool { index: tool, count: desc.tools.len() })?;
+        let t = desc.tools.get(tool).ok_or(ChainError::Tool {
+            index: tool,
+            count: desc.tools.len(),
+        })?;
         let ax = Vector3::new(t.axis[0], t.axis[1], t.axis[2]);
         Ok(KinematicChain {
             tool: t.tip.isometry(),
@@ -201,7 +210,12 @@ impl KinematicChain {
     }
 
     /// Walks the chain: fills the joint axes and returns the flange pose.
-    fn walk(&self, q: &JointVector, axes: &mut [Axis; MAX_JOINTS], origins: &mut [Vector3<f64>; MAX_JOINTS]) -> Isometry3<f64> {
+    fn walk(
+        &self,
+        q: &JointVector,
+        axes: &mut [Axis; MAX_JOINTS],
+        origins: &mut [Vector3<f64>; MAX_JOINTS],
+    ) -> Isometry3<f64> {
         let mut t = self.base * self.base_dh;
         for i in 0..self.n {
             let theta = q[i] + self.theta_offset[i];
@@ -211,11 +225,17 @@ impl KinematicChain {
                     // Joint i turns about z of frame i; RotX·TransX come first,
                     // so the frame's origin before TransZ(d) lies on the axis.
                     t *= step;
-                    axes[i] = Axis { point: t.translation.vector, dir: t.rotation * Vector3::z() };
+                    axes[i] = Axis {
+                        point: t.translation.vector,
+                        dir: t.rotation * Vector3::z(),
+                    };
                 }
                 DhConvention::Standard => {
                     // Joint i turns about z of frame i-1.
-                    axes[i] = Axis { point: t.translation.vector, dir: t.rotation * Vector3::z() };
+                    axes[i] = Axis {
+                        point: t.translation.vector,
+                        dir: t.rotation * Vector3::z(),
+                    };
                     t *= step;
                 }
             }
@@ -226,7 +246,10 @@ impl KinematicChain {
 
     /// Pose of the last DH frame (the flange, where tools are mounted) in `world`.
     pub fn flange(&self, q: &JointVector) -> Isometry3<f64> {
-        let mut axes = [Axis { point: Vector3::zeros(), dir: Vector3::zeros() }; MAX_JOINTS];
+        let mut axes = [Axis {
+            point: Vector3::zeros(),
+            dir: Vector3::zeros(),
+        }; MAX_JOINTS];
         let mut origins = [Vector3::zeros(); MAX_JOINTS];
         self.walk(q, &mut axes, &mut origins)
     }
@@ -239,7 +262,11 @@ impl KinematicChain {
     /// Pusher tip position, cylinder axis and orientation in `world`.
     pub fn tip(&self, q: &JointVector) -> TipPose {
         let t = self.tip_isometry(q);
-        TipPose { position: t.translation.vector, axis: t.rotation * self.tool_axis, rotation: t.rotation }
+        TipPose {
+            position: t.translation.vector,
+            axis: t.rotation * self.tool_axis,
+            rotation: t.rotation,
+        }
     }
 
     /// Position of the pusher's colour marker in `world`: `tip + axis × marker_height`.
@@ -251,7 +278,10 @@ impl KinematicChain {
     /// Geometric Jacobian of the tip: (linear velocity, angular velocity) per
     /// joint velocity, in `world`. Columns at and beyond `n()` are zero.
     pub fn jacobian(&self, q: &JointVector) -> (Jacobian3, Jacobian3) {
-        let mut axes = [Axis { point: Vector3::zeros(), dir: Vector3::zeros() }; MAX_JOINTS];
+        let mut axes = [Axis {
+            point: Vector3::zeros(),
+            dir: Vector3::zeros(),
+        }; MAX_JOINTS];
         let mut origins = [Vector3::zeros(); MAX_JOINTS];
         let tip = (self.walk(q, &mut axes, &mut origins) * self.tool).translation.vector;
         let mut jp = Jacobian3::zeros();
@@ -265,7 +295,10 @@ impl KinematicChain {
 
     /// Tip pose and Jacobian in one walk of the chain.
     pub fn tip_and_jacobian(&self, q: &JointVector) -> (TipPose, Jacobian3, Jacobian3) {
-        let mut axes = [Axis { point: Vector3::zeros(), dir: Vector3::zeros() }; MAX_JOINTS];
+        let mut axes = [Axis {
+            point: Vector3::zeros(),
+            dir: Vector3::zeros(),
+        }; MAX_JOINTS];
         let mut origins = [Vector3::zeros(); MAX_JOINTS];
         let t = self.walk(q, &mut axes, &mut origins) * self.tool;
         let tip = t.translation.vector;
@@ -275,12 +308,23 @@ impl KinematicChain {
             jp.set_column(i, &ax.dir.cross(&(tip - ax.point)));
             jw.set_column(i, &ax.dir);
         }
-        (TipPose { position: tip, axis: t.rotation * self.tool_axis, rotation: t.rotation }, jp, jw)
+        (
+            TipPose {
+                position: tip,
+                axis: t.rotation * self.tool_axis,
+                rotation: t.rotation,
+            },
+            jp,
+            jw,
+        )
     }
 
     /// Points along the arm (see [`ArmPoints`]).
     pub fn joint_positions(&self, q: &JointVector) -> ArmPoints {
-        let mut axes = [Axis { point: Vector3::zeros(), dir: Vector3::zeros() }; MAX_JOINTS];
+        let mut axes = [Axis {
+            point: Vector3::zeros(),
+            dir: Vector3::zeros(),
+        }; MAX_JOINTS];
         let mut origins = [Vector3::zeros(); MAX_JOINTS];
         let flange = self.walk(q, &mut axes, &mut origins);
         let tip = (flange * self.tool).translation.vector;
@@ -288,7 +332,10 @@ impl KinematicChain {
         points[0] = self.base.translation.vector;
         points[1] = (self.base * self.base_dh).translation.vector;
         points[2..(self.n + 2)].copy_from_slice(&origins[..self.n]);
-        ArmPoints { points, count: self.n + 3 }
+        ArmPoints {
+            points,
+            count: self.n + 3,
+        }
     }
 }
 
@@ -345,7 +392,12 @@ mod tests {
                 let q = random_q(&desc, &mut rng);
                 let (p, a) = hoap3_by_hand(&desc, tool, &[q[0], q[1], q[2], q[3], q[4]]);
                 let tp = chain.tip(&q);
-                assert!((tp.position - p).norm() < 1e-12, "tool {tool} q {q:?}: {} vs {}", tp.position, p);
+                assert!(
+                    (tp.position - p).norm() < 1e-12,
+                    "tool {tool} q {q:?}: {} vs {}",
+                    tp.position,
+                    p
+                );
                 assert!((tp.axis - a).norm() < 1e-12);
             }
         }
@@ -362,8 +414,14 @@ mod tests {
         let inv = body.inverse();
         let shoulder = inv * nalgebra::Point3::from(pts.points[1]);
         let hand = inv * nalgebra::Point3::from(pts.points[6]);
-        assert!((shoulder.coords - Vector3::new(0.0, -0.111, 0.0)).norm() < 1e-12, "{shoulder}");
-        assert!((hand.coords - Vector3::new(0.282, -0.111, 0.0)).norm() < 1e-12, "{hand}");
+        assert!(
+            (shoulder.coords - Vector3::new(0.0, -0.111, 0.0)).norm() < 1e-12,
+            "{shoulder}"
+        );
+        assert!(
+            (hand.coords - Vector3::new(0.282, -0.111, 0.0)).norm() < 1e-12,
+            "{hand}"
+        );
         assert_eq!(pts.count, 8);
         let hand_at = |q: [f64; 5]| {
             let q = JointVector::from_iterator(q.iter().map(|d| d.to_radians()).chain([0.0, 0.0]));
@@ -392,7 +450,11 @@ mod tests {
         let chain = KinematicChain::nominal(&desc, 0).unwrap();
         let base = desc.base.isometry();
         let f0 = base.inverse() * chain.flange(&JointVector::zeros());
-        assert!((f0.translation.vector - Vector3::new(0.0, 0.0, 1.317)).norm() < 1e-12, "{}", f0.translation.vector);
+        assert!(
+            (f0.translation.vector - Vector3::new(0.0, 0.0, 1.317)).norm() < 1e-12,
+            "{}",
+            f0.translation.vector
+        );
         assert!((f0.rotation.to_rotation_matrix().matrix() - Matrix3::identity()).norm() < 1e-12);
         // q2 = +90°: with standard DH (alpha1 = -90°) the arm above the
         // shoulder swings about the shoulder pitch axis, which is -y after
@@ -401,17 +463,28 @@ mod tests {
         let mut q = JointVector::zeros();
         q[1] = std::f64::consts::FRAC_PI_2;
         let f = base.inverse() * chain.flange(&q);
-        assert!((f.translation.vector - Vector3::new(1.0, 0.0, 0.317)).norm() < 1e-12, "{}", f.translation.vector);
+        assert!(
+            (f.translation.vector - Vector3::new(1.0, 0.0, 0.317)).norm() < 1e-12,
+            "{}",
+            f.translation.vector
+        );
         // q1 = 90° on top of that turns the horizontal arm to +y.
         q[0] = std::f64::consts::FRAC_PI_2;
         let f = base.inverse() * chain.flange(&q);
-        assert!((f.translation.vector - Vector3::new(0.0, 1.0, 0.317)).norm() < 1e-12, "{}", f.translation.vector);
+        assert!(
+            (f.translation.vector - Vector3::new(0.0, 1.0, 0.317)).norm() < 1e-12,
+            "{}",
+            f.translation.vector
+        );
         // Elbow at 90° (q4) from straight up: forearm + wrist (0.55 m) horizontal.
         let mut q = JointVector::zeros();
         q[3] = std::f64::consts::FRAC_PI_2;
         let f = base.inverse() * chain.flange(&q);
         let p = f.translation.vector;
-        assert!((p.z - 0.767).abs() < 1e-12 && ((p.x * p.x + p.y * p.y).sqrt() - 0.55).abs() < 1e-12, "{p}");
+        assert!(
+            (p.z - 0.767).abs() < 1e-12 && ((p.x * p.x + p.y * p.y).sqrt() - 0.55).abs() < 1e-12,
+            "{p}"
+        );
     }
 
     #[test]
@@ -460,8 +533,20 @@ mod tests {
                         assert!(dp.norm() < 1e-12);
                         continue;
                     }
-                    assert!((jp.column(i) - dp).norm() < 1e-7, "{} joint {i}: {} vs {}", desc.name, jp.column(i), dp);
-                    assert!((jw.column(i) - w).norm() < 1e-7, "{} joint {i}: {} vs {}", desc.name, jw.column(i), w);
+                    assert!(
+                        (jp.column(i) - dp).norm() < 1e-7,
+                        "{} joint {i}: {} vs {}",
+                        desc.name,
+                        jp.column(i),
+                        dp
+                    );
+                    assert!(
+                        (jw.column(i) - w).norm() < 1e-7,
+                        "{} joint {i}: {} vs {}",
+                        desc.name,
+                        jw.column(i),
+                        w
+                    );
                 }
                 let (tp, jp2, jw2) = chain.tip_and_jacobian(&q);
                 assert_eq!(tp, chain.tip(&q));
@@ -487,11 +572,18 @@ mod tests {
             let per = KinematicChain::perturbed(&desc, 0).unwrap();
             let q = JointVector::from_iterator(desc.control.ready.iter().copied().chain(std::iter::repeat(0.0)));
             let d = (nom.tip(&q).position - per.tip(&q).position).norm();
-            println!("{}: |tip(nominal) - tip(perturbed)| at ready = {:.2} mm", desc.name, d * 1e3);
+            println!(
+                "{}: |tip(nominal) - tip(perturbed)| at ready = {:.2} mm",
+                desc.name,
+                d * 1e3
+            );
             assert!(d > 0.5e-3 && d < 30e-3, "{d}");
             let mut off = desc.clone();
             off.sim_error.enabled = false;
-            assert_eq!(KinematicChain::perturbed(&off, 0).unwrap(), KinematicChain::nominal(&off, 0).unwrap());
+            assert_eq!(
+                KinematicChain::perturbed(&off, 0).unwrap(),
+                KinematicChain::nominal(&off, 0).unwrap()
+            );
         }
     }
 
@@ -500,14 +592,20 @@ mod tests {
         let desc = hoap3();
         let e = KinematicChain::nominal(&desc, 5).unwrap_err();
         assert_eq!(e, ChainError::Tool { index: 5, count: 2 });
-        assert_eq!(e.to_string(), "tool = 5: must be < 2 (the number of tools of the description)");
+        assert_eq!(
+            e.to_string(),
+            "tool = 5: must be < 2 (the number of tools of the description)"
+        );
     }
 
     #[test]
     fn with_tool_equals_a_fresh_chain() {
         let desc = hoap3();
         let c0 = KinematicChain::perturbed(&desc, 0).unwrap();
-        assert_eq!(c0.with_tool(&desc, 1).unwrap(), KinematicChain::perturbed(&desc, 1).unwrap());
+        assert_eq!(
+            c0.with_tool(&desc, 1).unwrap(),
+            KinematicChain::perturbed(&desc, 1).unwrap()
+        );
     }
 
     #[test]

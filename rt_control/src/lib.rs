@@ -7,11 +7,15 @@
 //! - [`task_controller`]: the velocity task controller ([`TaskController`]):
 //!   tip position, cylinder axis in its null space, joint limits.
 //! - [`polyline_trajectory`]: the tip trajectory of a polyline goal ([`PolylineTrajectory`]).
+//! - [`poke_executor`]: the poke primitive as a state machine ([`PokeExecutor`]).
 //! - [`goal_validation`]: [`validate_goal`] for `PusherGoal`s.
 //! - [`pseudo_inverse`]: damped / exact pseudo-inverses of task Jacobians.
 
+#![warn(missing_docs)]
+
 pub mod goal_validation;
 pub mod kinematic_chain;
+pub mod poke_executor;
 pub mod polyline_trajectory;
 pub mod pseudo_inverse;
 pub mod task_controller;
@@ -22,7 +26,10 @@ mod closed_loop_tests;
 mod test_support;
 
 pub use goal_validation::{validate_goal, GoalError};
-pub use kinematic_chain::{ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS};
+pub use kinematic_chain::{
+    ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,
+};
+pub use poke_executor::{validate_poke, PokeError, PokeExecutor, PokeStep, MAX_PUSH_LENGTH};
 pub use polyline_trajectory::{PolylineTrajectory, TrajectoryError, ACCELERATION_TIME, MAX_POLYLINE_POINTS};
 pub use pseudo_inverse::PseudoInverse;
 pub use task_controller::{ControlOutput, ControllerDiagnostics, ControllerError, TaskController, TaskTarget};

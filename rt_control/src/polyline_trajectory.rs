@@ -48,7 +48,11 @@ impl fmt::Display for TrajectoryError {
                 write!(f, "points.len() = {count}: must be in 1..={MAX_WAYPOINTS}")
             }
             TrajectoryError::StartNotFinite => write!(f, "start: must have finite coordinates"),
-            TrajectoryError::PointNotFinite { index, coordinate, value } => {
+            TrajectoryError::PointNotFinite {
+                index,
+                coordinate,
+                value,
+            } => {
                 write!(f, "points[{index}][{coordinate}] = {value}: must be finite")
             }
             TrajectoryError::Speed { value } => write!(f, "speed = {value} m/s: must be a finite number > 0"),
@@ -76,16 +80,34 @@ impl Segment {
     fn new(length: f64, speed: f64, t0: f64) -> Self {
         let accel = speed / ACCELERATION_TIME;
         if length <= 0.0 {
-            return Segment { length: 0.0, peak: 0.0, ramp: 0.0, duration: 0.0, t0 };
+            return Segment {
+                length: 0.0,
+                peak: 0.0,
+                ramp: 0.0,
+                duration: 0.0,
+                t0,
+            };
         }
         if length >= speed * ACCELERATION_TIME {
             // Trapezoid: the two ramps cover speed·T_acc together.
-            Segment { length, peak: speed, ramp: ACCELERATION_TIME, duration: length / speed + ACCELERATION_TIME, t0 }
+            Segment {
+                length,
+                peak: speed,
+                ramp: ACCELERATION_TIME,
+                duration: length / speed + ACCELERATION_TIME,
+                t0,
+            }
         } else {
             // Triangle.
             let peak = (accel * length).sqrt();
             let ramp = peak / accel;
-            Segment { length, peak, ramp, duration: 2.0 * ramp, t0 }
+            Segment {
+                length,
+                peak,
+                ramp,
+                duration: 2.0 * ramp,
+                t0,
+            }
         }
     }
 
@@ -131,7 +153,11 @@ impl PolylineTrajectory {
         for (index, p) in points.iter().enumerate() {
             for coordinate in 0..3 {
                 if !p[coordinate].is_finite() {
-                    return Err(TrajectoryError::PointNotFinite { index, coordinate, value: p[coordinate] });
+                    return Err(TrajectoryError::PointNotFinite {
+                        index,
+                        coordinate,
+                        value: p[coordinate],
+                    });
                 }
             }
         }
@@ -146,7 +172,13 @@ impl PolylineTrajectory {
             segments[i] = Segment::new((all[i + 1] - all[i]).norm(), speed, t);
             t += segments[i].duration;
         }
-        Ok(PolylineTrajectory { points: all, segments, count: points.len() + 1, speed, duration: t })
+        Ok(PolylineTrajectory {
+            points: all,
+            segments,
+            count: points.len() + 1,
+            speed,
+            duration: t,
+        })
     }
 
     /// Total duration, s.
@@ -184,7 +216,11 @@ impl PolylineTrajectory {
             if t < seg.t0 + seg.duration {
                 let (s, v) = seg.at(t - seg.t0);
                 let (a, b) = (self.points[i], self.points[i + 1]);
-                let dir = if seg.length > 0.0 { (b - a) / seg.length } else { Vector3::zeros() };
+                let dir = if seg.length > 0.0 {
+                    (b - a) / seg.length
+                } else {
+                    Vector3::zeros()
+                };
                 return (a + dir * s, dir * v, false);
             }
         }
@@ -217,7 +253,11 @@ mod tests {
     #[test]
     fn velocity_is_continuous_and_integrates_to_the_position() {
         let start = Vector3::new(0.0, 0.0, 0.0);
-        let pts = [Vector3::new(0.05, 0.0, 0.0), Vector3::new(0.05, 0.002, 0.0), Vector3::new(0.0, 0.05, 0.03)];
+        let pts = [
+            Vector3::new(0.05, 0.0, 0.0),
+            Vector3::new(0.05, 0.002, 0.0),
+            Vector3::new(0.0, 0.05, 0.03),
+        ];
         let tr = PolylineTrajectory::new(start, &pts, 0.05).unwrap();
         let dt = 1e-4;
         let mut prev_v = Vector3::zeros();
@@ -227,7 +267,11 @@ mod tests {
         while t < tr.duration() + 0.01 {
             let (_, v, _) = tr.sample(t + 0.5 * dt);
             integrated += v * dt;
-            assert!((v - prev_v).norm() <= max_dv + 1e-12, "velocity jump at t={t}: {}", (v - prev_v).norm());
+            assert!(
+                (v - prev_v).norm() <= max_dv + 1e-12,
+                "velocity jump at t={t}: {}",
+                (v - prev_v).norm()
+            );
             prev_v = v;
             t += dt;
         }

@@ -65,7 +65,10 @@ impl fmt::Display for ControllerError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ControllerError::JointCount { chain, description } => {
-                write!(f, "chain.n = {chain}: must equal the description's joint count {description}")
+                write!(
+                    f,
+                    "chain.n = {chain}: must equal the description's joint count {description}"
+                )
             }
         }
     }
@@ -97,7 +100,13 @@ pub struct TaskController {
 
 /// Two unit vectors orthogonal to unit `a` and to each other.
 fn orthonormal_basis(a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if a.x.abs() < 0.6 { Vector3::x() } else if a.y.abs() < 0.6 { Vector3::y() } else { Vector3::z() };
+    let helper = if a.x.abs() < 0.6 {
+        Vector3::x()
+    } else if a.y.abs() < 0.6 {
+        Vector3::y()
+    } else {
+        Vector3::z()
+    };
     let e1 = a.cross(&helper).normalize();
     let e2 = a.cross(&e1);
     (e1, e2)
@@ -124,7 +133,10 @@ impl TaskController {
     pub fn new(desc: &RobotDescription, chain: KinematicChain) -> Result<Self, ControllerError> {
         let n = desc.joints.len();
         if chain.n() != n || n > MAX_JOINTS {
-            return Err(ControllerError::JointCount { chain: chain.n(), description: n });
+            return Err(ControllerError::JointCount {
+                chain: chain.n(),
+                description: n,
+            });
         }
         let mut q_min = JointVector::zeros();
         let mut q_max = JointVector::zeros();
@@ -168,7 +180,10 @@ impl TaskController {
     /// Replaces the chain (e.g. another tool); the joint count must stay the same.
     pub fn set_chain(&mut self, chain: KinematicChain) -> Result<(), ControllerError> {
         if chain.n() != self.n {
-            return Err(ControllerError::JointCount { chain: chain.n(), description: self.n });
+            return Err(ControllerError::JointCount {
+                chain: chain.n(),
+                description: self.n,
+            });
         }
         self.chain = chain;
         Ok(())
@@ -181,11 +196,20 @@ impl TaskController {
 
     /// A target that holds the tip where it is at `q`, with cylinder axis `axis`.
     pub fn hold_target(&self, q: &JointVector, axis: Vector3<f64>) -> TaskTarget {
-        TaskTarget { position: self.chain.tip(q).position, velocity: Vector3::zeros(), axis }
+        TaskTarget {
+            position: self.chain.tip(q).position,
+            velocity: Vector3::zeros(),
+            axis,
+        }
     }
 
     fn bad(&mut self) -> ControlOutput {
-        ControlOutput { qdot: JointVector::zeros(), position_error: f64::NAN, axis_error: f64::NAN, flags: BAD_STATE }
+        ControlOutput {
+            qdot: JointVector::zeros(),
+            position_error: f64::NAN,
+            axis_error: f64::NAN,
+            flags: BAD_STATE,
+        }
     }
 
     /// One control cycle: joint velocities for joint positions `q` (rad) and
@@ -195,7 +219,11 @@ impl TaskController {
         let axis_norm = target.axis.norm();
         if !(dt.is_finite() && dt > 0.0)
             || q.iter().take(n).any(|x| !x.is_finite())
-            || !target.position.iter().chain(target.velocity.iter()).all(|x| x.is_finite())
+            || !target
+                .position
+                .iter()
+                .chain(target.velocity.iter())
+                .all(|x| x.is_finite())
             || !(axis_norm.is_finite() && axis_norm > 1e-9)
         {
             return self.bad();
@@ -299,7 +327,12 @@ impl TaskController {
             axis_sigma_min: p2.min_singular_value,
             velocity_scale: scale,
         };
-        ControlOutput { qdot, position_error: e_p.norm(), axis_error: angle, flags }
+        ControlOutput {
+            qdot,
+            position_error: e_p.norm(),
+            axis_error: angle,
+            flags,
+        }
     }
 
     /// Largest speed towards a limit that is `d` (rad) away.
@@ -307,7 +340,10 @@ impl TaskController {
         if d <= 0.0 {
             return 0.0;
         }
-        (self.limit_gain * d).min((2.0 * self.a_max[i] * d).sqrt()).min(d / dt).min(self.v_max[i])
+        // (The velocity limit is not part of this bound: it was applied by the
+        // uniform scaling, and re-applying it per joint would flag JOINT_LIMIT
+        // for a merely saturated joint.)
+        (self.limit_gain * d).min((2.0 * self.a_max[i] * d).sqrt()).min(d / dt)
     }
 }
 
@@ -327,7 +363,13 @@ mod tests {
                 let (jp, _) = chain.jacobian(&q);
                 let p1 = PseudoInverse::<3>::new(&jp, desc.control.dls_damping, desc.control.dls_threshold);
                 let n1 = p1.null_space_projector(&jp);
-                let qd = JointVector::from_fn(|i, _| if i < desc.n_joints() { rng.uniform(-1.0, 1.0) } else { 0.0 });
+                let qd = JointVector::from_fn(|i, _| {
+                    if i < desc.n_joints() {
+                        rng.uniform(-1.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                });
                 let dq = n1 * qd;
                 // Relative to what the same joint velocity would move the tip.
                 let moved = (jp * qd).norm();
@@ -336,7 +378,11 @@ mod tests {
                 // order: far less than the same step of the unprojected qd.
                 let h = 1e-4;
                 let dp = (chain.tip(&(q + dq * h)).position - chain.tip(&q).position).norm();
-                assert!(dp < 1e-2 * moved * h, "{}: tip moved {dp} for a null-space step of {h}", desc.name);
+                assert!(
+                    dp < 1e-2 * moved * h,
+                    "{}: tip moved {dp} for a null-space step of {h}",
+                    desc.name
+                );
             }
             println!("{}: max |J_p N qdot| / |J_p qdot| = {worst:.2e}", desc.name);
             assert!(worst < 1e-9, "{worst}");
@@ -353,7 +399,11 @@ mod tests {
         // Ask for an axis 5° away (about a direction orthogonal to it), same position.
         let about = nalgebra::Unit::new_normalize(tp.axis.cross(&Vector3::new(0.3, -0.5, 0.1)));
         let tilt = nalgebra::UnitQuaternion::from_axis_angle(&about, 5f64.to_radians());
-        let target = TaskTarget { position: tp.position, velocity: Vector3::zeros(), axis: tilt * tp.axis };
+        let target = TaskTarget {
+            position: tp.position,
+            velocity: Vector3::zeros(),
+            axis: tilt * tp.axis,
+        };
         let out = ctl.update(&q, &target, 1e-3);
         assert!((out.axis_error - 5f64.to_radians()).abs() < 1e-9);
         assert!(out.position_error < 1e-12);
@@ -361,13 +411,22 @@ mod tests {
         let v_tip = jp * out.qdot;
         assert!(v_tip.norm() < 1e-9, "{v_tip}");
         // The axis turns towards the target at ≈ K_a·θ.
-        println!("{:?} flags {} qdot {}", ctl.diagnostics(), out.flags, out.qdot.transpose());
+        println!(
+            "{:?} flags {} qdot {}",
+            ctl.diagnostics(),
+            out.flags,
+            out.qdot.transpose()
+        );
         let w = jw * out.qdot;
         let adot = w.cross(&tp.axis);
         let (_, k) = shortest_arc(&tp.axis, &target.axis);
         let towards = k.cross(&tp.axis).normalize();
         let expected = 2.0 * desc.control.axis_gain * (2.5f64.to_radians()).sin();
-        assert!((adot.dot(&towards) - expected).abs() < 1e-6 * expected.max(1.0), "{} vs {expected}", adot.dot(&towards));
+        assert!(
+            (adot.dot(&towards) - expected).abs() < 1e-6 * expected.max(1.0),
+            "{} vs {expected}",
+            adot.dot(&towards)
+        );
     }
 
     #[test]
@@ -377,7 +436,11 @@ mod tests {
         let mut ctl = TaskController::new(&desc, chain).unwrap();
         let q = ready_q(&desc);
         let tp = chain.tip(&q);
-        let target = TaskTarget { position: tp.position, velocity: Vector3::new(5.0, 0.0, 0.0), axis: tp.axis };
+        let target = TaskTarget {
+            position: tp.position,
+            velocity: Vector3::new(5.0, 0.0, 0.0),
+            axis: tp.axis,
+        };
         let out = ctl.update(&q, &target, 1e-3);
         assert_ne!(out.flags & VELOCITY_SATURATED, 0);
         let vmax = desc.joints.iter().map(|j| j.max_velocity).collect::<Vec<_>>();
@@ -389,6 +452,48 @@ mod tests {
     }
 
     #[test]
+    fn velocity_saturation_alone_does_not_flag_joint_limit() {
+        // Regression: the joint-limit bound also contained the velocity limit,
+        // so a joint scaled to exactly -max_velocity compared below it by
+        // rounding and JOINT_LIMIT was raised far from any limit.
+        for desc in [hoap3(), pa10()] {
+            let chain = KinematicChain::nominal(&desc, 0).unwrap();
+            let mut ctl = TaskController::new(&desc, chain).unwrap();
+            let mut rng = Lcg::new(99);
+            for k in 0..2000 {
+                // Random configurations far enough inside every limit that the
+                // slow-down zone allows the full joint speed.
+                let mut q = JointVector::zeros();
+                for (i, j) in desc.joints.iter().enumerate() {
+                    let v = j.max_velocity;
+                    let zone = (v / desc.control.joint_limit_gain).max(v * v / (2.0 * j.max_acceleration));
+                    let m = (zone + desc.control.joint_limit_margin + 0.02).min(0.5 * (j.max - j.min));
+                    q[i] = rng.uniform(j.min + m, j.max - m);
+                }
+                let tp = chain.tip(&q);
+                let v = Vector3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)) * 20.0;
+                let out = ctl.update(
+                    &q,
+                    &TaskTarget {
+                        position: tp.position,
+                        velocity: v,
+                        axis: tp.axis,
+                    },
+                    1e-3,
+                );
+                assert_ne!(out.flags & VELOCITY_SATURATED, 0);
+                assert_eq!(
+                    out.flags & JOINT_LIMIT,
+                    0,
+                    "{} case {k}: flags {:#x}",
+                    desc.name,
+                    out.flags
+                );
+            }
+        }
+    }
+
+    #[test]
     fn joint_at_its_limit_is_stopped() {
         let desc = hoap3();
         let chain = KinematicChain::nominal(&desc, 0).unwrap();
@@ -397,8 +502,19 @@ mod tests {
         let j = 3;
         q[j] = desc.joints[j].max - desc.control.joint_limit_margin;
         let tp = chain.tip(&q);
-        for dir in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y(), Vector3::z(), -Vector3::z()] {
-            let target = TaskTarget { position: tp.position, velocity: dir * 0.05, axis: tp.axis };
+        for dir in [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+        ] {
+            let target = TaskTarget {
+                position: tp.position,
+                velocity: dir * 0.05,
+                axis: tp.axis,
+            };
             let out = ctl.update(&q, &target, 1e-3);
             assert!(out.qdot[j] <= 0.0, "{}", out.qdot[j]);
             if out.flags & JOINT_LIMIT != 0 {
@@ -416,9 +532,21 @@ mod tests {
         let good = ctl.hold_target(&q, Vector3::z());
         let mut nan_q = q;
         nan_q[2] = f64::NAN;
-        let zero_axis = TaskTarget { axis: Vector3::zeros(), ..good };
-        let inf_pos = TaskTarget { position: Vector3::new(f64::INFINITY, 0.0, 0.0), ..good };
-        for (q, t, dt) in [(nan_q, good, 1e-3), (q, zero_axis, 1e-3), (q, inf_pos, 1e-3), (q, good, 0.0), (q, good, f64::NAN)] {
+        let zero_axis = TaskTarget {
+            axis: Vector3::zeros(),
+            ..good
+        };
+        let inf_pos = TaskTarget {
+            position: Vector3::new(f64::INFINITY, 0.0, 0.0),
+            ..good
+        };
+        for (q, t, dt) in [
+            (nan_q, good, 1e-3),
+            (q, zero_axis, 1e-3),
+            (q, inf_pos, 1e-3),
+            (q, good, 0.0),
+            (q, good, f64::NAN),
+        ] {
             let out = ctl.update(&q, &t, dt);
             assert_eq!(out.flags, BAD_STATE);
             assert_eq!(out.qdot, JointVector::zeros());

@@ -9,7 +9,10 @@ use std::path::Path;
 
 /// Loads `robots/<name>.toml` of the workspace.
 pub fn robot(name: &str) -> RobotDescription {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("robots").join(format!("{name}.toml"));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("robots")
+        .join(format!("{name}.toml"));
     RobotDescription::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -42,7 +45,10 @@ impl Lcg {
     }
     /// Uniform in [0, 1).
     pub fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
     /// Uniform in [lo, hi).
@@ -63,10 +69,20 @@ pub fn random_q(desc: &RobotDescription, rng: &mut Lcg) -> JointVector {
 /// Runs the controller on a perfect kinematic arm (q += qdot·dt) towards a
 /// fixed target until it settles; returns the final q and whether the
 /// position error is below 0.1 mm and the axis error below 0.1°.
-pub fn solve_ik(ctl: &mut TaskController, q0: &JointVector, position: Vector3<f64>, axis: Vector3<f64>, steps: usize) -> (JointVector, bool) {
+pub fn solve_ik(
+    ctl: &mut TaskController,
+    q0: &JointVector,
+    position: Vector3<f64>,
+    axis: Vector3<f64>,
+    steps: usize,
+) -> (JointVector, bool) {
     let dt = 0.005;
     let mut q = *q0;
-    let target = TaskTarget { position, velocity: Vector3::zeros(), axis };
+    let target = TaskTarget {
+        position,
+        velocity: Vector3::zeros(),
+        axis,
+    };
     let mut ok = false;
     for _ in 0..steps {
         let out = ctl.update(&q, &target, dt);
@@ -86,4 +102,30 @@ pub fn solve_ik(ctl: &mut TaskController, q0: &JointVector, position: Vector3<f6
 pub fn controller(desc: &RobotDescription, tool: usize) -> (KinematicChain, TaskController) {
     let chain = KinematicChain::nominal(desc, tool).unwrap();
     (chain, TaskController::new(desc, chain).unwrap())
+}
+
+/// A global allocator that counts the allocations of each thread, so a test
+/// can check that a real-time function does not allocate.
+pub struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+/// Allocations made by the current thread so far.
+pub fn allocations() -> u64 {
+    ALLOCATIONS.with(|c| c.get())
 }
