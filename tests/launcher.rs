@@ -126,9 +126,15 @@ fn launcher_stops_cleanly_on_sigterm() {
 fn launcher_cleans_up_after_a_crashed_run() {
     let domain = unique_domain("crashed");
     {
+        // No node of the test's own in this domain: iceoryx2 removes dead
+        // nodes when any node of the domain is created or dropped, which
+        // would clean up before the launcher can.
         let mut sim = Proc::start_in(&domain, "sim_robot", &["--lockstep", "--no-camera"]);
-        let n = node(&domain);
-        wait_ready(&n, &[ProcessKind::Hardware], &mut [&mut sim], Duration::from_secs(30));
+        let start = Instant::now();
+        while !sim.log_text().contains("sim_robot: ready") {
+            assert!(start.elapsed() < Duration::from_secs(30), "sim_robot not ready:\n{}", sim.log_text());
+            std::thread::sleep(Duration::from_millis(10));
+        }
         sim.signal(libc::SIGKILL);
         sim.wait_exit(Duration::from_secs(5)).unwrap();
     }

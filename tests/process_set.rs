@@ -72,6 +72,7 @@ fn pusher_follows_a_10cm_line_at_5cm_per_s_in_lockstep() {
     let mut errors = Vec::new();
     let mut axis_errors_deg = Vec::new();
     let mut max_off_line = 0.0f64;
+    let mut line_start: Option<Vector3<f64>> = None;
     let mut first_tick = None;
     let mut last_tick = 0;
     let done = client
@@ -80,9 +81,12 @@ fn pusher_follows_a_10cm_line_at_5cm_per_s_in_lockstep() {
                 let target = Vector3::from(s.pusher_target);
                 let nominal = Vector3::from(s.pusher_nominal);
                 errors.push((target - nominal).norm());
-                // The commanded target itself moves on the line from a to b.
-                let d = (b - a).normalize();
-                let off = (target - a) - d * (target - a).dot(&d);
+                // The commanded target itself moves on a straight line to b
+                // (from where the pusher was when the goal started, within
+                // a fraction of a mm of a).
+                let s0 = *line_start.get_or_insert(target);
+                let d = (b - s0).normalize();
+                let off = (target - s0) - d * (target - s0).dot(&d);
                 max_off_line = max_off_line.max(off.norm());
                 first_tick.get_or_insert(s.tick);
                 last_tick = s.tick;
@@ -118,6 +122,7 @@ fn pusher_follows_a_10cm_line_at_5cm_per_s_in_lockstep() {
     assert!(errors.len() > 150, "only {} status samples during the line", errors.len());
     assert!((1.9..2.6).contains(&duration_s), "the line took {duration_s} s of robot time");
     assert!(max_off_line < 1e-6, "the target left the line by {max_off_line} m");
+    assert!((line_start.unwrap() - a).norm() < 1e-3, "the line started {:?} away from its start", line_start.unwrap() - a);
     assert!(rms < 0.5e-3, "RMS tracking error {rms} m >= 0.5 mm");
     assert!(axis_errors_deg.len() > 50, "only {} joint states seen", axis_errors_deg.len());
     assert!(max_axis < 2.0, "cylinder axis left vertical by {max_axis} deg");

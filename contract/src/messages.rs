@@ -533,6 +533,14 @@ pub struct PokeRequest {
     pub push_height: f64,
     /// Tip height for the approach and the retraction, m above the table.
     pub approach_height: f64,
+    /// Number of used `via` points (0..=4).
+    pub n_via: u32,
+    /// Padding; write 0.
+    pub reserved2: u32,
+    /// Planar via points (x, y) of the approach, at `approach_height`, m: a
+    /// robot that cannot lift its pusher over the object (Hoap-3) is routed
+    /// around it by the client.
+    pub via: [[f64; 2]; 4],
 }
 
 code_enum! {
@@ -580,6 +588,8 @@ code_enum! {
         Preempted = 9,
         /// `approach_height` is not above `push_height`.
         Heights = 10,
+        /// `n_via` above 4; `value` holds it.
+        ViaCount = 11,
     }
 }
 

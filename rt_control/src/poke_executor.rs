@@ -43,6 +43,7 @@ impl fmt::Display for PokeError {
             PokeRejection::Unreachable => ("start/end", "inside the tool's reachable box".to_string()),
             PokeRejection::Tool => ("tool", format!("0..{}", self.limit)),
             PokeRejection::Heights => ("approach_height", "above push_height, inside the reachable box".to_string()),
+            PokeRejection::ViaCount => ("n_via", "0..=4".to_string()),
             other => return write!(f, "poke refused: {other:?}"),
         };
         write!(f, "{field} = {}: allowed {allowed}", self.value)
@@ -70,6 +71,12 @@ pub fn validate_poke(desc: &RobotDescription, req: &PokeRequest) -> Result<(), P
     if let Some(v) = values.iter().find(|v| !v.is_finite()) {
         return Err(err(PokeRejection::NotFinite, *v, 0.0));
     }
+    if req.n_via > 4 {
+        return Err(err(PokeRejection::ViaCount, req.n_via as f64, 4.0));
+    }
+    if let Some(v) = req.via[..req.n_via as usize].iter().flatten().find(|v| !v.is_finite()) {
+        return Err(err(PokeRejection::NotFinite, *v, 0.0));
+    }
     let tool = desc.tools.get(req.tool as usize).ok_or(err(
         PokeRejection::Tool,
         req.tool as f64,
@@ -93,7 +100,7 @@ pub fn validate_poke(desc: &RobotDescription, req: &PokeRequest) -> Result<(), P
         return Err(err(PokeRejection::Heights, req.approach_height, tool.reach_max[2]));
     }
     let end = [req.start[0] + req.direction[0] * req.push_length, req.start[1] + req.direction[1] * req.push_length];
-    for p in [req.start, end] {
+    for p in req.via[..req.n_via as usize].iter().copied().chain([req.start, end]) {
         for k in 0..2 {
             if p[k] < tool.reach_min[k] || p[k] > tool.reach_max[k] {
                 return Err(err(PokeRejection::Unreachable, p[k], if p[k] < tool.reach_min[k] { tool.reach_min[k] } else { tool.reach_max[k] }));
@@ -133,10 +140,16 @@ impl PokeExecutor {
     /// Starts a (validated) poke from the current tip position at `tick`.
     /// `travel_speed` is the speed of the approach, descent and retraction.
     pub fn start(request: &PokeRequest, tip: Vector3<f64>, travel_speed: f64, tick: u64) -> Result<Self, PokeError> {
-        let above_start = Vector3::new(request.start[0], request.start[1], request.approach_height);
-        // Up first (never sweep low across the object), then over to the start.
-        let up = Vector3::new(tip.x, tip.y, tip.z.max(request.approach_height));
-        let trajectory = PolylineTrajectory::new(tip, &[up, above_start], travel_speed)
+        let z = request.approach_height;
+        // Up first, then through the client's via points (around the
+        // object), then over the start.
+        let mut points: heapless::Vec<Vector3<f64>, 6> = heapless::Vec::new();
+        let _ = points.push(Vector3::new(tip.x, tip.y, tip.z.max(z)));
+        for v in &request.via[..(request.n_via as usize).min(4)] {
+            let _ = points.push(Vector3::new(v[0], v[1], z));
+        }
+        let _ = points.push(Vector3::new(request.start[0], request.start[1], z));
+        let trajectory = PolylineTrajectory::new(tip, &points, travel_speed)
             .map_err(|_| err(PokeRejection::NotFinite, travel_speed, 0.0))?;
         Ok(PokeExecutor {
             request: *request,
@@ -237,7 +250,10 @@ mod tests {
             push_length: 0.04,
             speed: 0.05,
             push_height: desc.control.pushing_height,
-            approach_height: desc.control.pushing_height + 0.03,
+            approach_height: t.reach_max[2],
+            n_via: 1,
+            reserved2: 0,
+            via: [[c[0] - 0.04, c[1] + 0.03], [0.0; 2], [0.0; 2], [0.0; 2]],
         }
     }
 
@@ -246,7 +262,7 @@ mod tests {
         let desc = hoap3();
         let req = request(&desc);
         validate_poke(&desc, &req).unwrap();
-        let tip = Vector3::new(req.start[0] - 0.05, req.start[1] + 0.03, 0.06);
+        let tip = Vector3::new(req.start[0] - 0.02, req.start[1] + 0.03, 0.02);
         let mut ex = PokeExecutor::start(&req, tip, 0.1, 100).unwrap();
         let mut phases = Vec::new();
         let mut push_speeds = Vec::new();
@@ -289,6 +305,8 @@ mod tests {
             (PokeRequest { start: [3.0, 0.0], ..good }, PokeRejection::Unreachable),
             (PokeRequest { tool: 7, ..good }, PokeRejection::Tool),
             (PokeRequest { approach_height: good.push_height - 0.01, ..good }, PokeRejection::Heights),
+            (PokeRequest { n_via: 5, ..good }, PokeRejection::ViaCount),
+            (PokeRequest { via: [[9.0, 9.0]; 4], ..good }, PokeRejection::Unreachable),
         ];
         for (req, reason) in cases {
             let e = validate_poke(&desc, &req).unwrap_err();
