@@ -48,8 +48,4 @@ impl Monitor {
         self.get(kind).map(|h| h.counters[i]).unwrap_or(0)
     }
 
-    /// Robot time reached by `kind`, s.
-    pub fn robot_time_s(&self, kind: ProcessKind) -> f64 {
-        self.get(kind).map(|h| h.robot_time_ns as f64 * 1e-9).unwrap_or(0.0)
-    }
 }

@@ -2,12 +2,16 @@
 //! the true arm, and renders it into the shared-memory sample. The scene is
 //! fixed-capacity; nothing is allocated per frame.
 
+use poke_contract::time::monotonic_ns;
 use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
 use sim_robot::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView, OCCLUDER_GREY};
 use sim_robot::camera::{CameraModel, Renderer};
-use sim_robot::world::TableWorld;
+use crossbeam::queue::ArrayQueue;
+use iceoryx2::prelude::*;
+use poke_contract::*;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Colour of the pusher marker (green); perception's thresholds look for it.
 pub const PUSHER_MARKER_RGB: [u8; 3] = [40, 200, 60];
@@ -43,22 +47,22 @@ impl Camera {
         self.renderer.frame_len()
     }
 
-    /// Renders the scene; returns (width, height, stride).
+    /// Renders the scene of `snap`; returns (width, height, stride).
     pub fn render(
         &mut self,
-        world: &TableWorld,
+        snap: &CameraSnapshot,
+        table_size: [f64; 2],
         object: &ObjectDescription,
         chains: &[KinematicChain],
-        q: &JointVector,
         out: &mut [u8],
     ) -> Result<(u32, u32, u32), String> {
-        let table = world.params();
-        let pose = world.object_pose();
-        let top = world.object_z() + object.height() * 0.5;
+        let q = &snap.q;
+        let pose = snap.object_pose;
+        let top = snap.object_z + object.height() * 0.5;
         let scene = &mut self.scene;
         scene.table = TableView {
-            x: [-table.size[0] * 0.5, table.size[0] * 0.5],
-            y: [-table.size[1] * 0.5, table.size[1] * 0.5],
+            x: [-table_size[0] * 0.5, table_size[0] * 0.5],
+            y: [-table_size[1] * 0.5, table_size[1] * 0.5],
             rgb: TableView::default().rgb,
         };
         let mut view = match scene.object.take() {
@@ -130,5 +134,100 @@ impl Camera {
         }
         let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;
         Ok((info.width, info.height, info.stride))
+    }
+}
+
+/// What the camera needs of one tick: the true arm and the object pose.
+#[derive(Debug, Clone, Copy)]
+pub struct CameraSnapshot {
+    /// Tick of the exposure.
+    pub tick: u64,
+    /// Robot time of the exposure, ns.
+    pub t_ns: u64,
+    /// True joint positions.
+    pub q: JointVector,
+    /// True object pose in `world`.
+    pub object_pose: [f64; 3],
+    /// Height of the object's centre above the table, m.
+    pub object_z: f64,
+}
+
+/// Counters the camera thread shares with the servo loop.
+#[derive(Default)]
+pub struct CameraCounters {
+    pub frames: AtomicU64,
+    pub render_ns: AtomicU64,
+    pub failed: AtomicU64,
+}
+
+/// Everything the camera thread owns.
+pub struct CameraThread {
+    pub camera: Camera,
+    pub table_size: [f64; 2],
+    pub object: ObjectDescription,
+    pub chains: Vec<KinematicChain>,
+}
+
+impl CameraThread {
+    /// Runs until `stop` is set: takes snapshots from `queue`, renders each
+    /// into a shared-memory sample and publishes it. The camera is its own
+    /// device: rendering never delays the servo loop.
+    pub fn run(
+        mut self,
+        domain: &Domain,
+        queue: &ArrayQueue<CameraSnapshot>,
+        counters: &CameraCounters,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> Result<(), String> {
+        let node = create_node(domain, "sim_robot.camera").map_err(|e| e.to_string())?;
+        let publisher = camera_image(&node)
+            .map_err(|e| e.to_string())?
+            .publisher_builder()
+            .initial_max_slice_len(self.camera.frame_bytes())
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| format!("cannot publish {CAMERA_IMAGE}: {e:?}"))?;
+        let ready = camera_image_ready(&node)
+            .map_err(|e| e.to_string())?
+            .notifier_builder()
+            .create()
+            .map_err(|e| format!("cannot notify {CAMERA_IMAGE_READY}: {e:?}"))?;
+        let mut seq = 0u64;
+        while !stop.load(Ordering::Relaxed) {
+            let Some(snap) = queue.pop() else {
+                std::thread::park_timeout(std::time::Duration::from_millis(50));
+                continue;
+            };
+            let len = self.camera.frame_bytes();
+            let Ok(sample) = publisher.loan_slice_uninit(len) else {
+                counters.failed.fetch_add(1, Ordering::Relaxed);
+                continue;
+            };
+            let mut sample = sample.write_from_fn(|_| 0u8);
+            let t0 = monotonic_ns();
+            let rendered = self.camera.render(&snap, self.table_size, &self.object, &self.chains, sample.payload_mut());
+            counters.render_ns.fetch_add(monotonic_ns() - t0, Ordering::Relaxed);
+            match rendered {
+                Ok((width, height, stride)) => {
+                    *sample.user_header_mut() = FrameHeader {
+                        stamp: Stamp { t_ns: snap.t_ns, seq },
+                        width,
+                        height,
+                        stride,
+                        format: PixelFormat::Rgb8.code(),
+                    };
+                    seq += 1;
+                    let _ = sample.send();
+                    let _ = ready.notify();
+                    counters.frames.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => {
+                    if counters.failed.fetch_add(1, Ordering::Relaxed) < 10 {
+                        eprintln!("sim_robot: camera render failed: {e}");
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }

@@ -60,6 +60,7 @@ pub struct Hardware {
     log: RejectionLog,
     camera: Option<crate::Camera>,
     frame_period_ticks: u64,
+    table_size: [f64; 2],
 }
 
 impl Hardware {
@@ -108,6 +109,7 @@ impl Hardware {
             }
         };
         let world = TableWorld::new(&sim.table, &object, &pushers, pose).map_err(|e| e.to_string())?;
+        let table_size = sim.table.size;
         let camera = match &config.camera {
             Some(path) => Some(crate::Camera::load(path, config.seed)?),
             None => None,
@@ -129,6 +131,7 @@ impl Hardware {
             log: RejectionLog { count: 0 },
             camera,
             frame_period_ticks,
+            table_size,
         };
         hw.place_pushers()?;
         Ok(hw)
@@ -246,22 +249,28 @@ impl Hardware {
         }
     }
 
-    pub fn has_camera(&self) -> bool {
-        self.camera.is_some()
-    }
     pub fn frame_period_ticks(&self) -> u64 {
         self.frame_period_ticks
     }
-    pub fn frame_bytes(&self) -> usize {
-        self.camera.as_ref().map(|c| c.frame_bytes()).unwrap_or(0)
+
+    /// Hands the camera (if any) to its own thread.
+    pub fn take_camera(&mut self) -> Option<crate::frames::CameraThread> {
+        self.camera.take().map(|camera| crate::frames::CameraThread {
+            camera,
+            table_size: self.table_size,
+            object: self.object.clone(),
+            chains: self.true_chains.clone(),
+        })
     }
 
-    /// Renders the current scene into `out`; returns (width, height, stride).
-    pub fn render(&mut self, out: &mut [u8]) -> Result<(u32, u32, u32), String> {
-        let q = self.true_q();
-        match self.camera.as_mut() {
-            Some(cam) => cam.render(&self.world, &self.object, &self.true_chains, &q, out),
-            None => Err("no camera".into()),
+    /// The camera's view of this tick.
+    pub fn camera_snapshot(&self, tick: u64, t_ns: u64) -> crate::frames::CameraSnapshot {
+        crate::frames::CameraSnapshot {
+            tick,
+            t_ns,
+            q: self.true_q(),
+            object_pose: self.world.object_pose(),
+            object_z: self.world.object_z(),
         }
     }
 }

@@ -12,7 +12,6 @@ pub use frames::Camera;
 
 use hardware::{Hardware, HardwareConfig};
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
 use poke_contract::process::{self, Args, HeartbeatPublisher};
 use poke_contract::time::{monotonic_ns, PeriodicClock};
 use poke_contract::*;
@@ -211,24 +210,30 @@ fn run(config: Config) -> Result<(), String> {
         .listener_builder()
         .create()
         .map_err(open_err(SIM_STEP_PERMIT_READY))?;
-    let image_service = camera_image(&node).map_err(|e| e.to_string())?;
-    let image_pub = image_service
-        .publisher_builder()
-        .initial_max_slice_len(hw.frame_bytes().max(1))
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .create()
-        .map_err(open_err(CAMERA_IMAGE))?;
-    let image_ready = camera_image_ready(&node)
-        .map_err(|e| e.to_string())?
-        .notifier_builder()
-        .create()
-        .map_err(open_err(CAMERA_IMAGE_READY))?;
+    // The camera runs in its own thread (it is its own device): the servo
+    // loop hands it a snapshot every frame period through a bounded queue.
+    let frame_period_ticks = hw.frame_period_ticks();
+    let camera_queue = std::sync::Arc::new(crossbeam::queue::ArrayQueue::<frames::CameraSnapshot>::new(2));
+    let camera_counters = std::sync::Arc::new(frames::CameraCounters::default());
+    let camera_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let camera_thread = match hw.take_camera() {
+        Some(cam) => {
+            let (q, c, stop, domain) =
+                (camera_queue.clone(), camera_counters.clone(), camera_stop.clone(), config.domain.clone());
+            Some(
+                std::thread::Builder::new()
+                    .name("sim_robot.camera".into())
+                    .spawn(move || cam.run(&domain, &q, &c, &stop))
+                    .map_err(|e| format!("cannot start the camera thread: {e}"))?,
+            )
+        }
+        None => None,
+    };
+    let mut frames_dropped = 0u64;
 
     let mut counters = Counters::default();
     let mut state_seq = 0u64;
     let mut truth_seq = 0u64;
-    let mut frame_seq = 0u64;
-    let mut render_ns = 0u64;
     let mut tick: u64 = 0;
     let start_ns = monotonic_ns();
     let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
@@ -266,7 +271,6 @@ fn run(config: Config) -> Result<(), String> {
     let mut pending: Option<JointCommand> = None;
     // --park: hold at tick 0 until a client's step permit arrives.
     let mut permit = if config.park { 0 } else { u64::MAX };
-    let frame_period_ticks = hw.frame_period_ticks();
 
     while !process::termination_requested() {
         // 1. Get the command for this tick.
@@ -350,32 +354,28 @@ fn run(config: Config) -> Result<(), String> {
             });
         }
 
-        // 5. Camera frame at its rate.
-        if frame_period_ticks > 0 && tick % frame_period_ticks == 0 && hw.has_camera() {
-            let len = hw.frame_bytes();
-            if let Ok(sample) = image_pub.loan_slice_uninit(len) {
-                let mut sample = sample.write_from_fn(|_| 0u8);
-                let t0 = monotonic_ns();
-                let rendered = hw.render(sample.payload_mut());
-                render_ns += monotonic_ns() - t0;
-                match rendered {
-                    Ok((width, height, stride)) => {
-                        *sample.user_header_mut() = FrameHeader {
-                            stamp: Stamp { t_ns: robot_time(tick), seq: frame_seq },
-                            width,
-                            height,
-                            stride,
-                            format: PixelFormat::Rgb8.code(),
-                        };
-                        frame_seq += 1;
-                        counters.frames += 1;
-                        let _ = sample.send();
-                        let _ = image_ready.notify();
+        // 5. Camera frame at its rate: hand the snapshot to the camera thread.
+        if let Some(thread) = &camera_thread {
+            if frame_period_ticks > 0 && tick % frame_period_ticks == 0 {
+                let mut snap = hw.camera_snapshot(tick, robot_time(tick));
+                if config.lockstep {
+                    // Simulated time waits for the camera: no frame is lost,
+                    // so a lockstep run sees the same frames every time.
+                    while let Err(back) = camera_queue.push(snap) {
+                        snap = back;
+                        thread.thread().unpark();
+                        std::thread::sleep(Duration::from_micros(200));
+                        if process::termination_requested() {
+                            break;
+                        }
                     }
-                    Err(e) => eprintln!("sim_robot: camera render failed: {e}"),
+                } else if camera_queue.push(snap).is_err() {
+                    frames_dropped += 1;
                 }
+                thread.thread().unpark();
             }
         }
+        counters.frames = camera_counters.frames.load(std::sync::atomic::Ordering::Relaxed);
 
         // 6. Publish the new state.
         publish(&hw, tick, &mut state_seq, &mut truth_seq);
@@ -385,15 +385,26 @@ fn run(config: Config) -> Result<(), String> {
         }
     }
 
+    camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    if let Some(t) = camera_thread {
+        t.thread().unpark();
+        match t.join() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => eprintln!("sim_robot: camera thread failed: {e}"),
+            Err(_) => eprintln!("sim_robot: camera thread panicked"),
+        }
+    }
+    let render_ns = camera_counters.render_ns.load(std::sync::atomic::Ordering::Relaxed);
     heartbeat.set_state(ProcessState::Stopping, "terminated");
     eprintln!(
-        "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts; {} camera frames, {:.2} ms mean render time",
+        "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts; {} camera frames ({} dropped), {:.2} ms mean render time",
         counters.commands_applied,
         counters.commands_rejected,
         counters.commands_clamped,
         counters.commands_stale,
         counters.command_timeouts,
         counters.frames,
+        frames_dropped,
         if counters.frames > 0 { render_ns as f64 / counters.frames as f64 / 1e6 } else { 0.0 }
     );
     Ok(())
