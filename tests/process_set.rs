@@ -295,3 +295,102 @@ fn domains_are_isolated() {
     assert!(seen_a.iter().all(|&n| n == 5), "domain a saw another robot: {seen_a:?}");
     assert!(seen_b.iter().all(|&n| n == 7), "domain b saw another robot: {seen_b:?}");
 }
+
+/// Sends a poke and collects its status until Done or Aborted.
+fn poke_and_wait(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest) -> Vec<PokeStatus> {
+    let client = poke(n).unwrap().client_builder().create().unwrap();
+    let status = poke_status(n).unwrap().subscriber_builder().create().unwrap();
+    let pending = client.send_copy(req).unwrap();
+    let start = std::time::Instant::now();
+    let reply = loop {
+        if let Some(r) = pending.receive().unwrap() {
+            break *r.payload();
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "no poke reply");
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    assert_eq!(reply.accepted, 1, "poke rejected: {reply:?}");
+    let mut seen = Vec::new();
+    loop {
+        while let Ok(Some(s)) = status.receive() {
+            if s.payload().poke_id == req.poke_id {
+                seen.push(*s.payload());
+            }
+        }
+        if seen.iter().any(|s| s.phase == PokePhase::Done.code() || s.phase == PokePhase::Aborted.code()) {
+            return seen;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "poke did not finish: {seen:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn latest_truth(sub: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>) -> GroundTruth {
+    let mut last = None;
+    let start = std::time::Instant::now();
+    while last.is_none() || start.elapsed() < Duration::from_millis(50) {
+        while let Ok(Some(s)) = sub.receive() {
+            last = Some(*s.payload());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+        assert!(start.elapsed() < Duration::from_secs(10));
+    }
+    last.unwrap()
+}
+
+#[test]
+fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
+    let domain = unique_domain("poke");
+    let desc = RobotDescription::load(&data_dir().join("robots/pa10.toml")).unwrap();
+    // This test aims with the simulator's truth, so the true arm must be the
+    // nominal one (the PA-10's deliberate model error is ~27 mm at the tip).
+    let (_sim, _rt) = start_pair_with(&domain, "pa10", &["--no-kinematic-error"]);
+    let n = node(&domain);
+    // Evaluation only: the test judges the poke by the simulator's truth.
+    let truth = ground_truth(&n).unwrap().subscriber_builder().create().unwrap();
+    let before = latest_truth(&truth);
+    let [x, y, _] = before.object_pose;
+    let z = desc.control.pushing_height;
+    // Push +x through the centre of the 9 cm square: start 2 cm before its -x face.
+    let into = PokeRequest {
+        poke_id: 1,
+        start: [x - 0.045 - 0.005 - 0.02, y],
+        direction: [1.0, 0.0],
+        push_length: 0.05,
+        speed: 0.05,
+        push_height: z,
+        approach_height: 0.07,
+        ..Default::default()
+    };
+    let phases: Vec<u32> = poke_and_wait(&n, into).iter().map(|s| s.phase).collect();
+    let expected: Vec<u32> =
+        [PokePhase::Approach, PokePhase::Descend, PokePhase::Push, PokePhase::Retract, PokePhase::Done]
+            .iter()
+            .map(|p| p.code())
+            .collect();
+    assert_eq!(phases, expected);
+    std::thread::sleep(Duration::from_millis(300));
+    let after = latest_truth(&truth);
+    let dx = after.object_pose[0] - x;
+    let dy = after.object_pose[1] - y;
+    let dth = (after.object_pose[2] - before.object_pose[2]).to_degrees();
+    println!("{{\"test\":\"poke_into\",\"dx_mm\":{:.2},\"dy_mm\":{:.2},\"dheading_deg\":{:.2}}}", dx * 1e3, dy * 1e3, dth);
+    // About 3 cm of push after contact (less the kinematic error of the PA-10's "true" arm).
+    assert!(dx > 0.015 && dx < 0.04, "object moved {dx} m along the push");
+    assert!(dy.abs() < 0.01, "object drifted {dy} m sideways");
+
+    // A poke pointing away from the object, starting just outside its -x face: no motion.
+    let x2 = after.object_pose[0];
+    let away = PokeRequest {
+        poke_id: 2,
+        start: [x2 - 0.045 - 0.008, after.object_pose[1]],
+        direction: [-1.0, 0.0],
+        ..into
+    };
+    poke_and_wait(&n, away);
+    std::thread::sleep(Duration::from_millis(300));
+    let last = latest_truth(&truth);
+    let moved = ((last.object_pose[0] - x2).powi(2) + (last.object_pose[1] - after.object_pose[1]).powi(2)).sqrt();
+    println!("{{\"test\":\"poke_away\",\"moved_mm\":{:.3}}}", moved * 1e3);
+    assert!(moved < 0.001, "a poke pointing away moved the object {moved} m");
+}

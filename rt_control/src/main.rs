@@ -82,22 +82,24 @@ fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
 
 fn run(config: RtConfig) -> Result<(), String> {
     let goals = Arc::new(ArrayQueue::<PusherGoal>::new(8));
+    let pokes = Arc::new(ArrayQueue::<PokeRequest>::new(4));
     let log = Arc::new(ArrayQueue::<LogRecord>::new(256));
     let shared = Arc::new(Shared::default());
 
     let rt = {
-        let (config, goals, log, shared) = (config.clone(), goals.clone(), log.clone(), shared.clone());
+        let (config, goals, pokes, log, shared) =
+            (config.clone(), goals.clone(), pokes.clone(), log.clone(), shared.clone());
         std::thread::Builder::new()
             .name("rt_control.rt".into())
             .spawn(move || {
-                let result = rt_loop::run(&config, &goals, &log, &shared);
+                let result = rt_loop::run(&config, &goals, &pokes, &log, &shared);
                 shared.stopped.store(true, Ordering::SeqCst);
                 result
             })
             .map_err(|e| format!("cannot start the real-time thread: {e}"))?
     };
 
-    let io_result = io_loop(&config, &goals, &log, &shared);
+    let io_result = io_loop(&config, &goals, &pokes, &log, &shared);
     if io_result.is_err() {
         process::request_termination();
     }
@@ -110,6 +112,7 @@ fn run(config: RtConfig) -> Result<(), String> {
 fn io_loop(
     config: &RtConfig,
     goals: &ArrayQueue<PusherGoal>,
+    pokes: &ArrayQueue<PokeRequest>,
     log: &ArrayQueue<LogRecord>,
     shared: &Shared,
 ) -> Result<(), String> {
@@ -122,6 +125,11 @@ fn io_loop(
         .server_builder()
         .create()
         .map_err(|e| format!("cannot create the {PUSHER_GOAL} server: {e:?}"))?;
+    let poke_server = poke(&node)
+        .map_err(|e| e.to_string())?
+        .server_builder()
+        .create()
+        .map_err(|e| format!("cannot create the {POKE} server: {e:?}"))?;
     let mut ready_sent = false;
     while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
         if !ready_sent && shared.ready.load(Ordering::SeqCst) {
@@ -159,6 +167,20 @@ fn io_loop(
             if reply.reason == GoalRejection::Busy.code() {
                 eprintln!("rt_control: goal {} rejected: the goal queue is full", goal.goal_id);
             }
+            let _ = request.send_copy(reply);
+        }
+        while let Ok(Some(request)) = poke_server.receive() {
+            let req = *request.payload();
+            let reply = match rt_control::validate_poke(&config.description, &req) {
+                Err(e) => {
+                    eprintln!("rt_control: poke {} rejected: {e}", req.poke_id);
+                    e.to_reply(req.poke_id)
+                }
+                Ok(()) => match pokes.push(req) {
+                    Ok(()) => PokeReply { poke_id: req.poke_id, accepted: 1, ..PokeReply::default() },
+                    Err(_) => PokeReply { poke_id: req.poke_id, reason: PokeRejection::Busy.code(), ..PokeReply::default() },
+                },
+            };
             let _ = request.send_copy(reply);
         }
         drain_log(log);

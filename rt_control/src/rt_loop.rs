@@ -12,7 +12,7 @@ use poke_contract::process;
 use poke_contract::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
 use poke_contract::*;
 use poke_description::RobotDescription;
-use rt_control::{JointVector, KinematicChain, PolylineTrajectory, TaskController, TaskTarget};
+use rt_control::{JointVector, KinematicChain, PokeExecutor, PolylineTrajectory, TaskController, TaskTarget};
 use std::fmt;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -63,6 +63,7 @@ pub enum LogRecord {
     GoalStarted { goal_id: u64, tick: u64, points: u32 },
     GoalDone { goal_id: u64, tick: u64, rms_error_m: f64 },
     GoalPreempted { goal_id: u64, tick: u64 },
+    PokePhase { poke_id: u64, tick: u64, phase: u32 },
     Fault { tick: u64, faults: u32 },
     FaultCleared { tick: u64 },
 }
@@ -81,6 +82,11 @@ impl fmt::Display for LogRecord {
             LogRecord::GoalPreempted { goal_id, tick } => {
                 write!(f, "tick {tick}: goal {goal_id} preempted by a new goal")
             }
+            LogRecord::PokePhase { poke_id, tick, phase } => write!(
+                f,
+                "tick {tick}: poke {poke_id} {:?}",
+                PokePhase::from_code(phase).unwrap_or(PokePhase::Aborted)
+            ),
             LogRecord::Fault { tick, faults } => write!(f, "tick {tick}: fault bits {faults:#x}"),
             LogRecord::FaultCleared { tick } => write!(f, "tick {tick}: faults cleared"),
         }
@@ -111,6 +117,7 @@ struct Goal {
 pub fn run(
     config: &RtConfig,
     goals: &ArrayQueue<PusherGoal>,
+    pokes: &ArrayQueue<PokeRequest>,
     log: &ArrayQueue<LogRecord>,
     shared: &Shared,
 ) -> Result<(), String> {
@@ -153,6 +160,11 @@ pub fn run(
         .publisher_builder()
         .create()
         .map_err(|e| format!("cannot publish {CONTROLLER_STATUS}: {e:?}"))?;
+    let poke_status_pub = poke_status(&node)
+        .map_err(|e| e.to_string())?
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("cannot publish {POKE_STATUS}: {e:?}"))?;
     let status_ready = controller_status_ready(&node)
         .map_err(|e| e.to_string())?
         .notifier_builder()
@@ -180,6 +192,23 @@ pub fn run(
     let mut faults_period = 0u32;
     let mut faulted = false;
     let mut status_due = false;
+    let mut poke: Option<PokeExecutor> = None;
+    let mut poke_seq = 0u64;
+    let travel_speed = desc.control.max_tip_speed.min(0.08);
+    let mut publish_poke = |ex: &PokeExecutor, phase: PokePhase, reason: PokeRejection, t_ns: u64, tip: Vector3<f64>| {
+        let (a, b) = ex.push_ticks();
+        let to_ns = |tick: u64| if tick == 0 { 0 } else { tick * TICK_NS };
+        let _ = poke_status_pub.send_copy(PokeStatus {
+            stamp: Stamp { t_ns, seq: poke_seq },
+            poke_id: ex.request().poke_id,
+            phase: phase.code(),
+            reason: reason.code(),
+            push_start_ns: to_ns(a),
+            push_end_ns: to_ns(b),
+            pusher: [tip.x, tip.y, tip.z],
+        });
+        poke_seq += 1;
+    };
 
     while !process::termination_requested() {
         // 1. Wait for this cycle.
@@ -248,6 +277,10 @@ pub fn run(
                 if let Some(old) = goal.take() {
                     push_log(log, shared, LogRecord::GoalPreempted { goal_id: old.id, tick: state.tick });
                 }
+                if let Some(ex) = poke.take() {
+                    let tip = chains[ex.request().tool as usize].tip(&q).position;
+                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, tip);
+                }
                 last_goal_id = new_goal.goal_id;
                 let tool = (new_goal.tool as usize).min(chains.len() - 1);
                 match kind {
@@ -299,6 +332,30 @@ pub fn run(
             }
         }
 
+        // 3b. Pokes from the I/O thread (validated there); a poke preempts a goal.
+        if faults == 0 {
+            while let Some(req) = pokes.pop() {
+                let tool = (req.tool as usize).min(chains.len() - 1);
+                let tip = chains[tool].tip(&q).position;
+                if let Some(old) = goal.take() {
+                    push_log(log, shared, LogRecord::GoalPreempted { goal_id: old.id, tick: state.tick });
+                    goal_state = GoalState::Aborted;
+                }
+                if let Some(ex) = poke.take() {
+                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, tip);
+                }
+                match PokeExecutor::start(&req, tip, travel_speed, state.tick) {
+                    Ok(ex) => {
+                        poke = Some(ex);
+                        mode = ControllerMode::Tracking;
+                        hold_tool = tool;
+                        status_due = true;
+                    }
+                    Err(_) => {}
+                }
+            }
+        }
+
         // 4. The control law.
         let mut qdot = JointVector::zeros();
         let mut target_position = hold_position;
@@ -317,6 +374,10 @@ pub fn run(
                 let _ = g;
                 goal_state = GoalState::Aborted;
             }
+            if let Some(ex) = poke.take() {
+                let tip = chains[ex.request().tool as usize].tip(&q).position;
+                publish_poke(&ex, PokePhase::Aborted, PokeRejection::Fault, state.stamp.t_ns, tip);
+            }
         } else {
             if faulted {
                 push_log(log, shared, LogRecord::FaultCleared { tick: state.tick });
@@ -331,7 +392,28 @@ pub fn run(
                 mode = ControllerMode::Holding;
                 status_due = true;
             }
-            let target = if let Some(g) = goal.as_mut() {
+            let target = if let Some(ex) = poke.as_mut() {
+                tool = ex.request().tool as usize;
+                let step = ex.step(state.tick);
+                if step.changed {
+                    let tip = chains[tool].tip(&q).position;
+                    publish_poke(ex, step.phase, PokeRejection::None, state.stamp.t_ns, tip);
+                    push_log(log, shared, LogRecord::PokePhase {
+                        poke_id: ex.request().poke_id,
+                        tick: state.tick,
+                        phase: step.phase.code(),
+                    });
+                }
+                if step.phase == PokePhase::Done {
+                    hold_position = step.position;
+                    hold_axis = Vector3::new(0.0, 0.0, 1.0);
+                    hold_tool = tool;
+                    mode = ControllerMode::Holding;
+                    status_due = true;
+                    poke = None;
+                }
+                TaskTarget { position: step.position, velocity: step.velocity, axis: Vector3::new(0.0, 0.0, 1.0) }
+            } else if let Some(g) = goal.as_mut() {
                 tool = g.tool;
                 let t = (state.tick - g.start_tick) as f64 * 1e-3;
                 let (p, v, done) = g.trajectory.sample(t);
