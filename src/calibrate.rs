@@ -32,6 +32,7 @@ usage: poke calibrate [options]
   --grid N          N x N points per height, two heights (default 8: 128 points)
   --out FILE        where to save the calibration (default: out/calibration_<robot>.toml)
   --domain NAME     iceoryx2 domain (default: calibrate)
+  --no-kinematic-error  simulate the nominal arm (the deliberate model error off)
   --data DIR        directory with robots/ objects/ config/
 ";
 
@@ -70,7 +71,7 @@ pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
 }
 
 fn parse(argv: Vec<String>) -> Result<CalibrateOptions, String> {
-    let mut a = Args::parse(argv, &[]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--no-kinematic-error"]).map_err(|e| e.to_string())?;
     let domain = match a.value("--domain") {
         Some(d) => Domain::new(&d).map_err(|e| e.to_string())?,
         None => Domain::new("calibrate").unwrap(),
@@ -81,6 +82,9 @@ fn parse(argv: Vec<String>) -> Result<CalibrateOptions, String> {
         set.robot = r;
     }
     set.data = a.value("--data");
+    if a.flag("--no-kinematic-error") {
+        set.sim_args.push("--no-kinematic-error".into());
+    }
     let grid = a.parsed("--grid", 8usize, "an integer 4..=20", |g| (4..=20).contains(&g)).map_err(|e| e.to_string())?;
     let out = a.value("--out").map(PathBuf::from).unwrap_or_else(|| {
         PathBuf::from(format!("out/calibration_{}.toml", set.robot.trim_end_matches(".toml").rsplit('/').next().unwrap_or("robot")))
@@ -211,14 +215,14 @@ fn run_points(
                     goal_id: client.new_goal_id(),
                     kind: GoalKind::Polyline.code(),
                     n_points: 1,
-                    speed: 0.1_f64.min(desc.control.max_tip_speed),
+                    speed: 0.15_f64.min(desc.control.max_tip_speed),
                     ..PusherGoal::default()
                 };
                 goal.points[0] = [target.x, target.y, target.z];
                 client.send_goal(&goal, Duration::from_secs(10)).map_err(|e| e.to_string())?;
                 let done = client.wait_goal(goal.goal_id, Duration::from_secs(60), |_| {}).map_err(|e| e.to_string())?;
                 // Let the arm settle, then take a frame exposed after that.
-                let settle_ns = done.stamp.t_ns + 150_000_000;
+                let settle_ns = done.stamp.t_ns + 100_000_000;
                 let start = Instant::now();
                 let mut got = None;
                 while got.is_none() {

@@ -3,6 +3,7 @@
 //! fixed-capacity; nothing is allocated per frame.
 
 use poke_contract::time::monotonic_ns;
+use nalgebra::Vector3;
 use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
 use sim_robot::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView, OCCLUDER_GREY};
@@ -117,19 +118,24 @@ impl Camera {
             }
         }
         for chain in chains {
-            let points = chain.joint_positions(q);
-            let pts = points.as_slice();
-            if pts.len() >= 2 {
-                let (a, b) = (pts[pts.len() - 2], pts[pts.len() - 1]);
-                // The stick's last point is the pusher marker; end the capsule
-                // (round cap included) just below the marker's plane so that
-                // it does not cover the marker it carries.
-                let _ = scene.occluders.push(Capsule {
-                    a: [a.x, a.y, a.z],
-                    b: [b.x, b.y, b.z - STICK_RADIUS - 0.001],
-                    radius: STICK_RADIUS,
-                    rgb: OCCLUDER_GREY,
-                });
+            // The stick leaves the hand along the flange axis, then turns
+            // to hold the pusher cylinder 12 mm below the marker on its top:
+            // drawn as two capsules, so the stick never covers that marker.
+            let flange = chain.flange(q);
+            let hand = flange.translation.vector;
+            let along = flange.rotation * Vector3::z();
+            let tip = chain.tip(q);
+            let attach = chain.marker_position(q) - tip.axis * 0.012;
+            let elbow = hand + along * (attach - hand).dot(&along);
+            for (a, b) in [(hand, elbow), (elbow, attach)] {
+                if (b - a).norm() > 1e-3 {
+                    let _ = scene.occluders.push(Capsule {
+                        a: [a.x, a.y, a.z],
+                        b: [b.x, b.y, b.z],
+                        radius: STICK_RADIUS,
+                        rgb: OCCLUDER_GREY,
+                    });
+                }
             }
         }
         let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;

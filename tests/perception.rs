@@ -1,0 +1,209 @@
+//! System tests of perception with real processes: robustness to bad camera
+//! input, and accuracy against the simulator's ground truth after the
+//! robot-driven calibration.
+
+mod common;
+
+use common::*;
+use poke_contract::*;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn heartbeat_of(
+    sub: &iceoryx2::port::subscriber::Subscriber<Ipc, Heartbeat, ()>,
+    kind: ProcessKind,
+    last: &mut Option<Heartbeat>,
+) {
+    while let Ok(Some(s)) = sub.receive() {
+        if s.payload().process == kind.code() {
+            *last = Some(*s.payload());
+        }
+    }
+}
+
+#[test]
+fn perception_reports_bad_frames_and_a_silent_camera_and_carries_on() {
+    let domain = unique_domain("badframes");
+    let mut per = Proc::start_in(&domain, "perception", &["--robot", "pa10"]);
+    let n = node(&domain);
+    wait_ready(&n, &[ProcessKind::Perception], &mut [&mut per], Duration::from_secs(30));
+    // The test is the camera.
+    let camera = camera_image(&n)
+        .unwrap()
+        .publisher_builder()
+        .initial_max_slice_len(640 * 480 * 3)
+        .create()
+        .unwrap();
+    let ready = camera_image_ready(&n).unwrap().notifier_builder().create().unwrap();
+    let beats = heartbeat(&n).unwrap().subscriber_builder().create().unwrap();
+    let send = |h: FrameHeader, len: usize, fill: u8| {
+        let s = camera.loan_slice_uninit(len).unwrap();
+        let mut s = s.write_from_fn(|_| fill);
+        *s.user_header_mut() = h;
+        s.send().unwrap();
+        ready.notify().unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+    };
+    let good = FrameHeader { width: 640, height: 480, stride: 1920, format: PixelFormat::Rgb8.code(), ..Default::default() };
+    send(FrameHeader { width: 800, ..good }, 640 * 480 * 3, 0); // wrong size
+    send(FrameHeader { format: 9, ..good }, 640 * 480 * 3, 0); // unknown format
+    send(good, 1000, 0); // truncated
+    send(FrameHeader { stride: 100, ..good }, 640 * 480 * 3, 0); // stride below width x 3
+    send(good, 640 * 480 * 3, 90); // a valid frame of a grey table: no markers
+    std::thread::sleep(Duration::from_millis(400));
+    let mut last = None;
+    heartbeat_of(&beats, ProcessKind::Perception, &mut last);
+    let hb = last.expect("no heartbeat");
+    assert_eq!(hb.counters[1], 4, "frames rejected, heartbeat {:?}\n{}", hb.counters, per.log_text());
+    assert_eq!(hb.counters[0], 1, "frames processed, heartbeat {:?}", hb.counters);
+    // The camera goes silent: perception says so and keeps running.
+    let start = Instant::now();
+    loop {
+        heartbeat_of(&beats, ProcessKind::Perception, &mut last);
+        if last.as_ref().is_some_and(|h| h.detail().contains("camera silent")) {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "no report of the silent camera: {:?}", last.map(|h| h.detail()));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    send(good, 640 * 480 * 3, 90);
+    assert!(per.child.try_wait().unwrap().is_none(), "perception died:\n{}", per.log_text());
+    let log = per.log_text();
+    for needle in ["width", "format", "Truncated", "stride"] {
+        assert!(log.to_lowercase().contains(&needle.to_lowercase()), "no reason naming {needle} in:\n{log}");
+    }
+    assert!(log.contains("no camera frame for 2 s"), "{log}");
+    assert!(log.contains("arriving again"), "{log}");
+}
+
+/// Calibrates, then places the object at poses over the reachable region
+/// (sim-only reset) and compares perception's poses with the truth.
+/// Returns (position RMS m, heading RMS rad, n).
+fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize) {
+    let domain = unique_domain(if kinematic_error { "acc_err" } else { "acc_noerr" });
+    let cal = log_dir(&domain).join("calibration.toml");
+    let mut cal_args = vec![
+        "calibrate".to_string(),
+        "--robot".into(),
+        "pa10".into(),
+        "--domain".into(),
+        domain.name().into(),
+        "--out".into(),
+        cal.display().to_string(),
+    ];
+    if !kinematic_error {
+        cal_args.push("--no-kinematic-error".into());
+    }
+    let out = Command::new(bin("poke")).args(&cal_args).output().unwrap();
+    assert!(out.status.success(), "calibrate failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    println!("{}", String::from_utf8_lossy(&out.stdout).lines().filter(|l| l.contains("residuals") || l.contains("evaluation")).collect::<Vec<_>>().join("\n"));
+
+    let mut sim_args = vec!["--lockstep", "--robot", "pa10"];
+    if !kinematic_error {
+        sim_args.push("--no-kinematic-error");
+    }
+    let mut sim = Proc::start_in(&domain, "sim_robot", &sim_args);
+    let mut rt = Proc::start_in(&domain, "rt_control", &["--lockstep", "--robot", "pa10"]);
+    let cal_s = cal.display().to_string();
+    let mut per = Proc::start_in(&domain, "perception", &["--robot", "pa10", "--calibration", &cal_s]);
+    let n = node(&domain);
+    wait_ready(
+        &n,
+        &[ProcessKind::Hardware, ProcessKind::RtControl, ProcessKind::Perception],
+        &mut [&mut sim, &mut rt, &mut per],
+        Duration::from_secs(30),
+    );
+    // Park the pusher high in the far corner, out of the way of the object
+    // and of the camera's view of it.
+    let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
+    let mut park = PusherGoal {
+        goal_id: client.new_goal_id(),
+        kind: GoalKind::Polyline.code(),
+        n_points: 1,
+        speed: 0.15,
+        ..PusherGoal::default()
+    };
+    park.points[0] = [0.18, -0.18, 0.14];
+    client.send_goal(&park, Duration::from_secs(10)).unwrap();
+    client.wait_goal(park.goal_id, Duration::from_secs(60), |_| {}).unwrap();
+    let reset = sim_reset(&n).unwrap().client_builder().create().unwrap();
+    let poses = object_pose(&n).unwrap().subscriber_builder().create().unwrap();
+    // Evaluation only.
+    let truth = ground_truth(&n).unwrap().subscriber_builder().create().unwrap();
+    let (mut sq_pos, mut sq_head, mut count, mut invalid) = (0.0, 0.0, 0usize, 0usize);
+    let mut k = 0;
+    for ix in 0..4 {
+        for iy in 0..4 {
+            k += 1;
+            let x = -0.12 + 0.08 * ix as f64;
+            let y = -0.12 + 0.08 * iy as f64;
+            let heading = -1.5 + 0.2 * k as f64;
+            let pending = reset.send_copy(SimReset { request_id: k, object_pose: [x, y, heading] }).unwrap();
+            let start = Instant::now();
+            let reply = loop {
+                if let Some(r) = pending.receive().unwrap() {
+                    break *r.payload();
+                }
+                assert!(start.elapsed() < Duration::from_secs(10), "no reset reply");
+                std::thread::sleep(Duration::from_millis(1));
+            };
+            assert_eq!(reply.accepted, 1);
+            // Frames exposed at least 200 ms after the reset.
+            let after_ns = reply.tick * TICK_NS + 200_000_000;
+            let mut got = None;
+            let mut last_truth = None;
+            let start = Instant::now();
+            while got.is_none() {
+                while let Ok(Some(t)) = truth.receive() {
+                    last_truth = Some(*t.payload());
+                }
+                while let Ok(Some(p)) = poses.receive() {
+                    if p.payload().stamp.t_ns >= after_ns && p.payload().valid == 1 {
+                        got = Some(*p.payload());
+                    }
+                }
+                if start.elapsed() > Duration::from_secs(5) {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            let Some(p) = got else {
+                invalid += 1;
+                continue;
+            };
+            let t = last_truth.unwrap();
+            let d = ((p.pose[0] - t.object_pose[0]).powi(2) + (p.pose[1] - t.object_pose[1]).powi(2)).sqrt();
+            let mut dh = p.pose[2] - t.object_pose[2];
+            dh = (dh + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            sq_pos += d * d;
+            sq_head += dh * dh;
+            count += 1;
+        }
+    }
+    ((sq_pos / count.max(1) as f64).sqrt(), (sq_head / count.max(1) as f64).sqrt(), count, invalid)
+}
+
+#[test]
+fn object_pose_accuracy_after_calibration_against_ground_truth() {
+    // Vision itself: the simulator's arm equals the nominal model, so the
+    // robot-driven calibration maps to true table coordinates.
+    let (pos, head, n, invalid) = pose_accuracy(false);
+    println!(
+        "{{\"test\":\"pose_accuracy\",\"kinematic_error\":false,\"poses\":{n},\"invalid\":{invalid},\"position_rms_mm\":{:.3},\"heading_rms_deg\":{:.3}}}",
+        pos * 1e3,
+        head.to_degrees()
+    );
+    // With the deliberate kinematic error the calibration maps to the robot's
+    // nominal frame (paper Sec. III): poses are consistent with what the
+    // robot commands, and differ from the truth by the uncorrected part of
+    // the arm's error. Measured and printed, not asserted.
+    let (pos_e, head_e, n_e, invalid_e) = pose_accuracy(true);
+    println!(
+        "{{\"test\":\"pose_accuracy\",\"kinematic_error\":true,\"poses\":{n_e},\"invalid\":{invalid_e},\"position_rms_mm\":{:.3},\"heading_rms_deg\":{:.3}}}",
+        pos_e * 1e3,
+        head_e.to_degrees()
+    );
+    assert_eq!(invalid, 0, "object poses refused with the object in plain view");
+    assert!(pos <= 1e-3, "object position error {pos} m RMS > 1 mm");
+    assert!(head <= 0.5f64.to_radians(), "heading error {} deg RMS > 0.5", head.to_degrees());
+}
