@@ -89,6 +89,10 @@ impl Domain {
         // The name was validated to [A-Za-z0-9_-], which FileName accepts.
         config.global.prefix = FileName::new(self.prefix().as_bytes())
             .expect("validated domain names are valid file names");
+        // Processes of a set start together and open the same services at
+        // once; on a loaded machine the creator can need more than
+        // iceoryx2's default 1 s, and the others must wait for it.
+        config.global.creation_timeout = core::time::Duration::from_secs(10);
         config
     }
 }

@@ -101,13 +101,25 @@ fn name(service: &'static str) -> Result<ServiceName, ServiceOpenError> {
     ServiceName::new(service).map_err(|e| ServiceOpenError { service, reason: format!("{e:?}") })
 }
 
-fn err<E: fmt::Debug>(service: &'static str) -> impl FnOnce(E) -> ServiceOpenError {
-    move |e| ServiceOpenError { service, reason: format!("{e:?}") }
-}
-
 /// Maximum nodes on any service: every process has at most two nodes, and
 /// tests and tools add their own.
 const MAX_NODES: usize = 32;
+
+/// Retries `open` for up to 5 s: two processes creating the same service at
+/// once can see it "hanging in creation" or "being created" for a moment.
+fn retry<R, E: fmt::Debug>(service: &'static str, mut open: impl FnMut() -> Result<R, E>) -> Result<R, ServiceOpenError> {
+    let start = std::time::Instant::now();
+    loop {
+        match open() {
+            Ok(r) => return Ok(r),
+            Err(e) if start.elapsed() < std::time::Duration::from_secs(5) => {
+                let _ = e;
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            Err(e) => return Err(ServiceOpenError { service, reason: format!("{e:?}") }),
+        }
+    }
+}
 
 fn topic<T: core::fmt::Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
@@ -116,26 +128,25 @@ fn topic<T: core::fmt::Debug + ZeroCopySend + 'static>(
     history: usize,
     max_publishers: usize,
 ) -> Result<Topic<T>, ServiceOpenError> {
-    node.service_builder(&name(service)?)
-        .publish_subscribe::<T>()
-        .max_publishers(max_publishers)
-        .max_subscribers(16)
-        .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(buffer)
-        .history_size(history)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(service))
+    let n = name(service)?;
+    retry(service, || {
+        node.service_builder(&n)
+            .publish_subscribe::<T>()
+            .max_publishers(max_publishers)
+            .max_subscribers(16)
+            .max_nodes(MAX_NODES)
+            .subscriber_max_buffer_size(buffer)
+            .history_size(history)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
 }
 
 fn event_service(node: &Node<Ipc>, service: &'static str) -> Result<Event, ServiceOpenError> {
-    node.service_builder(&name(service)?)
-        .event()
-        .max_nodes(MAX_NODES)
-        .max_listeners(16)
-        .max_notifiers(16)
-        .open_or_create()
-        .map_err(err(service))
+    let n = name(service)?;
+    retry(service, || {
+        node.service_builder(&n).event().max_nodes(MAX_NODES).max_listeners(16).max_notifiers(16).open_or_create()
+    })
 }
 
 fn req_resp<Req, Resp>(
@@ -146,15 +157,17 @@ where
     Req: core::fmt::Debug + ZeroCopySend + 'static,
     Resp: core::fmt::Debug + ZeroCopySend + 'static,
 {
-    node.service_builder(&name(service)?)
-        .request_response::<Req, Resp>()
-        .max_nodes(MAX_NODES)
-        .max_clients(16)
-        .max_servers(1)
-        .max_active_requests_per_client(4)
-        .max_response_buffer_size(4)
-        .open_or_create()
-        .map_err(err(service))
+    let n = name(service)?;
+    retry(service, || {
+        node.service_builder(&n)
+            .request_response::<Req, Resp>()
+            .max_nodes(MAX_NODES)
+            .max_clients(16)
+            .max_servers(1)
+            .max_active_requests_per_client(4)
+            .max_response_buffer_size(4)
+            .open_or_create()
+    })
 }
 
 /// [`JOINT_STATE`]: buffer 4, history 1 (a late subscriber gets the last state).
@@ -216,17 +229,19 @@ pub fn heartbeat(node: &Node<Ipc>) -> Result<Topic<Heartbeat>, ServiceOpenError>
 }
 /// [`CAMERA_IMAGE`]: buffer 2, no history; pixels as a `[u8]` slice.
 pub fn camera_image(node: &Node<Ipc>) -> Result<ImageTopic, ServiceOpenError> {
-    node.service_builder(&name(CAMERA_IMAGE)?)
-        .publish_subscribe::<[u8]>()
-        .user_header::<FrameHeader>()
-        .max_publishers(1)
-        .max_subscribers(8)
-        .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(2)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(CAMERA_IMAGE))
+    let n = name(CAMERA_IMAGE)?;
+    retry(CAMERA_IMAGE, || {
+        node.service_builder(&n)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .max_publishers(1)
+            .max_subscribers(8)
+            .max_nodes(MAX_NODES)
+            .subscriber_max_buffer_size(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
 }
 /// [`CAMERA_IMAGE_READY`].
 pub fn camera_image_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
