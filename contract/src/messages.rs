@@ -280,6 +280,13 @@ pub struct ControllerStatus {
     pub max_wakeup_latency_ns: u64,
     /// Log records the real-time thread could not queue (queue full).
     pub dropped_log_records: u64,
+    /// Visual servoing: the filtered offset vision − nominal kinematics of
+    /// the pusher tip (x, y; z = 0), m, that the position task corrects.
+    pub vision_offset: [f64; 3],
+    /// 1 while a fresh vision offset is in use, 0 otherwise.
+    pub vision_active: u32,
+    /// Padding.
+    pub reserved: u32,
 }
 
 /// Simulation-only ground truth. Only evaluation code may read it: the

@@ -34,6 +34,7 @@ usage: rt_control [--lockstep | --realtime] [options]
   --lockstep           one cycle per joint state from the hardware (default)
   --realtime           own 1 kHz clock (absolute clock_nanosleep)
   --latency-report F   realtime mode: write the wake-up latency histogram summary (JSON) to F on exit
+  --no-visual-servoing ignore perception's pusher estimate (kinematics only)
 ";
 
 fn main() -> ExitCode {
@@ -60,7 +61,7 @@ fn main() -> ExitCode {
 }
 
 fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
-    let mut a = Args::parse(argv, &["--lockstep", "--realtime"]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-visual-servoing"]).map_err(|e| e.to_string())?;
     let domain = a.domain().map_err(|e| e.to_string())?;
     let lockstep_flag = a.flag("--lockstep");
     let realtime = a.flag("--realtime");
@@ -75,9 +76,10 @@ fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
         data.join("robots").join(format!("{robot}.toml"))
     };
     let latency_report = a.value("--latency-report").map(Into::into);
+    let visual_servoing = !a.flag("--no-visual-servoing");
     a.finish().map_err(|e| e.to_string())?;
     let description = RobotDescription::load(&robot_path).map_err(|e| e.to_string())?;
-    Ok(RtConfig { domain, lockstep: !realtime, description, latency_report })
+    Ok(RtConfig { domain, lockstep: !realtime, description, latency_report, visual_servoing })
 }
 
 fn run(config: RtConfig) -> Result<(), String> {

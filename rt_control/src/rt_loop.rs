@@ -25,6 +25,8 @@ pub struct RtConfig {
     pub lockstep: bool,
     pub description: RobotDescription,
     pub latency_report: Option<PathBuf>,
+    /// Use perception's pusher estimate in the position task.
+    pub visual_servoing: bool,
 }
 
 /// State shared between the threads: atomics only.
@@ -165,6 +167,11 @@ pub fn run(
         .publisher_builder()
         .create()
         .map_err(|e| format!("cannot publish {POKE_STATUS}: {e:?}"))?;
+    let pusher_sub = pusher_estimate(&node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to {PUSHER_ESTIMATE}: {e:?}"))?;
     let status_ready = controller_status_ready(&node)
         .map_err(|e| e.to_string())?
         .notifier_builder()
@@ -192,6 +199,13 @@ pub fn run(
     let mut faults_period = 0u32;
     let mut faulted = false;
     let mut status_due = false;
+    // Visual servoing: nominal tips of the last ticks (robot time, tool,
+    // tip), to pair a camera estimate with the arm at its exposure time.
+    const RING: usize = 512;
+    let mut tip_ring = [(u64::MAX, usize::MAX, Vector3::<f64>::zeros()); RING];
+    let mut vision_offset = Vector3::<f64>::zeros();
+    let mut vision_until_ns = 0u64;
+    let mut vision_tool = usize::MAX;
     let mut poke: Option<PokeExecutor> = None;
     let mut poke_seq = 0u64;
     let travel_speed = desc.control.max_tip_speed.min(0.08);
@@ -269,6 +283,46 @@ pub fn run(
         for i in 0..n.min(MAX_JOINTS) {
             q[i] = state.position[i];
         }
+
+        // 2b. Visual servoing: pair each pusher estimate that vision saw
+        //     with the nominal tip at the frame's exposure and filter the
+        //     offset (fixed-size ring, no allocation).
+        let active_tool = poke
+            .as_ref()
+            .map(|p| p.request().tool as usize)
+            .or(goal.as_ref().map(|g| g.tool))
+            .unwrap_or(hold_tool)
+            .min(chains.len() - 1);
+        tip_ring[(state.tick as usize) % RING] = (state.stamp.t_ns, active_tool, chains[active_tool].tip(&q).position);
+        while let Ok(Some(sample)) = pusher_sub.receive() {
+            let e = *sample.payload();
+            if e.valid != 1 || e.marker_found != 1 || e.vision_weight < 0.5 {
+                continue;
+            }
+            let mut best: Option<(u64, usize, Vector3<f64>)> = None;
+            for entry in tip_ring.iter() {
+                if entry.0 != u64::MAX && best.is_none_or(|b| entry.0.abs_diff(e.stamp.t_ns) < b.0.abs_diff(e.stamp.t_ns)) {
+                    best = Some(*entry);
+                }
+            }
+            if let Some((t_ns, tool_at_frame, nominal)) = best {
+                if t_ns.abs_diff(e.stamp.t_ns) > 2 * TICK_NS || tool_at_frame != active_tool {
+                    continue;
+                }
+                if vision_tool != active_tool {
+                    vision_offset = Vector3::zeros();
+                    vision_tool = active_tool;
+                }
+                let measured = Vector3::new(e.position[0] - nominal.x, e.position[1] - nominal.y, 0.0);
+                vision_offset += (measured - vision_offset) * 0.3;
+                let n = vision_offset.norm();
+                if n > 0.03 {
+                    vision_offset *= 0.03 / n;
+                }
+                vision_until_ns = e.stamp.t_ns + 300_000_000;
+            }
+        }
+        let vision_active = config.visual_servoing && vision_tool == active_tool && state.stamp.t_ns <= vision_until_ns;
 
         // 3. Goals from the I/O thread.
         if faults == 0 {
@@ -437,7 +491,13 @@ pub fn run(
             }
             target_position = target.position;
             if mode != ControllerMode::Stopped {
-                let out = controllers[tool].update(&q, &target, 1e-3);
+                // With a fresh vision offset the task drives nominal + offset
+                // (what the camera sees) to the target.
+                let mut corrected = target;
+                if vision_active && tool == vision_tool {
+                    corrected.position -= vision_offset;
+                }
+                let out = controllers[tool].update(&q, &corrected, 1e-3);
                 qdot = out.qdot;
                 position_error = out.position_error;
                 axis_error = out.axis_error;
@@ -491,6 +551,9 @@ pub fn run(
                 overruns: shared.overruns.load(Ordering::Relaxed),
                 max_wakeup_latency_ns: period_max_latency,
                 dropped_log_records: shared.dropped_log.load(Ordering::Relaxed),
+                vision_offset: [vision_offset.x, vision_offset.y, vision_offset.z],
+                vision_active: vision_active as u32,
+                reserved: 0,
             };
             status_seq += 1;
             let _ = status_pub.send_copy(status);
