@@ -138,6 +138,30 @@ impl Camera {
                 }
             }
         }
+        // Clip occluders to the part in front of the camera: what lies
+        // behind it is not seen, and an unbounded capsule makes the renderer
+        // trace the whole image (the PA-10's arm passes beside the head camera).
+        let model = self.renderer.model();
+        let near = 0.05;
+        let mut clipped: heapless::Vec<Capsule, { sim_robot::camera::scene::MAX_OCCLUDERS }> = heapless::Vec::new();
+        for c in self.scene.occluders.iter() {
+            let (za, zb) = (model.world_to_camera(c.a).z, model.world_to_camera(c.b).z);
+            if za < near && zb < near {
+                continue;
+            }
+            let mut c = *c;
+            if za < near || zb < near {
+                let t = (near - za) / (zb - za);
+                let p = [c.a[0] + (c.b[0] - c.a[0]) * t, c.a[1] + (c.b[1] - c.a[1]) * t, c.a[2] + (c.b[2] - c.a[2]) * t];
+                if za < near {
+                    c.a = p;
+                } else {
+                    c.b = p;
+                }
+            }
+            let _ = clipped.push(c);
+        }
+        self.scene.occluders = clipped;
         let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;
         Ok((info.width, info.height, info.stride))
     }
