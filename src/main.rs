@@ -1,6 +1,7 @@
 //! `poke`: the launcher and the user-facing commands of the poke stack.
 
 mod calibrate;
+mod explore;
 mod monitor;
 mod run;
 mod set;
@@ -22,6 +23,8 @@ commands:
              poke run [--lockstep|--realtime] [--robot hoap3|pa10] [--duration S] [--domain NAME]
   calibrate  the robot calibrates the camera with its pusher marker (paper Sec. III)
              poke calibrate [--robot hoap3] [--grid 8] [--out FILE]
+  explore    poke the object at random, then where the model is least certain; record the responses (paper Sec. IV)
+             poke explore --pokes N [--robot pa10] [--object square] [--out DIR] [--calibration FILE]
   train      train the three networks on a poke data set and report (paper Sec. IV)
              poke train --data-set pokes.csv --object square --out DIR
 
@@ -40,6 +43,7 @@ fn main() -> ExitCode {
         "run" => run::main(argv),
         "train" => train::main(argv),
         "calibrate" => calibrate::main(argv),
+        "explore" => explore::main(argv),
         other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
     };
     match result {

@@ -28,6 +28,8 @@ pub struct SetOptions {
     pub full_set: bool,
     /// rt_control's latency report file (realtime mode).
     pub latency_report: Option<PathBuf>,
+    /// Extra arguments for perception (e.g. `--calibration FILE`).
+    pub perception_args: Vec<String>,
 }
 
 impl SetOptions {
@@ -43,6 +45,7 @@ impl SetOptions {
             sim_args: Vec::new(),
             full_set: true,
             latency_report: None,
+            perception_args: Vec::new(),
         }
     }
 }
@@ -114,6 +117,7 @@ impl RunningSet {
                 let mut per = common.clone();
                 per.extend(robot.iter().cloned());
                 per.extend(["--object".to_string(), opts.object.clone()]);
+                per.extend(opts.perception_args.iter().cloned());
                 spawn(&mut procs, "perception", &per)?;
                 kinds.push((ProcessKind::Perception, "perception"));
                 let mut learn = common.clone();
