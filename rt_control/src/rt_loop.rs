@@ -209,9 +209,11 @@ pub fn run(
     let mut poke: Option<PokeExecutor> = None;
     let mut poke_seq = 0u64;
     let travel_speed = desc.control.max_tip_speed.min(0.08);
-    let mut publish_poke = |ex: &PokeExecutor, phase: PokePhase, reason: PokeRejection, t_ns: u64, tip: Vector3<f64>| {
+    // `t_ns` is the robot time of tick `now_tick`; the push bounds are
+    // converted with it, so they are on the same clock in both modes.
+    let mut publish_poke = |ex: &PokeExecutor, phase: PokePhase, reason: PokeRejection, t_ns: u64, now_tick: u64, tip: Vector3<f64>| {
         let (a, b) = ex.push_ticks();
-        let to_ns = |tick: u64| if tick == 0 { 0 } else { tick * TICK_NS };
+        let to_ns = |tick: u64| if tick == 0 { 0 } else { t_ns.saturating_sub(now_tick.saturating_sub(tick) * TICK_NS) };
         let _ = poke_status_pub.send_copy(PokeStatus {
             stamp: Stamp { t_ns, seq: poke_seq },
             poke_id: ex.request().poke_id,
@@ -333,7 +335,7 @@ pub fn run(
                 }
                 if let Some(ex) = poke.take() {
                     let tip = chains[ex.request().tool as usize].tip(&q).position;
-                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, tip);
+                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, state.tick, tip);
                 }
                 last_goal_id = new_goal.goal_id;
                 let tool = (new_goal.tool as usize).min(chains.len() - 1);
@@ -396,7 +398,7 @@ pub fn run(
                     goal_state = GoalState::Aborted;
                 }
                 if let Some(ex) = poke.take() {
-                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, tip);
+                    publish_poke(&ex, PokePhase::Aborted, PokeRejection::Preempted, state.stamp.t_ns, state.tick, tip);
                 }
                 match PokeExecutor::start(&req, tip, travel_speed, state.tick) {
                     Ok(ex) => {
@@ -430,7 +432,7 @@ pub fn run(
             }
             if let Some(ex) = poke.take() {
                 let tip = chains[ex.request().tool as usize].tip(&q).position;
-                publish_poke(&ex, PokePhase::Aborted, PokeRejection::Fault, state.stamp.t_ns, tip);
+                publish_poke(&ex, PokePhase::Aborted, PokeRejection::Fault, state.stamp.t_ns, state.tick, tip);
             }
         } else {
             if faulted {
@@ -451,7 +453,7 @@ pub fn run(
                 let step = ex.step(state.tick);
                 if step.changed {
                     let tip = chains[tool].tip(&q).position;
-                    publish_poke(ex, step.phase, PokeRejection::None, state.stamp.t_ns, tip);
+                    publish_poke(ex, step.phase, PokeRejection::None, state.stamp.t_ns, state.tick, tip);
                     push_log(log, shared, LogRecord::PokePhase {
                         poke_id: ex.request().poke_id,
                         tick: state.tick,
