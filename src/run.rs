@@ -76,11 +76,7 @@ fn parse(argv: Vec<String>) -> Result<RunOptions, String> {
 /// Loads the robot description named like the processes do.
 pub fn load_robot(set: &SetOptions) -> Result<RobotDescription, String> {
     let data = process::data_root(set.data.clone());
-    let path = if set.robot.ends_with(".toml") || set.robot.contains('/') {
-        std::path::PathBuf::from(&set.robot)
-    } else {
-        data.join("robots").join(format!("{}.toml", set.robot))
-    };
+    let path = process::data_file(&data, "robots", &set.robot);
     RobotDescription::load(&path).map_err(|e| e.to_string())
 }
 

@@ -5,7 +5,7 @@
 //! which one and why, and on shutdown stops them all and checks that no
 //! shared-memory resources of the domain are left behind.
 
-use poke_contract::Domain;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -147,18 +147,4 @@ impl ProcessSet {
     }
 }
 
-/// Files of `domain` that iceoryx2 left in /dev/shm and its root directory.
-pub fn leftovers(domain: &Domain) -> Vec<PathBuf> {
-    let prefix = domain.prefix();
-    let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    found.push(e.path());
-                }
-            }
-        }
-    }
-    found
-}
+pub use poke_contract::leftovers;

@@ -124,3 +124,20 @@ mod tests {
         assert_ne!(a.global.prefix, b.global.prefix);
     }
 }
+
+/// Files of `domain` that iceoryx2 left in /dev/shm and its root directory
+/// (empty after a clean shutdown).
+pub fn leftovers(domain: &Domain) -> Vec<std::path::PathBuf> {
+    let prefix = domain.prefix();
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    found.push(e.path());
+                }
+            }
+        }
+    }
+    found
+}

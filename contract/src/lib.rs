@@ -24,7 +24,7 @@ pub mod services;
 pub mod process;
 pub mod time;
 
-pub use domain::{Domain, DomainError};
+pub use domain::{leftovers, Domain, DomainError};
 pub use messages::*;
 pub use services::*;
 

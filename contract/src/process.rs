@@ -245,3 +245,43 @@ impl HeartbeatPublisher {
         let _ = self.publisher.send_copy(self.beat);
     }
 }
+
+/// The `main` of every process of the set: `--help` prints `usage`; a
+/// `parse` error exits 2, a `run` error exits 1, each as `NAME: error: …`.
+pub fn process_main<C>(
+    name: &str,
+    usage: &str,
+    parse: impl FnOnce(Vec<String>) -> Result<C, String>,
+    run: impl FnOnce(C) -> Result<(), String>,
+) -> std::process::ExitCode {
+    install_termination_handler();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{usage}");
+        return std::process::ExitCode::SUCCESS;
+    }
+    let config = match parse(argv) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    match run(config) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+/// A data file given by name or path: `NAME` means `DATA/DIR/NAME.toml`;
+/// a value ending in `.toml` or containing `/` is a path.
+pub fn data_file(data: &Path, dir: &str, value: &str) -> PathBuf {
+    if value.ends_with(".toml") || value.contains('/') {
+        PathBuf::from(value)
+    } else {
+        data.join(dir).join(format!("{value}.toml"))
+    }
+}

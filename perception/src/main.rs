@@ -34,26 +34,7 @@ usage: perception [options]
 ";
 
 fn main() -> ExitCode {
-    process::install_termination_handler();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let config = match parse(argv) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("perception: error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(config) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("perception: error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    process::process_main("perception", USAGE, parse, run)
 }
 
 struct Config {
@@ -69,9 +50,8 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     let mut a = Args::parse(argv, &["--lockstep", "--realtime"]).map_err(|e| e.to_string())?;
     let domain = a.domain().map_err(|e| e.to_string())?;
     let data = process::data_root(a.value("--data"));
-    let resolve = |v: Option<String>, dir: &str, default: &str| -> std::path::PathBuf {
-        let v = v.unwrap_or_else(|| default.to_string());
-        if v.ends_with(".toml") || v.contains('/') { v.into() } else { data.join(dir).join(format!("{v}.toml")) }
+    let resolve = |v: Option<String>, dir: &str, default: &str| {
+        process::data_file(&data, dir, &v.unwrap_or_else(|| default.to_string()))
     };
     let robot_path = resolve(a.value("--robot"), "robots", "hoap3");
     let object_path = resolve(a.value("--object"), "objects", "square");

@@ -38,26 +38,7 @@ usage: rt_control [--lockstep | --realtime] [options]
 ";
 
 fn main() -> ExitCode {
-    process::install_termination_handler();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let config = match parse(argv) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("rt_control: error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(config) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rt_control: error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    process::process_main("rt_control", USAGE, parse, run)
 }
 
 fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
@@ -69,12 +50,7 @@ fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
         return Err("--lockstep and --realtime exclude each other".into());
     }
     let data = process::data_root(a.value("--data"));
-    let robot = a.value("--robot").unwrap_or_else(|| "hoap3".into());
-    let robot_path = if robot.ends_with(".toml") || robot.contains('/') {
-        std::path::PathBuf::from(robot)
-    } else {
-        data.join("robots").join(format!("{robot}.toml"))
-    };
+    let robot_path = process::data_file(&data, "robots", &a.value("--robot").unwrap_or_else(|| "hoap3".into()));
     let latency_report = a.value("--latency-report").map(Into::into);
     let visual_servoing = !a.flag("--no-visual-servoing");
     a.finish().map_err(|e| e.to_string())?;

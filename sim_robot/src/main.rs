@@ -40,26 +40,7 @@ usage: sim_robot [--lockstep | --realtime] [options]
 ";
 
 fn main() -> ExitCode {
-    process::install_termination_handler();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let config = match parse(argv) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("sim_robot: error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(config) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("sim_robot: error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    process::process_main("sim_robot", USAGE, parse, run)
 }
 
 struct Config {
@@ -80,12 +61,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     }
     let data = process::data_root(a.value("--data"));
     let resolve = |v: Option<String>, dir: &str, default: &str| {
-        let v = v.unwrap_or_else(|| default.to_string());
-        if v.ends_with(".toml") || v.contains('/') {
-            std::path::PathBuf::from(v)
-        } else {
-            data.join(dir).join(format!("{v}.toml"))
-        }
+        process::data_file(&data, dir, &v.unwrap_or_else(|| default.to_string()))
     };
     let robot = resolve(a.value("--robot"), "robots", "hoap3");
     let object = resolve(a.value("--object"), "objects", "square");

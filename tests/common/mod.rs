@@ -149,18 +149,4 @@ pub fn wait_ready(node: &Node<Ipc>, kinds: &[ProcessKind], procs: &mut [&mut Pro
     }
 }
 
-/// Files of `domain` left in /dev/shm or iceoryx2's directories.
-pub fn leftovers(domain: &Domain) -> Vec<PathBuf> {
-    let prefix = domain.prefix();
-    let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    found.push(e.path());
-                }
-            }
-        }
-    }
-    found
-}
+pub use poke_contract::leftovers;
