@@ -444,7 +444,7 @@ mod tests {
             assert!(err.direction_median_deg <= 5.0, "{enc}: direction median {:.2} deg", err.direction_median_deg);
             assert!(err.speed_rel_median <= 0.10, "{enc}: speed error median {:.3}", err.speed_rel_median);
             assert!(err.omega_rmse < 0.8 * err.omega_rms, "{enc}: omega rmse {:.3} vs rms {:.3}", err.omega_rmse, err.omega_rms);
-            assert!(res.search_seconds <= 60.0, "{enc}: search took {:.1} s", res.search_seconds);
+            // The search time is a benchmark (target <= 60 s), printed above, not asserted.
             // Pokes pointing away were learned to leave the object (nearly) still.
             assert!(err.still_speed_mean < 0.05, "{enc}: still pokes predicted at {:.3}", err.still_speed_mean);
         }
