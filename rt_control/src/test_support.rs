@@ -2,8 +2,7 @@
 //! random generator, and a kinematic servo simulation.
 
 use crate::kinematic_chain::{JointVector, KinematicChain};
-use crate::task_controller::{TaskController, TaskTarget};
-use nalgebra::Vector3;
+use crate::task_controller::TaskController;
 use poke_description::RobotDescription;
 use std::path::Path;
 
@@ -64,38 +63,6 @@ pub fn random_q(desc: &RobotDescription, rng: &mut Lcg) -> JointVector {
         q[i] = rng.uniform(j.min, j.max);
     }
     q
-}
-
-/// Runs the controller on a perfect kinematic arm (q += qdot·dt) towards a
-/// fixed target until it settles; returns the final q and whether the
-/// position error is below 0.1 mm and the axis error below 0.1°.
-pub fn solve_ik(
-    ctl: &mut TaskController,
-    q0: &JointVector,
-    position: Vector3<f64>,
-    axis: Vector3<f64>,
-    steps: usize,
-) -> (JointVector, bool) {
-    let dt = 0.005;
-    let mut q = *q0;
-    let target = TaskTarget {
-        position,
-        velocity: Vector3::zeros(),
-        axis,
-    };
-    let mut ok = false;
-    for _ in 0..steps {
-        let out = ctl.update(&q, &target, dt);
-        if out.flags & poke_contract::controller_faults::BAD_STATE != 0 {
-            return (q, false);
-        }
-        q += out.qdot * dt;
-        ok = out.position_error < 1e-4 && out.axis_error < 0.1f64.to_radians();
-        if ok && out.qdot.norm() < 1e-4 {
-            break;
-        }
-    }
-    (q, ok)
 }
 
 /// The nominal chain and a controller for tool `tool`.
