@@ -417,9 +417,8 @@ fn learning_curve_of_random_and_active_pokes() {
 }
 
 /// The timing target: 400 pokes, the default 15 x 8 grid, one encoding, on this machine.
-/// `cargo test --test train -- --ignored --nocapture`
+/// `cargo test --test train -- --nocapture`
 #[test]
-#[ignore]
 fn timing_400_pokes_default_grid() {
     let dir = tmp_dir("timing");
     let truth = square_baseline();
@@ -443,9 +442,8 @@ fn timing_400_pokes_default_grid() {
 
 /// The learning curve's cost with the default curve grid (8 x 4): 500 random
 /// pokes (the 100 after the first 400 are the evaluation set) and 400 active ones.
-/// `cargo test --test train -- --ignored --nocapture`
+/// `cargo test --test train -- --nocapture`
 #[test]
-#[ignore]
 fn timing_learning_curve_default_curve_grid() {
     let dir = tmp_dir("curve_timing");
     let truth = square_baseline();
