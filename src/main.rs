@@ -3,6 +3,7 @@
 mod calibrate;
 mod explore;
 mod monitor;
+mod poking;
 mod run;
 mod set;
 mod supervisor;

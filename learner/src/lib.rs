@@ -50,6 +50,7 @@ pub mod response;
 pub mod rng;
 pub mod samples;
 pub mod search;
+pub mod task;
 
 pub use baseline::{BaselineError, ContactMode, QuasiStaticModel};
 pub use dataset::{
@@ -67,6 +68,7 @@ pub use record::{quality, PokeRecord, RecordError, Source};
 pub use response::ResponseModel;
 pub use rng::SplitMix64;
 pub use samples::Samples;
+pub use task::{TaskDescription, TaskError, MAX_WAYPOINTS};
 pub use search::{
     search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult, MIN_POKES,
 };
