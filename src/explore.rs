@@ -210,11 +210,11 @@ fn print_summary(s: &ExploreSummary) {
     );
 }
 
-fn robot_stem(robot: &str) -> String {
+pub(crate) fn robot_stem(robot: &str) -> String {
     robot.trim_end_matches(".toml").rsplit('/').next().unwrap_or("robot").to_string()
 }
 
-fn load_object(set: &SetOptions) -> Result<ObjectDescription, String> {
+pub(crate) fn load_object(set: &SetOptions) -> Result<ObjectDescription, String> {
     let data = process::data_root(set.data.clone());
     let path = if set.object.ends_with(".toml") || set.object.contains('/') {
         PathBuf::from(&set.object)
@@ -293,7 +293,7 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
 }
 
 /// One [`PokeSetup`] per tool of the robot.
-fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -> Result<Vec<PokeSetup>, String> {
+pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -> Result<Vec<PokeSetup>, String> {
     desc.tools
         .iter()
         .map(|t| {

@@ -1,12 +1,16 @@
 //! `poke`: the launcher and the user-facing commands of the poke stack.
 
 mod calibrate;
+mod demo;
 mod explore;
 mod monitor;
+mod plots;
 mod poking;
 mod run;
 mod set;
 mod supervisor;
+mod task;
+mod task_metrics;
 mod train;
 
 use std::process::ExitCode;
@@ -26,6 +30,10 @@ commands:
              poke calibrate [--robot hoap3] [--grid 8] [--out FILE]
   explore    poke the object at random, then where the model is least certain; record the responses (paper Sec. IV)
              poke explore --pokes N [--robot pa10] [--object square] [--out DIR] [--calibration FILE]
+  demo       the whole paper in simulation: calibrate, explore, train, run the tasks, write a report
+             poke demo [--out DIR] [--pokes 400] [--hoap3-pokes 100] [--skip-hoap3]
+  task       push the object along a task's waypoints with a learned model, closed loop (paper Sec. V)
+             poke task --task square --model FILE [--calibration FILE] [--out DIR] [--online-update]
   train      train the three networks on a poke data set and report (paper Sec. IV)
              poke train --data-set pokes.csv --object square --out DIR
 
@@ -45,6 +53,8 @@ fn main() -> ExitCode {
         "train" => train::main(argv),
         "calibrate" => calibrate::main(argv),
         "explore" => explore::main(argv),
+        "task" => task::main(argv),
+        "demo" => demo::main(argv),
         other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
     };
     match result {

@@ -1,0 +1,423 @@
+//! `poke demo`: the whole paper in simulation, one stage after another.
+//!
+//! 1. PA-10: calibrate the camera (robot-driven);
+//! 2. explore the square object: a random campaign and an active one
+//!    (half of `--pokes` each; a rerun with the same `--out` continues them);
+//! 3. train the three networks on both campaigns' pokes, with the learning
+//!    curve of random against active exploration;
+//! 4. run the task `square` on the PA-10;
+//! 5. Hoap-3: calibrate, explore the small square, train, run `hoap3_point`
+//!    (two tools, chosen by reachability);
+//! 6. write `report.md`, `summary.json` and the figures.
+//!
+//! Every stage runs the real process set in lockstep time.
+
+use crate::explore::{explore, ExploreOptions};
+use crate::plots::{fig10_rotation_svg, fig11_contacts_svg, fig8_path_svg};
+use crate::run::CommandError;
+use crate::set::SetOptions;
+use crate::task::{ensure_calibration, load_task, print_task, run_task, TaskOptions, TaskResult};
+use learner::{PokeDataset, PokeModel};
+use poke_contract::process::{self, Args};
+use poke_contract::Domain;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+const USAGE: &str = "\
+poke demo: the whole paper in simulation: calibrate, explore, train, push along the tasks, report
+
+usage: poke demo [options]
+
+  --out DIR          output directory (default: out/demo); a rerun continues its data sets
+  --pokes N          exploratory pokes of the square on the PA-10, half random, half active
+                     (default: 400)
+  --hoap3-pokes M    exploratory pokes of the small square on the Hoap-3 (default: 100)
+  --skip-hoap3       run the PA-10 part only
+  --seed S           seed of every stage (default: 1)
+  --domain NAME      iceoryx2 domain prefix (default: demo)
+  --data DIR         directory with robots/ objects/ config/ tasks/
+";
+
+struct DemoOptions {
+    out: PathBuf,
+    pokes: usize,
+    hoap3_pokes: usize,
+    skip_hoap3: bool,
+    seed: u64,
+    domain: String,
+    data: Option<String>,
+}
+
+fn parse(argv: Vec<String>) -> Result<DemoOptions, String> {
+    let mut a = Args::parse(argv, &["--skip-hoap3"]).map_err(|e| e.to_string())?;
+    let e = |x: process::ArgError| x.to_string();
+    let o = DemoOptions {
+        out: PathBuf::from(a.value("--out").unwrap_or_else(|| "out/demo".into())),
+        pokes: a.parsed("--pokes", 400usize, "an integer 40..=100000", |n| (40..=100_000).contains(&n)).map_err(e)?,
+        hoap3_pokes: a.parsed("--hoap3-pokes", 100usize, "an integer 20..=100000", |n| (20..=100_000).contains(&n)).map_err(e)?,
+        skip_hoap3: a.flag("--skip-hoap3"),
+        seed: a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?,
+        domain: a.value("--domain").unwrap_or_else(|| "demo".into()),
+        data: a.value("--data"),
+    };
+    a.finish().map_err(|x| x.to_string())?;
+    Domain::new(&o.domain).map_err(|e| e.to_string())?;
+    Ok(o)
+}
+
+/// A stage's status line.
+struct Stages {
+    n: usize,
+    k: usize,
+    t: Instant,
+    wall: Instant,
+    times: Vec<(String, f64)>,
+}
+
+impl Stages {
+    fn begin(&mut self, what: &str) {
+        self.k += 1;
+        self.t = Instant::now();
+        println!("\n== poke demo [{}/{}] {what} (wall {:.0} s)", self.k, self.n, self.wall.elapsed().as_secs_f64());
+        self.times.push((what.to_string(), 0.0));
+    }
+    fn end(&mut self) {
+        let s = self.t.elapsed().as_secs_f64();
+        if let Some(last) = self.times.last_mut() {
+            last.1 = s;
+        }
+        println!("== done in {s:.1} s");
+    }
+}
+
+/// What one robot's part of the demo produced.
+struct Part {
+    calibration_points: usize,
+    calibration_rms_m: f64,
+    pokes_explored: usize,
+    model: Option<PokeModel>,
+    task: Option<TaskResult>,
+    error: Option<String>,
+}
+
+fn set_for(domain: &str, suffix: &str, robot: &str, object: &str, data: &Option<String>) -> Result<SetOptions, String> {
+    let d = Domain::new(&format!("{domain}_{suffix}")).map_err(|e| e.to_string())?;
+    let mut s = SetOptions::new(d);
+    s.robot = robot.into();
+    s.object = object.into();
+    s.data = data.clone();
+    s.lockstep = true;
+    s.full_set = true;
+    s.camera = true;
+    Ok(s)
+}
+
+fn calibration_numbers(path: &Path) -> (usize, f64) {
+    match perception::Calibration::load(path) {
+        Ok(c) => (c.n_points, c.residuals.rms_m),
+        Err(_) => (0, f64::NAN),
+    }
+}
+
+/// Concatenates data sets (same header) into `out`.
+fn union(out: &Path, parts: &[PathBuf]) -> Result<usize, String> {
+    let mut text = String::new();
+    let mut n = 0;
+    for (i, p) in parts.iter().enumerate() {
+        let t = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        for (k, line) in t.lines().enumerate() {
+            if k == 0 {
+                if i == 0 {
+                    text.push_str(line);
+                    text.push('\n');
+                }
+                continue;
+            }
+            if !line.trim().is_empty() {
+                text.push_str(line);
+                text.push('\n');
+                n += 1;
+            }
+        }
+    }
+    std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    Ok(n)
+}
+
+fn train(data_set: &Path, out: &Path, seed: u64, curve: Option<(&Path, &Path)>, data: &Option<String>) -> Result<PokeModel, String> {
+    let mut argv = vec![
+        "--data-set".to_string(),
+        data_set.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--seed".into(),
+        seed.to_string(),
+    ];
+    if let Some((r, a)) = curve {
+        argv.extend(["--curve-random".into(), r.display().to_string(), "--curve-active".into(), a.display().to_string()]);
+    }
+    if let Some(d) = data {
+        argv.extend(["--data".into(), d.clone()]);
+    }
+    crate::train::main(argv).map_err(|e| match e {
+        CommandError::Usage(m) | CommandError::Failed(m) => format!("poke train: {m}"),
+    })?;
+    let obj = PokeDataset::load(data_set).ok().and_then(|r| r.first().map(|r| r.object.clone())).unwrap_or_default();
+    let path = out.join(format!("model_{obj}.toml"));
+    PokeModel::load(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn robot_part(
+    o: &DemoOptions,
+    st: &mut Stages,
+    robot: &str,
+    object: &str,
+    task_name: &str,
+    campaigns: &[(&str, usize, usize)],
+    dir: &Path,
+) -> Part {
+    let mut part = Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None };
+    let r = (|| -> Result<(), String> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        st.begin(&format!("{robot}: calibrate the camera"));
+        let set = set_for(&o.domain, robot, robot, object, &o.data)?;
+        let cal = ensure_calibration(&None, dir, &set, 8)?;
+        (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
+        st.end();
+        let mut sets = Vec::new();
+        for &(name, pokes, active_after) in campaigns {
+            st.begin(&format!("{robot}: explore {object}, {name} ({pokes} pokes)"));
+            let cdir = dir.join(format!("explore_{name}"));
+            let opts = ExploreOptions {
+                set: set.clone(),
+                pokes,
+                out: cdir.clone(),
+                calibration: Some(cal.clone()),
+                calibration_grid: 8,
+                active_after,
+                retrain_every: 25,
+                candidates: 200,
+                speed: 0.05,
+                seed: o.seed.wrapping_add(sets.len() as u64 * 1000),
+            };
+            let s = explore(&opts)?;
+            part.pokes_explored += s.pokes_recorded + s.pokes_before;
+            sets.push(s.data_set);
+            st.end();
+        }
+        st.begin(&format!("{robot}: train the networks of {object}"));
+        let all = dir.join(format!("pokes_{object}.csv"));
+        union(&all, &sets)?;
+        let curve = if sets.len() == 2 { Some((sets[0].as_path(), sets[1].as_path())) } else { None };
+        let model = train(&all, dir, o.seed, curve, &o.data)?;
+        let model_path = dir.join(format!("model_{object}.toml"));
+        part.model = Some(model);
+        st.end();
+        st.begin(&format!("{robot}: task {task_name}"));
+        let task = load_task(task_name, o.data.clone())?;
+        let topts = TaskOptions {
+            online_update: task.online_update,
+            task,
+            model: model_path,
+            calibration: Some(cal),
+            out: dir.to_path_buf(),
+            retrain_every: 10,
+            data_set: Some(all),
+            seed: o.seed,
+            set: set_for(&o.domain, &format!("{robot}_task"), robot, object, &o.data)?,
+        };
+        let r = run_task(&topts)?;
+        print_task(&r);
+        let fig_dir = dir;
+        let title = format!("{} on {}: the object's path", r.object, r.robot);
+        let poses: Vec<[f64; 3]> = r.pokes.iter().map(|p| p.pose).collect();
+        let w = |name: String, text: String| std::fs::write(fig_dir.join(&name), text).map_err(|e| format!("{name}: {e}"));
+        w(format!("fig8_{}.svg", r.name), fig8_path_svg(&title, &r.polyline, &r.metrics.samples, &poses))?;
+        w(format!("fig10_{}.svg", r.name), fig10_rotation_svg(&format!("{}: the object's rotation", r.name), &r.metrics.samples))?;
+        let contacts: Vec<(f64, f64)> = r.pokes.iter().map(|p| (p.plan.phi, p.plan.alpha)).collect();
+        w(format!("fig11_{}.svg", r.name), fig11_contacts_svg(&format!("{}: point and angle of contact of each poke", r.name), &contacts))?;
+        part.task = Some(r);
+        st.end();
+        Ok(())
+    })();
+    if let Err(e) = r {
+        if e == "interrupted" {
+            part.error = Some(e);
+            return part;
+        }
+        println!("== poke demo: {robot} stage failed: {e}");
+        st.end();
+        part.error = Some(e);
+    }
+    part
+}
+
+fn f(x: f64) -> String {
+    if x.is_finite() { format!("{x:.6}") } else { "null".into() }
+}
+
+fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64) -> String {
+    let models = match &pa10.model {
+        Some(m) => {
+            let names = ["vx", "vy", "omega"];
+            let v: Vec<String> = (0..3)
+                .map(|i| {
+                    format!(
+                        "\"{}\": {{\"hidden\": [{}, {}], \"val_rmse\": {}}}",
+                        names[i],
+                        m.nets[i].hidden1(),
+                        m.nets[i].hidden2(),
+                        f(m.meta.validation_rmse[i])
+                    )
+                })
+                .collect();
+            format!("{{{}}}", v.join(", "))
+        }
+        None => "null".into(),
+    };
+    let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| t.to_json())).collect();
+    let errors: Vec<String> = std::iter::once(("pa10", pa10))
+        .chain(hoap3.map(|h| ("hoap3", h)))
+        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": \"{}\"", e.replace('\\', "\\\\").replace('"', "'"))))
+        .collect();
+    format!(
+        "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}}}\n",
+        pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
+        pa10.calibration_points,
+        f(pa10.calibration_rms_m),
+        tasks.join(", "),
+        f(wall_s),
+        o.pokes,
+        hoap3.map_or(0, |h| h.pokes_explored),
+        errors.join(", ")
+    )
+}
+
+fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(String, f64)], wall_s: f64) -> String {
+    let mut s = String::from("# poke demo: results\n\n");
+    s += &format!(
+        "All stages ran the real process set in lockstep simulated time. Wall time {:.0} s. Seed {}. Exploratory pokes requested on the PA-10: {} (half random, half active).\n\n",
+        wall_s, o.seed, o.pokes
+    );
+    s += "## Tasks\n\nMetrics from the simulator's ground truth (the controller saw perception only). Waypoint error: true distance of the object's centre from the waypoint when the controller declared it reached. Path error: true distance from the segment between the previous and the current waypoint, sampled at ~30 Hz.\n\n";
+    s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes | simulated s | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for p in std::iter::once(pa10).chain(hoap3) {
+        if let Some(t) = &p.task {
+            s += &format!(
+                "| {} | {} | {} | {} | {}/{} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {:.1} |\n",
+                t.name,
+                t.robot,
+                t.object,
+                t.model_pokes,
+                t.waypoints_reached,
+                t.waypoints,
+                t.max_waypoint_error() * 1e3,
+                t.mean_path_error * 1e3,
+                t.max_path_error * 1e3,
+                t.pokes.len(),
+                t.sim_s,
+                t.wall_s
+            );
+        }
+    }
+    for (n, p) in std::iter::once(("PA-10", pa10)).chain(hoap3.map(|h| ("Hoap-3", h))) {
+        if let Some(e) = &p.error {
+            s += &format!("\n**{n} part stopped:** {e}\n");
+        }
+        if let Some(t) = &p.task {
+            if let Some(fl) = &t.failure {
+                s += &format!("\n**Task {} stopped early:** {fl}\n", t.name);
+            }
+            s += &format!(
+                "\nTask {}: per-waypoint true errors (mm): {}.\n",
+                t.name,
+                t.waypoint_errors.iter().map(|e| format!("{:.1}", e * 1e3)).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    s += "\n## Calibration\n\n";
+    s += &format!("PA-10: {} points, {:.2} mm RMS residual on the table plane.\n", pa10.calibration_points, pa10.calibration_rms_m * 1e3);
+    if let Some(h) = hoap3 {
+        s += &format!("Hoap-3: {} points, {:.2} mm RMS residual.\n", h.calibration_points, h.calibration_rms_m * 1e3);
+    }
+    s += "\n## Stages\n\n| stage | wall s |\n|---|---|\n";
+    for (n, t) in times {
+        s += &format!("| {n} | {t:.1} |\n");
+    }
+    s += "\n## Training (PA-10, square)\n\n";
+    if let Ok(t) = std::fs::read_to_string(o.out.join("pa10").join("train_report.md")) {
+        // Demote the included report's headings by one level.
+        for line in t.lines() {
+            if line.starts_with('#') {
+                s.push('#');
+            }
+            s += line;
+            s.push('\n');
+        }
+    }
+    s += "\n## Figures\n\n- `pa10/fig8_square.svg`, `pa10/fig10_square.svg`, `pa10/fig11_square.svg`: path, rotation, contacts (paper Figs. 8, 10, 11)\n- `pa10/fig7_square.svg`: learned and measured responses (Fig. 7)\n- `pa10/learning_curve.svg`: error against pokes, random vs active\n";
+    if hoap3.is_some() {
+        s += "- `hoap3/fig8_hoap3_point.svg`, `hoap3/fig10_hoap3_point.svg`, `hoap3/fig11_hoap3_point.svg`\n";
+    }
+    s
+}
+
+/// `poke demo ARGS`.
+pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return Ok(());
+    }
+    let o = parse(argv).map_err(CommandError::Usage)?;
+    std::fs::create_dir_all(&o.out).map_err(|e| CommandError::Failed(format!("cannot create {}: {e}", o.out.display())))?;
+    let wall = Instant::now();
+    let n_stages = 5 + if o.skip_hoap3 { 0 } else { 4 };
+    let mut st = Stages { n: n_stages, k: 0, t: Instant::now(), wall, times: Vec::new() };
+    let half = o.pokes / 2;
+    let pa10 = robot_part(
+        &o,
+        &mut st,
+        "pa10",
+        "square",
+        "square",
+        &[("random", half, usize::MAX), ("active", o.pokes - half, 50.min(o.pokes - half))],
+        &o.out.join("pa10"),
+    );
+    if pa10.error.as_deref() == Some("interrupted") {
+        return Err(CommandError::Failed("interrupted".into()));
+    }
+    let hoap3 = if o.skip_hoap3 {
+        None
+    } else {
+        let h = robot_part(
+            &o,
+            &mut st,
+            "hoap3",
+            "small_square",
+            "hoap3_point",
+            &[("active", o.hoap3_pokes, 50.min(o.hoap3_pokes))],
+            &o.out.join("hoap3"),
+        );
+        if h.error.as_deref() == Some("interrupted") {
+            return Err(CommandError::Failed("interrupted".into()));
+        }
+        Some(h)
+    };
+    let wall_s = wall.elapsed().as_secs_f64();
+    let w = |name: &str, text: String| {
+        std::fs::write(o.out.join(name), text).map_err(|e| CommandError::Failed(format!("{name}: {e}")))
+    };
+    w("summary.json", summary_json(&o, &pa10, hoap3.as_ref(), wall_s))?;
+    w("report.md", report_md(&o, &pa10, hoap3.as_ref(), &st.times, wall_s))?;
+    println!("\n== poke demo: results (wall {wall_s:.0} s; {} and {} in {})", "report.md", "summary.json", o.out.display());
+    for p in std::iter::once(&pa10).chain(hoap3.as_ref()) {
+        if let Some(t) = &p.task {
+            print_task(t);
+        }
+        if let Some(e) = &p.error {
+            println!("stopped: {e}");
+        }
+    }
+    Ok(())
+}

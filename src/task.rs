@@ -1,0 +1,821 @@
+//! `poke task`: push an object along waypoints with a learned model (paper Sec. V).
+//!
+//! Closed loop, one poke at a time:
+//! 1. wait for a settled object pose from perception;
+//! 2. if the centre is within the task's tolerance of the waypoint being
+//!    approached, the waypoint is reached: go on to the next;
+//! 3. otherwise plan the poke `(phi, alpha)` whose predicted motion points
+//!    from the pose to the waypoint ([`learner::Planner`], several local
+//!    starts), with the push length shrinking near the waypoint; choose the
+//!    tool that can make it (the one in use if both can);
+//! 4. poke, measure the response; with online update on, the observed poke
+//!    joins the training data and the model is retrained every few pokes.
+//!
+//! # What sees what
+//!
+//! The controller side (steps 1–4) sees the object through perception only.
+//! The metrics come from the simulator's ground truth (`poke/sim/ground_truth`),
+//! read by a separate evaluation thread ([`TruthRecorder`]) whose data never
+//! flow back into planning.
+
+use crate::calibrate::{calibrate, print_result, CalibrateOptions};
+use crate::explore::{load_object, robot_stem, tool_setups};
+use crate::poking::*;
+use crate::run::{load_robot, CommandError};
+use crate::set::{finish, RunningSet, SetOptions};
+use crate::task_metrics::TaskMetrics;
+use learner::measure::MeasureConfig;
+use learner::poke_geometry::{PokeGeometry, PokeSetup};
+use learner::{
+    boundary_point, quality, search, Footprint, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig,
+    Source, TaskDescription,
+};
+use poke_contract::process::{self, Args};
+use poke_contract::*;
+use poke_description::ObjectDescription;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+const USAGE: &str = "\
+poke task: push the object along the task's waypoints with a learned model
+
+usage: poke task --task NAME|FILE --model FILE [options]
+
+  --task NAME|FILE     tasks/NAME.toml or a task file (robot, tools, object, waypoints, tolerance, W)
+  --model FILE         the object's response model (from `poke train`)
+  --calibration FILE   camera calibration (default: DIR/calibration_<robot>.toml, made if missing)
+  --out DIR            output directory (default: out/task): task_<name>.json, task_<name>_pokes.csv,
+                       task_<name>_truth.csv
+  --online-update      retrain the model on the observed pokes while controlling
+                       (default: the task file's online_update)
+  --retrain-every M    task pokes between online retrainings (default: 10)
+  --data-set FILE      exploration data the online update trains on with the task's pokes
+  --no-kinematic-error simulation only: the simulated arm matches its nominal model (give a
+                       calibration made with `poke calibrate --no-kinematic-error`)
+  --seed S             seed of the planner's and the online update's randomness (default: 1)
+  --domain NAME        iceoryx2 domain (default: task)
+  --data DIR           directory with robots/ objects/ config/ tasks/
+";
+
+/// Measured |(vx, vy)| below which a poke counts as having left the object still.
+const NO_MOTION: f64 = 0.05;
+/// Half-width (rad) in phi and alpha of the neighbourhood of a poke that left
+/// the object still, avoided until the object moves.
+const DEAD_POKE_RADIUS: f64 = 0.35;
+/// Motion (m, rad) after which the avoided pokes are forgotten.
+const DEAD_POKE_MOTION: f64 = 0.003;
+const DEAD_POKE_MOTION_RAD: f64 = 0.05;
+
+/// Pokes in a row that make no progress and end with the object unseen before the task gives up.
+const MAX_UNSEEN_IN_A_ROW: usize = 4;
+
+/// Settings of a task run.
+pub struct TaskOptions {
+    /// The task.
+    pub task: TaskDescription,
+    /// The model file.
+    pub model: PathBuf,
+    /// Calibration file (`None`: `out/calibration_<robot>.toml`, made if missing).
+    pub calibration: Option<PathBuf>,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Online model update.
+    pub online_update: bool,
+    /// Task pokes between online retrainings.
+    pub retrain_every: usize,
+    /// Exploration data for the online update.
+    pub data_set: Option<PathBuf>,
+    /// Seed.
+    pub seed: u64,
+    /// Domain, data directory (robot and object are the task's).
+    pub set: SetOptions,
+}
+
+/// One poke of the task.
+#[derive(Debug, Clone)]
+pub struct TaskPoke {
+    /// Simulated time of the push start, s.
+    pub t_s: f64,
+    /// Tool used.
+    pub tool: usize,
+    /// Perceived pose before the poke.
+    pub pose: [f64; 3],
+    /// The plan.
+    pub plan: PokePlan,
+    /// Commanded travel after contact, m.
+    pub push_length: f64,
+    /// Planning time, µs.
+    pub plan_us: f64,
+}
+
+/// What a task run did.
+#[derive(Debug, Clone)]
+pub struct TaskResult {
+    /// Task name.
+    pub name: String,
+    /// Robot name.
+    pub robot: String,
+    /// Object name.
+    pub object: String,
+    /// Valid exploratory pokes behind the model.
+    pub model_pokes: usize,
+    /// Waypoints of the task.
+    pub waypoints: usize,
+    /// Waypoints reached.
+    pub waypoints_reached: usize,
+    /// Per reached waypoint, the true distance when declared reached, m.
+    pub waypoint_errors: Vec<f64>,
+    /// Mean path error, m (ground truth).
+    pub mean_path_error: f64,
+    /// Max path error, m (ground truth).
+    pub max_path_error: f64,
+    /// The pokes.
+    pub pokes: Vec<TaskPoke>,
+    /// Online retrainings done.
+    pub retrainings: usize,
+    /// Simulated time, s.
+    pub sim_s: f64,
+    /// Wall time, s (without calibration).
+    pub wall_s: f64,
+    /// Why the task stopped early, if it did.
+    pub failure: Option<String>,
+    /// The true object path, for the figures.
+    pub metrics: TaskMetrics,
+    /// Waypoint polyline (start, then waypoints).
+    pub polyline: Vec<[f64; 2]>,
+}
+
+impl TaskResult {
+    /// Largest waypoint error, m (NaN if none reached).
+    pub fn max_waypoint_error(&self) -> f64 {
+        self.waypoint_errors.iter().copied().fold(f64::NAN, f64::max)
+    }
+
+    /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
+    pub fn to_json(&self) -> String {
+        let f = |x: f64| if x.is_finite() { format!("{x:.6}") } else { "null".into() };
+        let median_plan = {
+            let mut v: Vec<f64> = self.pokes.iter().map(|p| p.plan_us).collect();
+            v.sort_by(|a, b| a.total_cmp(b));
+            if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+        };
+        let tools: Vec<String> = self.pokes.iter().map(|p| p.tool.to_string()).collect();
+        format!(
+            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"tools_used\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            self.name,
+            self.robot,
+            self.object,
+            self.model_pokes,
+            self.waypoints,
+            self.waypoints_reached,
+            f(self.max_waypoint_error()),
+            self.waypoint_errors.iter().map(|e| f(*e)).collect::<Vec<_>>().join(", "),
+            f(self.mean_path_error),
+            f(self.max_path_error),
+            self.pokes.len(),
+            tools.join(", "),
+            self.retrainings,
+            f(median_plan),
+            f(self.sim_s),
+            f(self.wall_s),
+            match &self.failure {
+                Some(s) => format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "'")),
+                None => "null".into(),
+            }
+        )
+    }
+}
+
+/// `poke task ARGS`.
+pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
+    if argv.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return Ok(());
+    }
+    let opts = parse(argv).map_err(CommandError::Usage)?;
+    let r = run_task(&opts).map_err(CommandError::Failed)?;
+    print_task(&r);
+    if r.failure.is_some() || r.waypoints_reached < r.waypoints {
+        return Err(CommandError::Failed(format!(
+            "task {}: {} of {} waypoints reached{}",
+            r.name,
+            r.waypoints_reached,
+            r.waypoints,
+            r.failure.as_ref().map(|f| format!(" ({f})")).unwrap_or_default()
+        )));
+    }
+    Ok(())
+}
+
+/// Finds a task by name under `DATA/tasks/` or as a path.
+pub fn load_task(name: &str, data: Option<String>) -> Result<TaskDescription, String> {
+    let path = if name.ends_with(".toml") || name.contains('/') {
+        PathBuf::from(name)
+    } else {
+        process::data_root(data).join("tasks").join(format!("{name}.toml"))
+    };
+    TaskDescription::load(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn parse(argv: Vec<String>) -> Result<TaskOptions, String> {
+    let mut a = Args::parse(argv, &["--online-update", "--no-kinematic-error"]).map_err(|e| e.to_string())?;
+    let e = |x: process::ArgError| x.to_string();
+    let data = a.value("--data");
+    let task = match a.value("--task") {
+        Some(t) => load_task(&t, data.clone())?,
+        None => return Err("--task NAME|FILE is required".into()),
+    };
+    let model = PathBuf::from(a.value("--model").ok_or("--model FILE is required (made by `poke train`)")?);
+    let domain = match a.value("--domain") {
+        Some(d) => Domain::new(&d).map_err(|e| e.to_string())?,
+        None => Domain::new("task").unwrap(),
+    };
+    let mut set = SetOptions::new(domain);
+    set.data = data;
+    if a.flag("--no-kinematic-error") {
+        set.sim_args.push("--no-kinematic-error".into());
+    }
+    let online_update = a.flag("--online-update") || task.online_update;
+    let retrain_every = a.parsed("--retrain-every", 10usize, "an integer 1..=1000", |m| (1..=1000).contains(&m)).map_err(e)?;
+    let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?;
+    let opts = TaskOptions {
+        model,
+        calibration: a.value("--calibration").map(PathBuf::from),
+        out: PathBuf::from(a.value("--out").unwrap_or_else(|| "out/task".into())),
+        online_update,
+        retrain_every,
+        data_set: a.value("--data-set").map(PathBuf::from),
+        seed,
+        set,
+        task,
+    };
+    a.finish().map_err(|x| x.to_string())?;
+    Ok(opts)
+}
+
+/// Prints the result table of one task.
+pub fn print_task(r: &TaskResult) {
+    let mm = |x: f64| x * 1000.0;
+    println!(
+        "poke task {} ({} on {}): {}/{} waypoints reached in {} pokes; waypoint error max {:.1} mm; path error mean {:.1} mm, max {:.1} mm; simulated {:.1} s, wall {:.1} s{}",
+        r.name,
+        r.object,
+        r.robot,
+        r.waypoints_reached,
+        r.waypoints,
+        r.pokes.len(),
+        mm(r.max_waypoint_error()),
+        mm(r.mean_path_error),
+        mm(r.max_path_error),
+        r.sim_s,
+        r.wall_s,
+        r.failure.as_ref().map(|f| format!("; stopped: {f}")).unwrap_or_default()
+    );
+}
+
+/// The evaluation thread: subscribes to the simulator's ground truth and
+/// samples the true object pose at camera rate (every 33rd tick) into
+/// [`TaskMetrics`]. Nothing it reads reaches the planner.
+struct TruthRecorder {
+    metrics: Arc<Mutex<TaskMetrics>>,
+    latest: Arc<Mutex<Option<GroundTruth>>>,
+    target: Arc<AtomicUsize>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<Result<(), String>>>,
+}
+
+/// Ticks between ground-truth samples of the path (1 kHz ticks; ~30 Hz).
+const TRUTH_DECIMATION: u64 = 33;
+
+impl TruthRecorder {
+    fn start(domain: &Domain, polyline: Vec<[f64; 2]>) -> Result<Self, String> {
+        let metrics = Arc::new(Mutex::new(TaskMetrics::new(polyline)));
+        let latest = Arc::new(Mutex::new(None));
+        let target = Arc::new(AtomicUsize::new(0));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (m, l, t, s, d) = (metrics.clone(), latest.clone(), target.clone(), stop.clone(), domain.clone());
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || -> Result<(), String> {
+            let node = match create_node(&d, "poke_task_evaluation") {
+                Ok(n) => n,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.to_string()));
+                    return Ok(());
+                }
+            };
+            let sub = match ground_truth(&node).map_err(|e| e.to_string()).and_then(|t| {
+                t.subscriber_builder().create().map_err(|e| format!("ground truth subscriber: {e:?}"))
+            }) {
+                Ok(s) => s,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return Ok(());
+                }
+            };
+            let _ = ready_tx.send(Ok(()));
+            while !s.load(Ordering::Relaxed) {
+                let mut any = false;
+                while let Ok(Some(g)) = sub.receive() {
+                    let g = *g.payload();
+                    any = true;
+                    if g.tick % TRUTH_DECIMATION == 0 {
+                        let target = t.load(Ordering::Relaxed);
+                        if let Ok(mut m) = m.lock() {
+                            m.sample(g.stamp.t_ns as f64 * 1e-9, g.object_pose, target);
+                        }
+                    }
+                    if let Ok(mut l) = l.lock() {
+                        *l = Some(g);
+                    }
+                }
+                if !any {
+                    std::thread::sleep(Duration::from_micros(500));
+                }
+            }
+            Ok(())
+        });
+        match ready_rx.recv_timeout(Duration::from_secs(30)) {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(format!("evaluation thread: {e}")),
+            Err(_) => return Err("evaluation thread did not start".into()),
+        }
+        Ok(TruthRecorder { metrics, latest, target, stop, thread: Some(thread) })
+    }
+
+    fn latest(&self) -> Option<GroundTruth> {
+        self.latest.lock().ok().and_then(|g| *g)
+    }
+
+    fn finish(mut self) -> TaskMetrics {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        self.metrics.lock().map(|m| m.clone()).unwrap_or_else(|e| e.into_inner().clone())
+    }
+}
+
+/// The `(phi, alpha)` of a poke at `contact` pushing along `dir` on the
+/// object at `pose` (the inverse of the planner's geometry).
+fn poke_angles(vertices: &[[f64; 2]], pose: [f64; 3], contact: [f64; 2], dir: [f64; 2]) -> Option<(f64, f64)> {
+    let (s, c) = pose[2].sin_cos();
+    let d = [contact[0] - pose[0], contact[1] - pose[1]];
+    let local = [c * d[0] + s * d[1], -s * d[0] + c * d[1]];
+    let phi = learner::angles::wrap_2pi(local[1].atan2(local[0])).min(std::f64::consts::TAU - 1e-12);
+    let bp = boundary_point(vertices, phi)?;
+    let n = bp.inward_normal;
+    let nw = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+    let alpha = (nw[0] * dir[1] - nw[1] * dir[0]).atan2(nw[0] * dir[0] + nw[1] * dir[1]);
+    let alpha = if alpha <= -std::f64::consts::PI { std::f64::consts::PI } else { alpha };
+    Some((phi, alpha))
+}
+
+/// The tool setups with the push travel set to `travel`.
+fn with_travel(setups: &[PokeSetup], travel: f64) -> Vec<PokeSetup> {
+    setups
+        .iter()
+        .map(|s| {
+            let mut s = s.clone();
+            s.config.travel_after_contact = travel;
+            s
+        })
+        .collect()
+}
+
+/// The first allowed tool (the current one first) that can make the poke.
+fn pick_tool(
+    setups: &[PokeSetup],
+    allowed: &[usize],
+    current: usize,
+    pose: [f64; 3],
+    phi: f64,
+    alpha: f64,
+    from: [f64; 2],
+) -> Option<(usize, PokeGeometry)> {
+    let order = std::iter::once(current).chain(allowed.iter().copied().filter(|&t| t != current));
+    for t in order {
+        if !allowed.contains(&t) {
+            continue;
+        }
+        if let Ok(g) = PokeGeometry::plan(&setups[t], pose, phi, alpha, from) {
+            return Some((t, g));
+        }
+    }
+    None
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The task's calibration: the given file, or `out/calibration_<robot>.toml`, calibrating first if missing.
+pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> Result<PathBuf, String> {
+    let p = match given {
+        Some(p) => p.clone(),
+        None => out.join(format!("calibration_{}.toml", robot_stem(&set.robot))),
+    };
+    if !p.is_file() {
+        if given.is_some() {
+            return Err(format!("--calibration {}: no such file", p.display()));
+        }
+        println!("poke: no calibration given: calibrating the camera first ({})", p.display());
+        let mut cset = SetOptions::new(set.domain.clone());
+        cset.robot = set.robot.clone();
+        cset.object = set.object.clone();
+        cset.data = set.data.clone();
+        cset.full_set = false;
+        let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
+        let r = calibrate(&copts)?;
+        print_result(&copts, &r);
+    }
+    Ok(p)
+}
+
+/// Runs one task: starts the set with the object at the task's start, pushes
+/// it along the waypoints, stops the set, writes the outputs.
+pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
+    let task = &opts.task;
+    let mut set_opts = opts.set.clone();
+    set_opts.robot = task.robot.clone();
+    set_opts.object = task.object.clone();
+    set_opts.lockstep = true;
+    set_opts.full_set = true;
+    set_opts.camera = true;
+    let desc = load_robot(&set_opts)?;
+    let object: ObjectDescription = load_object(&set_opts)?;
+    let mut model = PokeModel::load(&opts.model).map_err(|e| format!("--model {}: {e}", opts.model.display()))?;
+    if model.object != object.name() {
+        return Err(format!(
+            "--model {}: a model of object {:?}, but task {} moves {:?}",
+            opts.model.display(),
+            model.object,
+            task.name,
+            object.name()
+        ));
+    }
+    let model_pokes = model.meta.n_pokes;
+    let setups = tool_setups(&desc, &object)?;
+    let allowed: Vec<usize> = if task.tools.is_empty() {
+        (0..desc.tools.len()).collect()
+    } else {
+        task.tools
+            .iter()
+            .map(|n| {
+                desc.tools.iter().position(|t| &t.name == n).ok_or_else(|| {
+                    format!(
+                        "task {}: tool {n:?} is not a tool of {} (tools: {})",
+                        task.name,
+                        desc.name,
+                        desc.tools.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+                    )
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    let footprint = Footprint { vertices: object.vertices().to_vec() };
+    let planner = Planner::new(&footprint, task.planner.clone()).map_err(|e| format!("task {}: {e}", task.name))?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
+    let mut training: Vec<PokeRecord> = match &opts.data_set {
+        Some(p) if opts.online_update => PokeDataset::load(p).map_err(|e| format!("--data-set {}: {e}", p.display()))?,
+        _ => Vec::new(),
+    };
+
+    set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];
+    set_opts
+        .sim_args
+        .extend(["--object-pose".to_string(), format!("{},{},{}", task.start[0], task.start[1], task.start[2])]);
+    let wall = Instant::now();
+    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
+    let truth = TruthRecorder::start(&set.domain, task.polyline())?;
+    let pokes_path = opts.out.join(format!("task_{}_pokes.csv", task.name));
+    let mut pokes_file =
+        std::fs::File::create(&pokes_path).map_err(|e| format!("cannot create {}: {e}", pokes_path.display()))?;
+    let _ = writeln!(
+        pokes_file,
+        "n,t_s,target,tool,x,y,heading,phi,alpha,push_length,pred_vx,pred_vy,pred_omega,vx,vy,omega,flags,plan_us"
+    );
+    let mut result = TaskResult {
+        name: task.name.clone(),
+        robot: desc.name.clone(),
+        object: object.name().to_string(),
+        model_pokes,
+        waypoints: task.waypoints.len(),
+        waypoints_reached: 0,
+        waypoint_errors: Vec::new(),
+        mean_path_error: f64::NAN,
+        max_path_error: f64::NAN,
+        pokes: Vec::new(),
+        retrainings: 0,
+        sim_s: 0.0,
+        wall_s: 0.0,
+        failure: None,
+        metrics: TaskMetrics::new(Vec::new()),
+        polyline: task.polyline(),
+    };
+    println!(
+        "poke task {}: set ready in {:.1} s ({} on {}, {} waypoints, tolerance {:.1} mm, W = {:?}, model of {} pokes{})",
+        task.name,
+        wall.elapsed().as_secs_f64(),
+        object.name(),
+        desc.name,
+        task.waypoints.len(),
+        task.tolerance * 1000.0,
+        task.planner.weights,
+        model_pokes,
+        if opts.online_update { ", online update on" } else { "" }
+    );
+    let outcome = control_loop(
+        &mut set,
+        opts,
+        &desc,
+        &setups,
+        &allowed,
+        &planner,
+        &mut model,
+        &mut training,
+        &truth,
+        &mut pokes_file,
+        &mut result,
+        wall,
+    );
+    let metrics = truth.finish();
+    let report = set.shutdown();
+    let report = finish(set, report);
+    if !report.leftovers.is_empty() {
+        eprintln!("poke task: {} shared-memory leftovers in domain {}", report.leftovers.len(), set_opts.domain);
+    }
+    match outcome {
+        Ok(()) => {}
+        Err(e) if e == "interrupted" => return Err(e),
+        Err(e) => result.failure = Some(e),
+    }
+    result.wall_s = wall.elapsed().as_secs_f64();
+    result.mean_path_error = metrics.mean_path_error();
+    result.max_path_error = metrics.max_path_error();
+    if let (Some(a), Some(b)) = (metrics.samples.first(), metrics.samples.last()) {
+        result.sim_s = b.t_s - a.t_s;
+    }
+    result.waypoint_errors = metrics.waypoint_errors.clone();
+    result.metrics = metrics;
+    let truth_path = opts.out.join(format!("task_{}_truth.csv", task.name));
+    let mut csv = String::from("t_s,target,x,y,heading,path_error\n");
+    for s in &result.metrics.samples {
+        csv.push_str(&format!(
+            "{:.3},{},{:.5},{:.5},{:.5},{:.5}\n",
+            s.t_s, s.target, s.pose[0], s.pose[1], s.pose[2], s.path_error
+        ));
+    }
+    write_text(&truth_path, &csv)?;
+    write_text(&opts.out.join(format!("task_{}.json", task.name)), &(result.to_json() + "\n"))?;
+    Ok(result)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn control_loop(
+    set: &mut RunningSet,
+    opts: &TaskOptions,
+    desc: &poke_description::RobotDescription,
+    setups: &[PokeSetup],
+    allowed: &[usize],
+    planner: &Planner,
+    model: &mut PokeModel,
+    training: &mut Vec<PokeRecord>,
+    truth: &TruthRecorder,
+    pokes_file: &mut std::fs::File,
+    result: &mut TaskResult,
+    wall: Instant,
+) -> Result<(), String> {
+    let task = &opts.task;
+    let mcfg = MeasureConfig::default();
+    let mut p = open_ports(set, &mcfg)?;
+    let speed = task.speed.min(desc.control.max_tip_speed);
+    let id_base = (std::process::id() as u64) << 32 | 0x8000_0000;
+    let mut next_id = 0u64;
+    let mut ctx = Ctx { setups, tool: allowed[0], travel_speed: desc.control.max_tip_speed.min(0.08), parks: 0 };
+    let mut after_ns = 0u64;
+    let mut target = 0usize;
+    let mut unseen = 0usize;
+    let mut since_retrain = 0usize;
+    let vertices = setups[0].vertices.clone();
+    // Pokes that left the object where it was, at the pose they were planned
+    // for: the planner avoids their neighbourhood until the object moves.
+    let mut dead: Vec<(f64, f64)> = Vec::new();
+    let mut dead_at = [f64::NAN; 3];
+    while target < task.waypoints.len() {
+        keep_alive(set)?;
+        let Some(pose) = wait_settled(set, &mut p, after_ns, &mut ctx)? else {
+            unseen += 1;
+            if unseen >= MAX_UNSEEN_IN_A_ROW {
+                return Err(format!("the object was not seen settled {unseen} times in a row"));
+            }
+            ctx.park(set, &mut p, None)?;
+            after_ns = p.poses.latest_t_ns;
+            continue;
+        };
+        unseen = 0;
+        let wp = task.waypoints[target];
+        let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
+        if dist <= task.tolerance {
+            let gt = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
+            let true_err = (gt[0] - wp[0]).hypot(gt[1] - wp[1]);
+            if let Ok(mut m) = truth.metrics.lock() {
+                m.reached(target, gt);
+            }
+            result.waypoints_reached += 1;
+            println!(
+                "  waypoint {}/{} [{:.3}, {:.3}] reached after {} pokes: perceived {:.1} mm away, truly {:.1} mm (wall {:.1} s)",
+                target + 1,
+                task.waypoints.len(),
+                wp[0],
+                wp[1],
+                result.pokes.len(),
+                dist * 1000.0,
+                true_err * 1000.0,
+                wall.elapsed().as_secs_f64()
+            );
+            target += 1;
+            truth.target.store(target, Ordering::Relaxed);
+            continue;
+        }
+        if result.pokes.len() >= task.max_pokes {
+            return Err(format!("max_pokes = {} reached before waypoint {}", task.max_pokes, target + 1));
+        }
+        let tip = pusher_position(set, &mut p)?;
+        let from = [tip[0], tip[1]];
+        // Plan with the reachability of the allowed tools at a nominal push length.
+        let t0 = Instant::now();
+        let nominal = with_travel(setups, planner.config().push_max);
+        let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION
+            || (learner::angles::wrap_pi(pose[2] - dead_at[2])).abs() > DEAD_POKE_MOTION_RAD;
+        if moved {
+            dead.clear();
+        }
+        let near_dead = |phi: f64, alpha: f64| {
+            dead.iter().any(|&(p, a)| {
+                learner::angles::wrap_pi(phi - p).abs() < DEAD_POKE_RADIUS && learner::angles::wrap_pi(alpha - a).abs() < DEAD_POKE_RADIUS
+            })
+        };
+        let reach = |contact: [f64; 2], dir: [f64; 2]| {
+            poke_angles(&vertices, pose, contact, dir).is_some_and(|(phi, alpha)| {
+                !near_dead(phi, alpha) && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], pose, phi, alpha, from).is_ok())
+            })
+        };
+        let (plan, push) = planner.plan_towards(&*model, pose, wp, reach).map_err(|e| format!("planning: {e}"))?;
+        let plan_us = t0.elapsed().as_secs_f64() * 1e6;
+        let sized = with_travel(setups, push);
+        let Some((tool, g)) = pick_tool(&sized, allowed, ctx.tool, pose, plan.phi, plan.alpha, from) else {
+            return Err(format!(
+                "no allowed tool reaches the planned poke (phi {:.1} deg, alpha {:.1} deg) with the object at [{:.3}, {:.3}]",
+                plan.phi.to_degrees(),
+                plan.alpha.to_degrees(),
+                pose[0],
+                pose[1]
+            ));
+        };
+        if tool != ctx.tool {
+            println!("  tool {} -> {} ({})", desc.tools[ctx.tool].name, desc.tools[tool].name, "the planned poke is out of the current tool's reach");
+            ctx.park(set, &mut p, Some(pose))?;
+            ctx.tool = tool;
+        }
+        next_id += 1;
+        let reply = send_poke(&mut p, &g, tool, speed, id_base + next_id)?;
+        if reply.accepted != 1 {
+            return Err(format!(
+                "poke refused: {:?} (value {}, limit {})",
+                PokeRejection::from_code(reply.reason),
+                reply.value,
+                reply.limit
+            ));
+        }
+        let (flags, response, status) = match follow(set, &mut p, id_base + next_id)? {
+            Outcome::Aborted(s) => (quality::ABORTED, [f64::NAN; 3], s),
+            Outcome::Done(s) => match measure(set, &mut p, &mut ctx, &s, pose, g.travel_after_contact, &mcfg)? {
+                Ok(m) => (m.flags, m.response, s),
+                Err(_) => (quality::MARKER_LOST, [f64::NAN; 3], s),
+            },
+        };
+        after_ns = p.poses.latest_t_ns;
+        if flags & quality::VALID != 0 && response[0].hypot(response[1]) < NO_MOTION {
+            if dead.is_empty() {
+                dead_at = pose;
+            }
+            dead.push((plan.phi, plan.alpha));
+        }
+        let tp = TaskPoke {
+            t_s: status.push_start_ns as f64 * 1e-9,
+            tool,
+            pose,
+            plan,
+            push_length: g.travel_after_contact,
+            plan_us,
+        };
+        let _ = writeln!(
+            pokes_file,
+            "{},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.4},{:.4},{:.3},{},{:.0}",
+            result.pokes.len() + 1,
+            tp.t_s,
+            target,
+            tool,
+            pose[0],
+            pose[1],
+            pose[2],
+            plan.phi,
+            plan.alpha,
+            tp.push_length,
+            plan.predicted[0],
+            plan.predicted[1],
+            plan.predicted[2],
+            response[0],
+            response[1],
+            response[2],
+            flags,
+            plan_us
+        );
+        let _ = pokes_file.flush();
+        println!(
+            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us)",
+            result.pokes.len() + 1,
+            target + 1,
+            pose[0],
+            pose[1],
+            pose[2].to_degrees(),
+            dist * 1000.0,
+            plan.phi.to_degrees(),
+            plan.alpha.to_degrees(),
+            tp.push_length * 1000.0,
+            desc.tools[tool].name,
+            plan.direction_error.to_degrees(),
+            response[0],
+            response[1],
+            response[2],
+            plan_us
+        );
+        if opts.online_update && flags & quality::VALID != 0 {
+            training.push(PokeRecord {
+                object: model.object.clone(),
+                phi: plan.phi,
+                alpha: plan.alpha,
+                speed,
+                push_length: tp.push_length,
+                vx: response[0],
+                vy: response[1],
+                omega: response[2],
+                flags,
+                t_start_ns: status.push_start_ns,
+                t_end_ns: status.push_end_ns.max(status.push_start_ns),
+                source: Source::Commanded,
+            });
+            since_retrain += 1;
+            if since_retrain >= opts.retrain_every {
+                since_retrain = 0;
+                let tick = p.gate.latest_state().map(|s| s.tick);
+                if let Some(tick) = tick {
+                    p.gate.hold_at(tick);
+                }
+                let cfg = SearchConfig { hidden1: [1, 6], hidden2: [1, 4], ensemble_members: 0, seed: opts.seed, threads: 2, ..SearchConfig::default() };
+                let t = Instant::now();
+                let r = search(&model.object, training, &cfg);
+                p.gate.release();
+                match r {
+                    Ok(r) => {
+                        *model = r.model;
+                        result.retrainings += 1;
+                        println!("  model updated online on {} pokes in {:.1} s", model.meta.n_pokes, t.elapsed().as_secs_f64());
+                    }
+                    Err(e) => println!("  online update skipped: {e}"),
+                }
+            }
+        }
+        result.pokes.push(tp);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn poke_angles_invert_the_contact_geometry() {
+        let v = [[-0.045, -0.045], [0.045, -0.045], [0.045, 0.045], [-0.045, 0.045]];
+        let pose = [0.1, -0.05, 0.7];
+        for &(phi, alpha) in &[(0.3, 0.2), (2.0, -1.0), (4.0, 2.5), (5.9, PI)] {
+            let bp = boundary_point(&v, phi).unwrap();
+            let (s, c) = pose[2].sin_cos();
+            let p = bp.point;
+            let contact = [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]];
+            let n = bp.inward_normal;
+            let nw = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+            let (sa, ca) = alpha.sin_cos();
+            let dir = [ca * nw[0] - sa * nw[1], sa * nw[0] + ca * nw[1]];
+            let (p2, a2) = poke_angles(&v, pose, contact, dir).unwrap();
+            assert!((p2 - phi).abs() < 1e-9, "phi {phi} -> {p2}");
+            assert!((a2 - alpha).abs() < 1e-9, "alpha {alpha} -> {a2}");
+        }
+    }
+}
