@@ -1,0 +1,109 @@
+//! System tests of `poke task`: the real process set in lockstep pushes the
+//! object to a waypoint with a model trained on recorded pokes; the metrics
+//! come from the simulator's ground truth. (The planner is unit-tested in
+//! `learner::planner`, the metrics in `task_metrics`.)
+
+mod common;
+
+use common::*;
+use std::path::Path;
+use std::process::Command;
+
+fn run(args: &[&str]) -> (std::process::ExitStatus, String, String) {
+    let o = Command::new(bin("poke")).args(args).output().unwrap();
+    (o.status, String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+fn json_number(json: &str, key: &str) -> f64 {
+    let k = format!("\"{key}\": ");
+    let i = json.find(&k).unwrap_or_else(|| panic!("no key {key} in {json}")) + k.len();
+    let rest = &json[i..];
+    let end = rest.find([',', '}']).unwrap();
+    rest[..end].trim().parse().unwrap_or_else(|_| panic!("{key}: {:?} is not a number", &rest[..end]))
+}
+
+#[test]
+fn a_bad_task_file_is_refused_naming_the_field() {
+    let domain = unique_domain("task_bad");
+    let dir = log_dir(&domain);
+    let task = dir.join("bad.toml");
+    std::fs::write(
+        &task,
+        "name = \"t\"\nrobot = \"pa10\"\nobject = \"square\"\nstart = [0.0, 0.0, 0.0]\nwaypoints = [[0.05, 0.0]]\ntolerance = -1.0\n",
+    )
+    .unwrap();
+    let (status, _, stderr) = run(&["task", "--task", &task.display().to_string(), "--model", "none.toml"]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("task tolerance = -1: must be in (0, 0.5] m"), "{stderr}");
+}
+
+fn write_task(path: &Path) {
+    std::fs::write(
+        path,
+        "name = \"one_step\"\nrobot = \"pa10\"\nobject = \"square\"\nstart = [0.02, 0.0, 0.0]\n\
+         waypoints = [[-0.05, 0.02]]\ntolerance = 0.008\nmax_pokes = 15\n\
+         [planner]\nmin_response = 0.3\npush_max = 0.04\npush_gain = 0.6\n",
+    )
+    .unwrap();
+}
+
+/// The arm matches its nominal model here (`--no-kinematic-error`), so the
+/// calibrated camera frame is the true frame and the true error at the
+/// waypoint is bounded by the tolerance plus perception's error.
+#[test]
+fn the_object_is_pushed_to_a_waypoint_with_a_trained_model() {
+    let domain = unique_domain("task_one");
+    let dir = log_dir(&domain).join("task");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let d = dir.display().to_string();
+    let data = data_dir().join("tests/data/pokes_square_pa10_random.csv");
+    let (s, out, err) = run(&["train", "--data-set", &data.display().to_string(), "--out", &d, "--grid", "6,4", "--encoding", "periodic"]);
+    assert!(s.success(), "poke train failed:\n{out}\n{err}");
+    let cal = dir.join("calibration_exact.toml");
+    let (s, out, err) = run(&[
+        "calibrate",
+        "--robot",
+        "pa10",
+        "--grid",
+        "5",
+        "--no-kinematic-error",
+        "--out",
+        &cal.display().to_string(),
+        "--domain",
+        domain.name(),
+    ]);
+    assert!(s.success(), "poke calibrate failed:\n{out}\n{err}");
+    let task = dir.join("one_step.toml");
+    write_task(&task);
+    let (s, out, err) = run(&[
+        "task",
+        "--task",
+        &task.display().to_string(),
+        "--model",
+        &dir.join("model_square.toml").display().to_string(),
+        "--calibration",
+        &cal.display().to_string(),
+        "--no-kinematic-error",
+        "--out",
+        &d,
+        "--domain",
+        domain.name(),
+    ]);
+    println!("{out}");
+    assert!(s.success(), "poke task failed ({s}):\n{out}\n{err}");
+    let json = std::fs::read_to_string(dir.join("task_one_step.json")).unwrap();
+    assert_eq!(json_number(&json, "waypoints_reached"), 1.0, "{json}");
+    let pokes = json_number(&json, "pokes");
+    assert!((1.0..=15.0).contains(&pokes), "{json}");
+    let e = json_number(&json, "max_waypoint_error_m");
+    assert!(e < 0.010, "true distance from the waypoint when declared reached: {e} m (tolerance 8 mm on the perceived pose)");
+    // The path error is sampled at camera rate over the whole run.
+    let truth = std::fs::read_to_string(dir.join("task_one_step_truth.csv")).unwrap();
+    assert!(truth.lines().count() > 30, "{truth}");
+    let mean = json_number(&json, "mean_path_error_m");
+    assert!(mean.is_finite() && mean >= 0.0 && mean < 0.05, "{json}");
+    // One poke row per poke, written as it happened.
+    let rows = std::fs::read_to_string(dir.join("task_one_step_pokes.csv")).unwrap();
+    assert_eq!(rows.lines().count() as f64, pokes + 1.0, "{rows}");
+}
