@@ -414,7 +414,7 @@ fn campaign(
     let mut resets_in_a_row = 0usize;
     let mut refused_in_a_row = 0usize;
     let mut after_ns = 0u64;
-    let mut ctx = Ctx { setups, tool: 0, travel_speed: desc.control.max_tip_speed.min(0.08), parks: 0 };
+    let mut ctx = Ctx { setups, tool: 0, travel_speed: desc.control.travel_speed, parks: 0 };
     while records.len() < opts.pokes {
         keep_alive(set)?;
         // 1. A settled pose in the pokeable region.

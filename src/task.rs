@@ -548,10 +548,9 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     if !report.leftovers.is_empty() {
         eprintln!("poke task: {} shared-memory leftovers in domain {}", report.leftovers.len(), set_opts.domain);
     }
-    match outcome {
-        Ok(()) => {}
-        Err(e) if e == "interrupted" => return Err(e),
-        Err(e) => result.failure = Some(e),
+    let interrupted = matches!(&outcome, Err(e) if e == "interrupted");
+    if let Err(e) = outcome {
+        result.failure = Some(e);
     }
     result.wall_s = wall.elapsed().as_secs_f64();
     result.mean_path_error = metrics.mean_path_error();
@@ -571,6 +570,10 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     }
     write_text(&truth_path, &csv)?;
     write_text(&opts.out.join(format!("task_{}.json", task.name)), &(result.to_json() + "\n"))?;
+    if interrupted {
+        // Everything measured so far is on disk; the caller stops.
+        return Err("interrupted".into());
+    }
     Ok(result)
 }
 
@@ -595,7 +598,7 @@ fn control_loop(
     let speed = task.speed.min(desc.control.max_tip_speed);
     let id_base = (std::process::id() as u64) << 32 | 0x8000_0000;
     let mut next_id = 0u64;
-    let mut ctx = Ctx { setups, tool: allowed[0], travel_speed: desc.control.max_tip_speed.min(0.08), parks: 0 };
+    let mut ctx = Ctx { setups, tool: allowed[0], travel_speed: desc.control.travel_speed, parks: 0 };
     let mut after_ns = 0u64;
     let mut target = 0usize;
     let mut unseen = 0usize;
@@ -736,13 +739,16 @@ fn control_loop(
             plan_us
         );
         let _ = pokes_file.flush();
+        let truth_now = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
         println!(
-            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us)",
+            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us)",
             result.pokes.len() + 1,
             target + 1,
             pose[0],
             pose[1],
             pose[2].to_degrees(),
+            truth_now[0],
+            truth_now[1],
             dist * 1000.0,
             plan.phi.to_degrees(),
             plan.alpha.to_degrees(),
@@ -803,7 +809,7 @@ mod tests {
     #[test]
     fn poke_angles_invert_the_contact_geometry() {
         let v = [[-0.045, -0.045], [0.045, -0.045], [0.045, 0.045], [-0.045, 0.045]];
-        let pose = [0.1, -0.05, 0.7];
+        let pose: [f64; 3] = [0.1, -0.05, 0.7];
         for &(phi, alpha) in &[(0.3, 0.2), (2.0, -1.0), (4.0, 2.5), (5.9, PI)] {
             let bp = boundary_point(&v, phi).unwrap();
             let (s, c) = pose[2].sin_cos();

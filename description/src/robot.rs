@@ -223,6 +223,10 @@ pub struct Control {
     pub null_space_gain: f64,
     /// Largest tip speed of a goal, m/s; the position feedback is also capped to it.
     pub max_tip_speed: f64,
+    /// Tip speed of the moves between pushes (approach, descent, retraction,
+    /// parking), m/s, at most `max_tip_speed`; the file's optional
+    /// `travel_speed`, default `min(max_tip_speed, 0.08)`.
+    pub travel_speed: f64,
     /// Largest commanded rotation rate of the cylinder axis, rad/s (file: `max_axis_rate_deg_s`).
     pub max_axis_rate: f64,
     /// Distance from each joint limit where joints are stopped, rad (file: `joint_limit_margin_deg`).
@@ -360,6 +364,8 @@ struct RawControl {
     dls_threshold: f64,
     null_space_gain: f64,
     max_tip_speed: f64,
+    #[serde(default)]
+    travel_speed: Option<f64>,
     max_axis_rate_deg_s: f64,
     joint_limit_margin_deg: f64,
     joint_limit_gain: f64,
@@ -368,6 +374,9 @@ struct RawControl {
     pushing_height: f64,
     ready_deg: Vec<f64>,
 }
+
+/// Default of `control.travel_speed` (capped by `max_tip_speed`), m/s.
+pub const DEFAULT_TRAVEL_SPEED: f64 = 0.08;
 
 // ---------------------------------------------------------------------------
 // Validation helpers.
@@ -656,6 +665,10 @@ impl RobotDescription {
             dls_threshold: c.positive("control.dls_threshold", rc.dls_threshold)?,
             null_space_gain: c.non_negative("control.null_space_gain", rc.null_space_gain)?,
             max_tip_speed: c.positive("control.max_tip_speed", rc.max_tip_speed)?,
+            travel_speed: match rc.travel_speed {
+                None => rc.max_tip_speed.min(DEFAULT_TRAVEL_SPEED),
+                Some(v) => c.within("control.travel_speed", v, 1e-6, rc.max_tip_speed, " m/s")?,
+            },
             max_axis_rate: c
                 .positive("control.max_axis_rate_deg_s", rc.max_axis_rate_deg_s)?
                 .to_radians(),

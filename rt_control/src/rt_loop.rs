@@ -208,7 +208,7 @@ pub fn run(
     let mut vision_tool = usize::MAX;
     let mut poke: Option<PokeExecutor> = None;
     let mut poke_seq = 0u64;
-    let travel_speed = desc.control.max_tip_speed.min(0.08);
+    let travel_speed = desc.control.travel_speed;
     // `t_ns` is the robot time of tick `now_tick`; the push bounds are
     // converted with it, so they are on the same clock in both modes.
     let mut publish_poke = |ex: &PokeExecutor, phase: PokePhase, reason: PokeRejection, t_ns: u64, now_tick: u64, tip: Vector3<f64>| {
