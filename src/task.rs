@@ -620,6 +620,7 @@ fn control_loop(
             continue;
         };
         unseen = 0;
+        let truth_now = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
         let wp = task.waypoints[target];
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
         if dist <= task.tolerance {
@@ -739,7 +740,6 @@ fn control_loop(
             plan_us
         );
         let _ = pokes_file.flush();
-        let truth_now = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
         println!(
             "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us)",
             result.pokes.len() + 1,
