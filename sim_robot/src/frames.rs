@@ -3,25 +3,16 @@
 //! fixed-capacity; nothing is allocated per frame.
 
 use poke_contract::time::monotonic_ns;
-use nalgebra::Vector3;
 use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
-use sim_robot::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView, OCCLUDER_GREY};
+use sim_robot::arm_scene::{build_scene, ArmSceneInput};
+use sim_robot::camera::scene::SceneView;
 use sim_robot::camera::{CameraModel, Renderer};
 use crossbeam::queue::ArrayQueue;
 use iceoryx2::prelude::*;
 use poke_contract::*;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-
-/// Colour of the pusher marker (green); perception's thresholds look for it.
-pub const PUSHER_MARKER_RGB: [u8; 3] = [40, 200, 60];
-/// Radius of the pusher marker disc, m.
-pub const PUSHER_MARKER_RADIUS: f64 = 0.008;
-/// Radius of the arm links as occluders, m.
-const ARM_RADIUS: f64 = 0.018;
-/// Radius of the stick as an occluder, m.
-const STICK_RADIUS: f64 = 0.004;
 
 pub struct Camera {
     renderer: Renderer,
@@ -57,111 +48,15 @@ impl Camera {
         chains: &[KinematicChain],
         out: &mut [u8],
     ) -> Result<(u32, u32, u32), String> {
-        let q = &snap.q;
-        let pose = snap.object_pose;
-        let top = snap.object_z + object.height() * 0.5;
-        let scene = &mut self.scene;
-        scene.table = TableView {
-            x: [-table_size[0] * 0.5, table_size[0] * 0.5],
-            y: [-table_size[1] * 0.5, table_size[1] * 0.5],
-            rgb: TableView::default().rgb,
+        let input = ArmSceneInput {
+            table_size,
+            object,
+            object_pose: snap.object_pose,
+            object_z: snap.object_z,
+            chains,
+            q: &snap.q,
         };
-        let mut view = match scene.object.take() {
-            Some(v) => v,
-            None => ObjectView {
-                vertices: heapless::Vec::new(),
-                top_z: 0.0,
-                top_rgb: [235, 225, 200],
-                side_rgb: [190, 180, 160],
-            },
-        };
-        view.vertices.clear();
-        for v in object.vertices() {
-            let _ = view.vertices.push(ObjectDescription::to_world(pose, *v));
-        }
-        view.top_z = top;
-        scene.object = Some(view);
-        scene.object_markers.clear();
-        for m in object.markers() {
-            let p = ObjectDescription::to_world(pose, m.position);
-            let _ = scene.object_markers.push(DiscMarker { centre: [p[0], p[1], top + 1e-4], radius: m.radius, rgb: m.colour });
-        }
-        // The pusher marker of the tool nearest the table (the one in use).
-        scene.pusher_marker = None;
-        let mut lowest = f64::INFINITY;
-        for chain in chains {
-            let tip = chain.tip(q).position;
-            if tip.z < lowest {
-                lowest = tip.z;
-                let m = chain.marker_position(q);
-                scene.pusher_marker =
-                    Some(DiscMarker { centre: [m.x, m.y, m.z], radius: PUSHER_MARKER_RADIUS, rgb: PUSHER_MARKER_RGB });
-            }
-        }
-        // The arm and the sticks, which can hide markers from the camera.
-        scene.occluders.clear();
-        if let Some(chain) = chains.first() {
-            let points = chain.joint_positions(q);
-            let pts = points.as_slice();
-            // Links of the arm: all but the first segment (body centre to
-            // shoulder: the torso, at the image's lower edge, away from the
-            // table) and the last (the stick, drawn per tool below).
-            for w in pts.windows(2).take(pts.len().saturating_sub(2)).skip(1) {
-                if (w[1] - w[0]).norm() > 1e-3 {
-                    let _ = scene.occluders.push(Capsule {
-                        a: [w[0].x, w[0].y, w[0].z],
-                        b: [w[1].x, w[1].y, w[1].z],
-                        radius: ARM_RADIUS,
-                        rgb: OCCLUDER_GREY,
-                    });
-                }
-            }
-        }
-        for chain in chains {
-            // The stick leaves the hand along the flange axis, then turns
-            // to hold the pusher cylinder 12 mm below the marker on its top:
-            // drawn as two capsules, so the stick never covers that marker.
-            let flange = chain.flange(q);
-            let hand = flange.translation.vector;
-            let along = flange.rotation * Vector3::z();
-            let tip = chain.tip(q);
-            let attach = chain.marker_position(q) - tip.axis * 0.012;
-            let elbow = hand + along * (attach - hand).dot(&along);
-            for (a, b) in [(hand, elbow), (elbow, attach)] {
-                if (b - a).norm() > 1e-3 {
-                    let _ = scene.occluders.push(Capsule {
-                        a: [a.x, a.y, a.z],
-                        b: [b.x, b.y, b.z],
-                        radius: STICK_RADIUS,
-                        rgb: OCCLUDER_GREY,
-                    });
-                }
-            }
-        }
-        // Clip occluders to the part in front of the camera: what lies
-        // behind it is not seen, and an unbounded capsule makes the renderer
-        // trace the whole image (the PA-10's arm passes beside the head camera).
-        let model = self.renderer.model();
-        let near = 0.05;
-        let mut clipped: heapless::Vec<Capsule, { sim_robot::camera::scene::MAX_OCCLUDERS }> = heapless::Vec::new();
-        for c in self.scene.occluders.iter() {
-            let (za, zb) = (model.world_to_camera(c.a).z, model.world_to_camera(c.b).z);
-            if za < near && zb < near {
-                continue;
-            }
-            let mut c = *c;
-            if za < near || zb < near {
-                let t = (near - za) / (zb - za);
-                let p = [c.a[0] + (c.b[0] - c.a[0]) * t, c.a[1] + (c.b[1] - c.a[1]) * t, c.a[2] + (c.b[2] - c.a[2]) * t];
-                if za < near {
-                    c.a = p;
-                } else {
-                    c.b = p;
-                }
-            }
-            let _ = clipped.push(c);
-        }
-        self.scene.occluders = clipped;
+        build_scene(&mut self.scene, self.renderer.model(), &input);
         let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;
         Ok((info.width, info.height, info.stride))
     }

@@ -2,6 +2,7 @@
 //! checking, rapier3d table physics and the camera. Pure algorithms, no IPC;
 //! `main.rs` wires them to the contract.
 
+pub mod arm_scene;
 pub mod camera;
 pub mod command;
 pub mod object;

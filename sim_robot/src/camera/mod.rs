@@ -25,7 +25,7 @@ pub mod renderer;
 pub mod scene;
 
 pub use geometry::{capsule_raw, point_in_polygon, ray_capsule, Ray};
-pub use renderer::{FrameInfo, RenderError, Renderer};
+pub use renderer::{FrameInfo, RenderError, RenderStats, Renderer};
 pub use scene::{
     Capsule, DiscMarker, Element, Hit, ObjectView, SceneError, SceneView, Surface, TableView, MAX_DISCS,
     MAX_OCCLUDERS, MAX_POLYGON_VERTICES, OCCLUDER_GREY,

@@ -7,9 +7,13 @@
 //! Gaussian noise and quantizes to 8 bits.
 //!
 //! The static part (table and floor) is rendered once (and again when the
-//! table changes); per frame only image rectangles around the dynamic
-//! elements (object, markers, occluders) are traced. All buffers are
-//! allocated in [`Renderer::new`]: [`Renderer::render`] does not allocate.
+//! table changes). Per frame the image is cut into 16 × 16 pixel tiles; a
+//! conservative test of each dynamic element (object, markers, occluder
+//! capsules) against the cone holding a tile's rays decides which elements a
+//! tile can show, and only tiles that can show one are traced, each against
+//! only those elements (the image equals tracing everything everywhere:
+//! [`Renderer::render_reference`]). All buffers are allocated in
+//! [`Renderer::new`]: [`Renderer::render`] does not allocate.
 
 use super::scene::{Element, SceneError, SceneView, Surface, TableView};
 use super::{splitmix64, Blur, CameraModel, Ray};
@@ -63,6 +67,27 @@ impl fmt::Display for RenderError {
 
 impl std::error::Error for RenderError {}
 
+/// Where the time of the last [`Renderer::render`] went (for benchmarks).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderStats {
+    /// Pixels inside the traced rectangles.
+    pub traced_pixels: u64,
+    /// Rays cast (corner and centre rays).
+    pub rays: u64,
+    /// Rays cast through pixel centres (where the corners disagree).
+    pub centre_rays: u64,
+    /// Ray–element tests: per ray, the dynamic elements it was tested against.
+    pub element_tests: u64,
+    /// Time spent culling: deciding per tile which elements can show, ns.
+    pub cull_ns: u64,
+    /// Time spent tracing (and everything not counted elsewhere), ns.
+    pub trace_ns: u64,
+    /// Time spent blurring the rectangles, ns.
+    pub blur_ns: u64,
+    /// Time spent adding noise and quantizing the frame, ns.
+    pub emit_ns: u64,
+}
+
 impl FrameInfo {
     /// The contract's frame header for this frame, with the caller's stamp
     /// (exposure time and sequence number).
@@ -83,27 +108,88 @@ impl Rect {
     fn area(&self) -> usize {
         (self.x1 - self.x0) * (self.y1 - self.y0)
     }
-    fn overlaps(&self, o: &Rect) -> bool {
-        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+}
+
+/// Side of the square image tiles the dynamic elements are culled in, pixels.
+const TILE: usize = 16;
+/// Distinct per-tile element sets (sub-scenes) one frame can use; tiles
+/// beyond that are traced against the whole scene.
+const MAX_SLOTS: usize = 32;
+/// Dynamic elements one scene can have: the object, the pusher marker and the occluders.
+const MAX_ELEMENTS: usize = 2 + super::scene::MAX_OCCLUDERS;
+/// Slack of the tile culling tests, m (covers rounding of the f32 ray directions).
+const CULL_MARGIN: f64 = 2e-4;
+
+/// The cone, apex at the camera centre, that holds every ray (corner and
+/// centre) of one tile's pixels.
+#[derive(Debug, Clone, Copy)]
+struct TileCone {
+    axis: [f64; 3],
+    cos: f64,
+    sin: f64,
+}
+
+/// A conservative bound of a dynamic element for the tile culling.
+#[derive(Debug, Clone, Copy)]
+enum Bound {
+    Sphere { c: [f64; 3], r: f64 },
+    Capsule { a: [f64; 3], b: [f64; 3], r: f64 },
+}
+
+/// One per-frame sub-scene: the elements some tiles can see.
+struct Slot {
+    /// Bit k set: element k of the frame's element list is in `scene`.
+    mask: u32,
+    scene: SceneView,
+    /// Index in the full scene of each occluder of `scene`.
+    global: [u8; super::scene::MAX_OCCLUDERS],
+    /// Number of dynamic elements in `scene` (for the statistics).
+    n_elements: u32,
+}
+
+impl TileCone {
+    /// Lower bound of the distance from point `p - apex = d` to the cone
+    /// (≤ 0 inside): the distance to the generator line in the plane of the
+    /// axis and the point.
+    #[inline(always)]
+    fn sphere_hits(&self, d: [f64; 3], r: f64) -> bool {
+        let dd = dot3(self.axis, d);
+        let perp = (dot3(d, d) - dd * dd).max(0.0).sqrt();
+        perp * self.cos - dd * self.sin <= r + CULL_MARGIN
     }
-    fn expand(&self, m: usize, w: usize, h: usize) -> Rect {
-        Rect { x0: self.x0.saturating_sub(m), y0: self.y0.saturating_sub(m), x1: (self.x1 + m).min(w), y1: (self.y1 + m).min(h) }
-    }
-    fn union(&self, o: &Rect) -> Rect {
-        Rect { x0: self.x0.min(o.x0), y0: self.y0.min(o.y0), x1: self.x1.max(o.x1), y1: self.y1.max(o.y1) }
+
+    /// Whether the capsule (segment `d0`→`d0 + e` relative to the apex,
+    /// radius `r`) can meet the cone: the same lower bound is convex along
+    /// the segment; its minimum is found in closed form.
+    fn capsule_hits(&self, d0: [f64; 3], e: [f64; 3], r: f64) -> bool {
+        let (k0, k1) = (dot3(self.axis, d0), dot3(self.axis, e));
+        let p0 = [d0[0] - k0 * self.axis[0], d0[1] - k0 * self.axis[1], d0[2] - k0 * self.axis[2]];
+        let p1 = [e[0] - k1 * self.axis[0], e[1] - k1 * self.axis[1], e[2] - k1 * self.axis[2]];
+        let (qa, qb, qc) = (dot3(p1, p1), dot3(p0, p1), dot3(p0, p0));
+        let g = |s: f64| (qa * s * s + 2.0 * qb * s + qc).max(0.0).sqrt() * self.cos - (k0 + s * k1) * self.sin;
+        let limit = r + CULL_MARGIN;
+        if g(0.0) <= limit || g(1.0) <= limit {
+            return true;
+        }
+        if qa < 1e-18 {
+            return false; // g is linear: its minimum is at an end
+        }
+        // g(s) = cos·sqrt(qa·u² + dq) − sin·k1·u + const, u = s + qb/qa.
+        let dq = (qc - qb * qb / qa).max(0.0);
+        let m = self.sin * k1;
+        let den = qa * (self.cos * self.cos * qa - m * m);
+        if den <= 0.0 {
+            return false; // monotone: the minimum is at an end
+        }
+        let u = m.signum() * (m * m * dq / den).sqrt();
+        let s = (u - qb / qa).clamp(0.0, 1.0);
+        g(s) <= limit
     }
 }
 
-const MAX_RECTS: usize = 16;
-
-/// Where a world box falls in the image.
-enum BoxRect {
-    /// Entirely outside the image.
-    Empty,
-    /// Inside this rectangle (clipped to the image).
-    Rect(Rect),
-    /// Cannot be bounded (behind the camera): trace the whole image.
-    Full,
+#[inline(always)]
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Ray-traces frames of a [`SceneView`] as seen by a [`CameraModel`].
@@ -131,12 +217,26 @@ pub struct Renderer {
     corner_rows: [Vec<([f32; 3], Surface)>; 2],
     /// The table the background was rendered for.
     bg_table: Option<TableView>,
-    rects: heapless::Vec<Rect, MAX_RECTS>,
+    /// Tiles per image row and column.
+    tiles_x: usize,
+    tiles_y: usize,
+    /// The ray cone of each tile, row-major.
+    tile_cones: Vec<TileCone>,
+    /// Per tile this frame: 0 = no dynamic element can show, else 1 + slot index.
+    tile_slot: Vec<u8>,
+    /// Per-frame sub-scenes; the last one is the whole scene.
+    slots: Vec<Slot>,
+    /// Slots in use this frame (the whole-scene slot not counted).
+    n_slots: usize,
+    /// Whether the corners in `corner_rows` are computed for the current rows.
+    corner_valid: [Vec<bool>; 2],
+    /// (traced, blurred) rectangles of this frame, restored to the
+    /// background for the next one.
+    runs: Vec<(Rect, Rect)>,
     noise: [f32; 256],
     rng: u64,
     frame_index: u64,
-    /// Normalized radius² beyond which the distortion polynomial is not trusted.
-    limit_r2: f64,
+    stats: RenderStats,
 }
 
 fn rgb_f(c: [u8; 3], gain: f32) -> [f32; 3] {
@@ -200,13 +300,36 @@ impl Renderer {
             let s = model.noise_sigma as f32 / var.sqrt();
             noise.iter_mut().for_each(|x| *x *= s);
         }
-        let mut limit_r2: f64 = 0.0;
-        for &(u, v) in &[(-0.5, -0.5), (w as f64 - 0.5, -0.5), (-0.5, h as f64 - 0.5), (w as f64 - 0.5, h as f64 - 0.5)] {
-            if let Some((x, y)) = model.distortion.undistort((u - model.cx) / model.fx, (v - model.cy) / model.fy) {
-                limit_r2 = limit_r2.max(x * x + y * y);
+        let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        let mut tile_cones = Vec::with_capacity(tiles_x * tiles_y);
+        let unit = |d: &[f32; 3]| {
+            let d = [d[0] as f64, d[1] as f64, d[2] as f64];
+            let n = dot3(d, d).sqrt().max(1e-300);
+            [d[0] / n, d[1] / n, d[2] / n]
+        };
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
+                let corners = (y0..=y1).flat_map(|j| (x0..=x1).map(move |i| j * (w + 1) + i));
+                let centres = (y0..y1).flat_map(|j| (x0..x1).map(move |i| j * w + i));
+                let mut axis = [0.0; 3];
+                for k in corners.clone() {
+                    let d = unit(&dir_corner[k]);
+                    axis = [axis[0] + d[0], axis[1] + d[1], axis[2] + d[2]];
+                }
+                let axis = unit(&[axis[0] as f32, axis[1] as f32, axis[2] as f32]);
+                let mut cos_min: f64 = 1.0;
+                for d in corners.map(|k| &dir_corner[k]).chain(centres.map(|k| &dir_centre[k])) {
+                    cos_min = cos_min.min(dot3(axis, unit(d)));
+                }
+                let angle = cos_min.clamp(-1.0, 1.0).acos() + 1e-6;
+                tile_cones.push(TileCone { axis, cos: angle.cos(), sin: angle.sin() });
             }
         }
-        let limit_r2 = limit_r2 * 1.5;
+        let slots = (0..=MAX_SLOTS)
+            .map(|_| Slot { mask: 0, scene: SceneView::default(), global: [0; super::scene::MAX_OCCLUDERS], n_elements: 0 })
+            .collect();
         let mut seed = model.seed;
         let rng = splitmix64(&mut seed) | 1;
         Renderer {
@@ -222,11 +345,18 @@ impl Renderer {
             tmp: vec![0.0; w * h * 3],
             corner_rows: [vec![([0.0; 3], Surface::Background); w + 1], vec![([0.0; 3], Surface::Background); w + 1]],
             bg_table: None,
-            rects: heapless::Vec::new(),
+            tiles_x,
+            tiles_y,
+            tile_cones,
+            tile_slot: vec![0; tiles_x * tiles_y],
+            slots,
+            n_slots: 0,
+            corner_valid: [vec![false; w + 1], vec![false; w + 1]],
+            runs: Vec::with_capacity(tiles_x * tiles_y),
             noise,
             rng,
             frame_index: 0,
-            limit_r2,
+            stats: RenderStats::default(),
             model,
         }
     }
@@ -246,9 +376,27 @@ impl Renderer {
         self.w * self.h * 3
     }
 
+    /// Counters and timings of the last frame rendered.
+    pub fn last_stats(&self) -> RenderStats {
+        self.stats
+    }
+
     /// Renders one frame of `scene` into `out` (RGB8, rows packed, stride =
     /// width × 3). Does not allocate. Advances the noise generator.
     pub fn render(&mut self, scene: &SceneView, out: &mut [u8]) -> Result<FrameInfo, RenderError> {
+        self.render_with(scene, out, false)
+    }
+
+    /// The reference for [`Renderer::render`] (slow): traces every pixel of
+    /// the frame against every element of `scene`, with no culling and no
+    /// background cache. Same output format; advances the noise generator.
+    pub fn render_reference(&mut self, scene: &SceneView, out: &mut [u8]) -> Result<FrameInfo, RenderError> {
+        self.render_with(scene, out, true)
+    }
+
+    fn render_with(&mut self, scene: &SceneView, out: &mut [u8], reference: bool) -> Result<FrameInfo, RenderError> {
+        let t_start = std::time::Instant::now();
+        self.stats = RenderStats::default();
         let required = self.frame_len();
         if out.len() < required {
             return Err(RenderError::OutputBuffer { len: out.len(), required });
@@ -257,67 +405,36 @@ impl Renderer {
         if self.bg_table != Some(scene.table) {
             self.render_background(scene);
         }
-        // Image rectangles around the dynamic elements.
-        let mut full = false;
-        let mut elems: heapless::Vec<(Element, Rect), MAX_RECTS> = heapless::Vec::new();
-        scene.for_each_dynamic_box(|lo, hi, e| match self.box_rect(lo, hi) {
-            BoxRect::Empty => {}
-            BoxRect::Rect(r) => {
-                if elems.push((e, r)).is_err() {
-                    full = true;
-                }
-            }
-            BoxRect::Full => full = true,
-        });
         let (w, h) = (self.w, self.h);
-        let mut rects: heapless::Vec<Rect, MAX_RECTS> = heapless::Vec::new();
-        if full {
-            let _ = rects.push(Rect { x0: 0, y0: 0, x1: w, y1: h });
+        let all = Rect { x0: 0, y0: 0, x1: w, y1: h };
+        let mut blur_ns = 0;
+        if reference {
+            self.trace_rect(scene, all, false);
+            let t_blur = std::time::Instant::now();
+            blur_rect(&self.work, &mut self.frame, &mut self.tmp, w, h, all_rect(w, h), self.model.blur);
+            blur_ns += t_blur.elapsed().as_nanos() as u64;
+            self.stats.traced_pixels = all.area() as u64;
         } else {
-            for &(_, r0) in &elems {
-                // Merge with overlapping rectangles when that does not grow the work.
-                let mut r = r0;
-                let mut i = 0;
-                while i < rects.len() {
-                    let u = r.union(&rects[i]);
-                    if r.overlaps(&rects[i]) && u.area() <= r.area() + rects[i].area() {
-                        r = u;
-                        rects.swap_remove(i);
-                        i = 0;
-                    } else {
-                        i += 1;
-                    }
-                }
-                let _ = rects.push(r);
-            }
+            let t_cull = std::time::Instant::now();
+            self.cull_tiles(scene);
+            self.stats.cull_ns = t_cull.elapsed().as_nanos() as u64;
+            self.trace_tiles();
+            let t_blur = std::time::Instant::now();
+            self.blur_runs();
+            blur_ns += t_blur.elapsed().as_nanos() as u64;
         }
-        self.rects = rects;
-        let mut traced = 0u64;
-        for k in 0..self.rects.len() {
-            let r = self.rects[k];
-            traced += r.area() as u64;
-            if full {
-                self.draw_rect(scene, r);
-            } else {
-                // Only the elements whose rectangles meet this one can show in it.
-                let r1 = r.expand(1, w, h);
-                let mut sub = SceneView { table: scene.table, ..SceneView::default() };
-                for &(e, er) in &elems {
-                    if er.overlaps(&r1) {
-                        sub.add_element(scene, e);
-                    }
-                }
-                self.draw_rect(&sub, r);
-            }
-        }
+        let t_emit = std::time::Instant::now();
         self.emit(out);
-        // Restore the background in the rectangles for the next frame.
-        for k in 0..self.rects.len() {
-            let r = self.rects[k];
-            for y in r.y0..r.y1 {
-                let a = (y * w + r.x0) * 3;
-                let b = (y * w + r.x1) * 3;
-                self.frame[a..b].copy_from_slice(&self.bg_blur[a..b]);
+        self.stats.emit_ns = t_emit.elapsed().as_nanos() as u64;
+        // Restore the background where this frame drew, for the next frame.
+        if reference {
+            self.frame.copy_from_slice(&self.bg_blur);
+            self.work.copy_from_slice(&self.bg_lin);
+        } else {
+            for k in 0..self.runs.len() {
+                let (traced, blurred) = self.runs[k];
+                copy_rect(&self.bg_lin, &mut self.work, w, traced);
+                copy_rect(&self.bg_blur, &mut self.frame, w, blurred);
             }
         }
         let info = FrameInfo {
@@ -326,62 +443,194 @@ impl Renderer {
             stride: (self.w * 3) as u32,
             format: PixelFormat::Rgb8.code(),
             frame_index: self.frame_index,
-            traced_pixels: traced,
+            traced_pixels: self.stats.traced_pixels,
         };
         self.frame_index += 1;
+        self.stats.blur_ns = blur_ns;
+        let total = t_start.elapsed().as_nanos() as u64;
+        self.stats.trace_ns = total.saturating_sub(blur_ns + self.stats.emit_ns + self.stats.cull_ns);
         Ok(info)
     }
 
-    /// The image rectangle (with margins for lens curvature, anti-aliasing
-    /// and blur) that contains the projection of a world box.
-    fn box_rect(&self, lo: Vector3<f64>, hi: Vector3<f64>) -> BoxRect {
-        let m = &self.model;
-        let (w, h) = (self.w as f64, self.h as f64);
-        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        let mut grow = |u: f64, v: f64| {
-            u0 = u0.min(u);
-            v0 = v0.min(v);
-            u1 = u1.max(u);
-            v1 = v1.max(v);
-        };
-        let mut beyond = false;
-        for k in 0..8 {
-            let p = [
-                if k & 1 == 0 { lo.x } else { hi.x },
-                if k & 2 == 0 { lo.y } else { hi.y },
-                if k & 4 == 0 { lo.z } else { hi.z },
-            ];
-            let c = m.world_to_camera(p);
-            if c.z < 1e-3 {
-                return BoxRect::Full;
+    /// Decides per tile which dynamic elements its rays can meet (a cone
+    /// test per tile and element) and builds the sub-scenes of the frame.
+    fn cull_tiles(&mut self, scene: &SceneView) {
+        let o = [self.model.centre.x, self.model.centre.y, self.model.centre.z];
+        let rel = |p: &[f64; 3]| [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+        let mut elems: heapless::Vec<(Element, Bound), MAX_ELEMENTS> = heapless::Vec::new();
+        scene.for_each_dynamic_box(|lo, hi, e| {
+            let bound = match e {
+                Element::Occluder(i) => match scene.occluders.get(i as usize) {
+                    Some(c) => Bound::Capsule { a: rel(&c.a), b: rel(&c.b), r: c.radius },
+                    None => return,
+                },
+                _ => {
+                    let c = (lo + hi) * 0.5;
+                    Bound::Sphere { c: rel(&[c.x, c.y, c.z]), r: (hi - lo).norm() * 0.5 }
+                }
+            };
+            let _ = elems.push((e, bound));
+        });
+        // The whole-scene slot, for tiles beyond MAX_SLOTS distinct sets.
+        let full = &mut self.slots[MAX_SLOTS];
+        full.mask = u32::MAX;
+        full.scene.clone_from(scene);
+        for (k, g) in full.global.iter_mut().enumerate() {
+            *g = k as u8;
+        }
+        full.n_elements = elems.len() as u32;
+        self.n_slots = 0;
+        for t in 0..self.tile_slot.len() {
+            let cone = self.tile_cones[t];
+            let mut mask = 0u32;
+            for (k, (_, bound)) in elems.iter().enumerate() {
+                let hit = match *bound {
+                    Bound::Sphere { c, r } => cone.sphere_hits(c, r),
+                    Bound::Capsule { a, b, r } => cone.capsule_hits(a, [b[0] - a[0], b[1] - a[1], b[2] - a[2]], r),
+                };
+                if hit {
+                    mask |= 1 << k;
+                }
             }
-            let (x, y) = (c.x / c.z, c.y / c.z);
-            if x * x + y * y > self.limit_r2 {
-                beyond = true;
-            } else {
-                let (xd, yd) = m.distortion.distort(x, y);
-                grow(m.fx * xd + m.cx, m.fy * yd + m.cy);
+            self.tile_slot[t] = if mask == 0 { 0 } else { self.slot_of(scene, &elems, mask) };
+        }
+    }
+
+    /// 1 + the index of the slot holding the elements of `mask` (built on first use).
+    fn slot_of(&mut self, scene: &SceneView, elems: &[(Element, Bound)], mask: u32) -> u8 {
+        if let Some(k) = self.slots[..self.n_slots].iter().position(|s| s.mask == mask) {
+            return k as u8 + 1;
+        }
+        if self.n_slots == MAX_SLOTS {
+            return MAX_SLOTS as u8 + 1;
+        }
+        let slot = &mut self.slots[self.n_slots];
+        slot.mask = mask;
+        let sub = &mut slot.scene;
+        sub.table = scene.table;
+        sub.object = None;
+        sub.object_markers.clear();
+        sub.pusher_marker = None;
+        sub.occluders.clear();
+        for (k, (e, _)) in elems.iter().enumerate() {
+            if mask & (1 << k) != 0 {
+                if let Element::Occluder(i) = e {
+                    slot.global[sub.occluders.len()] = *i;
+                }
+                sub.add_element(scene, *e);
             }
-            // The undistorted projection: with barrel distortion the observed
-            // point lies between it and the principal point.
-            grow(m.fx * x + m.cx, m.fy * y + m.cy);
         }
-        if beyond {
-            grow(m.cx, m.cy);
+        slot.n_elements = mask.count_ones();
+        self.n_slots += 1;
+        self.n_slots as u8
+    }
+
+    /// Shades one ray against a slot's scene; occluder surfaces carry their
+    /// index in the whole scene (so corners shaded in different tiles compare).
+    #[inline(always)]
+    fn shade_slot(&self, slot: usize, d: &[f32; 3]) -> ([f32; 3], Surface) {
+        let s = &self.slots[slot];
+        let (c, surface) = self.shade(&s.scene, d);
+        match surface {
+            Surface::Occluder(i) => (c, Surface::Occluder(s.global[i as usize])),
+            other => (c, other),
         }
-        let margin = 3.0 + 0.03 * (u1 - u0).max(v1 - v0).min(w.max(h));
-        let (u0, v0, u1, v1) = (u0 - margin, v0 - margin, u1 + margin, v1 + margin);
-        if u1 < 0.0 || v1 < 0.0 || u0 > w - 1.0 || v0 > h - 1.0 {
-            return BoxRect::Empty;
+    }
+
+    /// Traces the pixels of the tiles with dynamic elements into `work`
+    /// (the same five-ray anti-aliasing as [`Renderer::trace_rect`]) and
+    /// records the rectangles to blur and restore.
+    fn trace_tiles(&mut self) {
+        let (w, h, tx_n) = (self.w, self.h, self.tiles_x);
+        let mut rows = core::mem::take(&mut self.corner_rows);
+        let mut valid = core::mem::take(&mut self.corner_valid);
+        let mut dst = core::mem::take(&mut self.work);
+        let tile_slot = core::mem::take(&mut self.tile_slot);
+        self.runs.clear();
+        let (mut rays, mut centre_rays, mut tests, mut traced) = (0u64, 0u64, 0u64, 0u64);
+        for ty in 0..self.tiles_y {
+            let band = &tile_slot[ty * tx_n..(ty + 1) * tx_n];
+            if band.iter().all(|&s| s == 0) {
+                continue;
+            }
+            let (ya, yb) = (ty * TILE, ((ty + 1) * TILE).min(h));
+            valid[0].fill(false);
+            valid[1].fill(false);
+            for y in ya..yb {
+                let (top, bottom) = rows.split_at_mut(1);
+                let (top, bottom) = (&mut top[0], &mut bottom[0]);
+                let (vtop, vbottom) = valid.split_at_mut(1);
+                let (vtop, vbottom) = (&mut vtop[0], &mut vbottom[0]);
+                for (tx, &s) in band.iter().enumerate() {
+                    if s == 0 {
+                        continue;
+                    }
+                    let slot = s as usize - 1;
+                    let n_el = self.slots[slot].n_elements as u64;
+                    let (xa, xb) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                    let mut n = 0u64;
+                    for i in xa..=xb {
+                        if !vtop[i] {
+                            top[i] = self.shade_slot(slot, &self.dir_corner[y * (w + 1) + i]);
+                            vtop[i] = true;
+                            n += 1;
+                        }
+                        if !vbottom[i] {
+                            bottom[i] = self.shade_slot(slot, &self.dir_corner[(y + 1) * (w + 1) + i]);
+                            vbottom[i] = true;
+                            n += 1;
+                        }
+                    }
+                    for x in xa..xb {
+                        let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
+                        let o = (y * w + x) * 3;
+                        let (px, centred) =
+                            pixel_colour([a, b, c, d], || self.shade_slot(slot, &self.dir_centre[y * w + x]).0);
+                        dst[o..o + 3].copy_from_slice(&px);
+                        centre_rays += centred as u64;
+                        n += centred as u64;
+                    }
+                    rays += n;
+                    tests += n * n_el;
+                }
+                rows.swap(0, 1);
+                valid.swap(0, 1);
+                valid[1].fill(false);
+            }
+            // Runs of consecutive traced tiles: blurred one pixel wider.
+            let mut tx = 0;
+            while tx < tx_n {
+                if band[tx] == 0 {
+                    tx += 1;
+                    continue;
+                }
+                let start = tx;
+                while tx < tx_n && band[tx] != 0 {
+                    tx += 1;
+                }
+                let t = Rect { x0: start * TILE, y0: ya, x1: (tx * TILE).min(w), y1: yb };
+                let b = Rect { x0: t.x0.saturating_sub(1), y0: ya.saturating_sub(1), x1: (t.x1 + 1).min(w), y1: (yb + 1).min(h) };
+                traced += t.area() as u64;
+                self.runs.push((t, b));
+            }
         }
-        let x0 = u0.floor().max(0.0) as usize;
-        let y0 = v0.floor().max(0.0) as usize;
-        let x1 = (u1.ceil() + 1.0).min(w) as usize;
-        let y1 = (v1.ceil() + 1.0).min(h) as usize;
-        if x1 > x0 && y1 > y0 {
-            BoxRect::Rect(Rect { x0, y0, x1, y1 })
-        } else {
-            BoxRect::Empty
+        self.corner_rows = rows;
+        self.corner_valid = valid;
+        self.work = dst;
+        self.tile_slot = tile_slot;
+        self.stats.rays = rays;
+        self.stats.centre_rays = centre_rays;
+        self.stats.element_tests = tests;
+        self.stats.traced_pixels = traced;
+    }
+
+    /// Blurs the traced runs (one pixel wider: the blur reaches that far)
+    /// from `work` into `frame`; `work` holds the unblurred background elsewhere.
+    fn blur_runs(&mut self) {
+        let (w, h, blur) = (self.w, self.h, self.model.blur);
+        for k in 0..self.runs.len() {
+            let b = self.runs[k].1;
+            blur_rect(&self.work, &mut self.frame, &mut self.tmp, w, h, (b.x0, b.y0, b.x1, b.y1), blur);
         }
     }
 
@@ -418,6 +667,7 @@ impl Renderer {
         let w = self.w;
         let mut rows = core::mem::take(&mut self.corner_rows);
         let mut dst = if background_only { core::mem::take(&mut self.bg_lin) } else { core::mem::take(&mut self.work) };
+        let mut centre_rays = 0u64;
         // Corner row y0.
         for i in r.x0..=r.x1 {
             rows[0][i] = self.shade(scene, &self.dir_corner[r.y0 * (w + 1) + i]);
@@ -431,21 +681,23 @@ impl Renderer {
             for x in r.x0..r.x1 {
                 let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
                 let o = (y * w + x) * 3;
-                let px = &mut dst[o..o + 3];
-                if a.1 == b.1 && a.1 == c.1 && a.1 == d.1 {
-                    for ch in 0..3 {
-                        px[ch] = 0.25 * (a.0[ch] + b.0[ch] + c.0[ch] + d.0[ch]);
-                    }
-                } else {
-                    let m = self.shade(scene, &self.dir_centre[y * w + x]).0;
-                    for ch in 0..3 {
-                        px[ch] = 0.5 * m[ch] + 0.125 * (a.0[ch] + b.0[ch] + c.0[ch] + d.0[ch]);
-                    }
-                }
+                let (px, centred) = pixel_colour([a, b, c, d], || self.shade(scene, &self.dir_centre[y * w + x]).0);
+                dst[o..o + 3].copy_from_slice(&px);
+                centre_rays += centred as u64;
             }
             rows.swap(0, 1);
         }
         self.corner_rows = rows;
+        if !background_only {
+            let rays = ((r.x1 - r.x0 + 1) * (r.y1 - r.y0 + 1)) as u64 + centre_rays;
+            let elements = scene.occluders.len()
+                + usize::from(scene.object.is_some())
+                + scene.object_markers.len()
+                + usize::from(scene.pusher_marker.is_some());
+            self.stats.rays += rays;
+            self.stats.centre_rays += centre_rays;
+            self.stats.element_tests += rays * elements as u64;
+        }
         if background_only {
             self.bg_lin = dst;
         } else {
@@ -460,20 +712,8 @@ impl Renderer {
         let (w, h, blur) = (self.w, self.h, self.model.blur);
         blur_rect(&self.bg_lin, &mut self.bg_blur, &mut self.tmp, w, h, all_rect(w, h), blur);
         self.frame.copy_from_slice(&self.bg_blur);
+        self.work.copy_from_slice(&self.bg_lin);
         self.bg_table = Some(scene.table);
-    }
-
-    fn draw_rect(&mut self, scene: &SceneView, r: Rect) {
-        // Trace one pixel more on each side than is blurred.
-        let r1 = Rect {
-            x0: r.x0.saturating_sub(1),
-            y0: r.y0.saturating_sub(1),
-            x1: (r.x1 + 1).min(self.w),
-            y1: (r.y1 + 1).min(self.h),
-        };
-        self.trace_rect(scene, r1, false);
-        let (w, h, blur) = (self.w, self.h, self.model.blur);
-        blur_rect(&self.work, &mut self.frame, &mut self.tmp, w, h, (r.x0, r.y0, r.x1, r.y1), blur);
     }
 
     /// Noise and quantization of `frame` into `out`.
@@ -514,8 +754,32 @@ impl Renderer {
     }
 }
 
+/// Colour of a pixel from its four corner samples: their mean where they
+/// see the same surface, else the centre ray's colour (from `centre`) with
+/// weight 1/2 and the corners' with 1/8 each. Also says whether `centre` ran.
+#[inline(always)]
+fn pixel_colour(k: [([f32; 3], Surface); 4], centre: impl FnOnce() -> [f32; 3]) -> ([f32; 3], bool) {
+    let [a, b, c, d] = k;
+    let sum = [a.0[0] + b.0[0] + c.0[0] + d.0[0], a.0[1] + b.0[1] + c.0[1] + d.0[1], a.0[2] + b.0[2] + c.0[2] + d.0[2]];
+    if a.1 == b.1 && a.1 == c.1 && a.1 == d.1 {
+        ([0.25 * sum[0], 0.25 * sum[1], 0.25 * sum[2]], false)
+    } else {
+        let m = centre();
+        ([0.5 * m[0] + 0.125 * sum[0], 0.5 * m[1] + 0.125 * sum[1], 0.5 * m[2] + 0.125 * sum[2]], true)
+    }
+}
+
 fn all_rect(w: usize, h: usize) -> (usize, usize, usize, usize) {
     (0, 0, w, h)
+}
+
+/// Copies the rectangle `r` of `src` into `dst` (both w × h × 3).
+fn copy_rect(src: &[f32], dst: &mut [f32], w: usize, r: Rect) {
+    for y in r.y0..r.y1 {
+        let a = (y * w + r.x0) * 3;
+        let b = (y * w + r.x1) * 3;
+        dst[a..b].copy_from_slice(&src[a..b]);
+    }
 }
 
 /// Blurs `src` into `dst` over the rectangle (x0, y0, x1, y1), clamping at the
