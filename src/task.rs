@@ -412,7 +412,12 @@ fn write_text(path: &Path, text: &str) -> Result<(), String> {
 }
 
 /// The task's calibration: the given file, or `out/calibration_<robot>.toml`, calibrating first if missing.
-pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> Result<PathBuf, String> {
+///
+/// With `exact_arm` the simulated arm matches its nominal model while it
+/// calibrates (`--no-kinematic-error`): the camera is calibrated in the true
+/// table frame, as after an accurate kinematic calibration of the arm; the
+/// deliberate error of the later runs is then corrected by visual servoing.
+pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize, exact_arm: bool) -> Result<PathBuf, String> {
     let p = match given {
         Some(p) => p.clone(),
         None => out.join(format!("calibration_{}.toml", robot_stem(&set.robot))),
@@ -427,6 +432,9 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
         cset.object = set.object.clone();
         cset.data = set.data.clone();
         cset.full_set = false;
+        if exact_arm {
+            cset.sim_args.push("--no-kinematic-error".into());
+        }
         let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
         let r = calibrate(&copts)?;
         print_result(&copts, &r);
@@ -478,7 +486,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     let footprint = Footprint { vertices: object.vertices().to_vec() };
     let planner = Planner::new(&footprint, task.planner.clone()).map_err(|e| format!("task {}: {e}", task.name))?;
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8, false)?;
     let mut training: Vec<PokeRecord> = match &opts.data_set {
         Some(p) if opts.online_update => PokeDataset::load(p).map_err(|e| format!("--data-set {}: {e}", p.display()))?,
         _ => Vec::new(),
