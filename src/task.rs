@@ -128,6 +128,8 @@ pub struct TaskResult {
     pub waypoints_reached: usize,
     /// Per reached waypoint, the true distance when declared reached, m.
     pub waypoint_errors: Vec<f64>,
+    /// Per reached waypoint with a heading, the true heading error when declared reached, rad.
+    pub heading_errors: Vec<f64>,
     /// Mean path error, m (ground truth).
     pub mean_path_error: f64,
     /// Max path error, m (ground truth).
@@ -164,7 +166,7 @@ impl TaskResult {
         };
         let tools: Vec<String> = self.pokes.iter().map(|p| p.tool.to_string()).collect();
         format!(
-            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"tools_used\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"tools_used\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
             self.name,
             self.robot,
             self.object,
@@ -173,6 +175,7 @@ impl TaskResult {
             self.waypoints_reached,
             f(self.max_waypoint_error()),
             self.waypoint_errors.iter().map(|e| f(*e)).collect::<Vec<_>>().join(", "),
+            self.heading_errors.iter().map(|e| f(e.to_degrees())).collect::<Vec<_>>().join(", "),
             f(self.mean_path_error),
             f(self.max_path_error),
             self.pokes.len(),
@@ -514,6 +517,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
         waypoints: task.waypoints.len(),
         waypoints_reached: 0,
         waypoint_errors: Vec::new(),
+        heading_errors: Vec::new(),
         mean_path_error: f64::NAN,
         max_path_error: f64::NAN,
         pokes: Vec::new(),
@@ -630,12 +634,17 @@ fn control_loop(
         unseen = 0;
         let truth_now = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
         let wp = task.waypoints[target];
+        let want_heading = task.headings.as_ref().map(|h| h[target]);
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
-        if dist <= task.tolerance {
+        let dheading = want_heading.map_or(0.0, |h| learner::angles::wrap_pi(h - pose[2]));
+        if dist <= task.tolerance && dheading.abs() <= task.heading_tolerance {
             let gt = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
             let true_err = (gt[0] - wp[0]).hypot(gt[1] - wp[1]);
             if let Ok(mut m) = truth.metrics.lock() {
                 m.reached(target, gt);
+            }
+            if let Some(h) = want_heading {
+                result.heading_errors.push(learner::angles::wrap_pi(h - gt[2]).abs());
             }
             result.waypoints_reached += 1;
             println!(
@@ -676,7 +685,8 @@ fn control_loop(
                 !near_dead(phi, alpha) && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], pose, phi, alpha, from).is_ok())
             })
         };
-        let (plan, push) = planner.plan_towards(&*model, pose, wp, reach).map_err(|e| format!("planning: {e}"))?;
+        let (plan, push) =
+            planner.plan_towards_pose(&*model, pose, wp, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
         let plan_us = t0.elapsed().as_secs_f64() * 1e6;
         let sized = with_travel(setups, push);
         let Some((tool, g)) = pick_tool(&sized, allowed, ctx.tool, pose, plan.phi, plan.alpha, from) else {

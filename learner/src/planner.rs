@@ -516,6 +516,32 @@ impl Planner {
         }
     }
 
+    /// Plans a poke that moves the object towards `waypoint` (`world`, m)
+    /// and, if `heading` is given, turns it towards that heading (rad); the
+    /// desired motion is `[dx, dy, wrap(heading - theta)]` (omega 0 without a
+    /// heading), weighted by `weights`. The push length covers `push_gain`
+    /// of the remaining weighted distance `|(dx, dy, w_omega * dtheta)|`.
+    pub fn plan_towards_pose<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+        &self,
+        model: &M,
+        pose: [f64; 3],
+        waypoint: [f64; 2],
+        heading: Option<f64>,
+        reachable: F,
+    ) -> Result<(PokePlan, f64), PlanError> {
+        check_finite("waypoint", &waypoint)?;
+        if let Some(h) = heading {
+            check_finite("heading", &[h])?;
+        }
+        let dx = waypoint[0] - pose[0];
+        let dy = waypoint[1] - pose[1];
+        let dtheta = heading.map_or(0.0, |h| wrap_pi(h - pose[2]));
+        let plan = self.plan_with_reach(model, pose, [dx, dy, dtheta], reachable)?;
+        let remaining = dx.hypot(dy).hypot(self.cfg.weights[2] * dtheta);
+        let len = self.push_length(remaining, &plan);
+        Ok((plan, len))
+    }
+
     /// Plans a poke that moves the object's centre towards `waypoint`
     /// (`world`, m) and the push length for it (rotation as weighted by
     /// `weights[2]`: the desired omega is 0).

@@ -13,6 +13,8 @@
 //! start = [0.0, 0.0, 0.0]        # x, y (m), heading (deg): where the object is put
 //! waypoints = [[0.15, 0.15], [0.15, -0.15]]
 //! tolerance = 0.008              # m
+//! # headings = [0.0, 90.0]       # optional, degrees: also turn the object (needs weights[2] > 0)
+//! # heading_tolerance = 10.0     # degrees
 //! max_pokes = 200                # the task fails beyond this many pokes
 //! weights = [1.0, 1.0, 0.0]      # W for (vx, vy, omega); omega weight in m
 //! speed = 0.05                   # pusher speed during a push, m/s
@@ -49,8 +51,13 @@ pub struct TaskDescription {
     pub start: [f64; 3],
     /// Waypoints of the object's centre, `world`, m.
     pub waypoints: Vec<[f64; 2]>,
+    /// Optional heading per waypoint, rad (`headings` in the file, degrees):
+    /// with headings the planner also turns the object (weight `weights[2]`).
+    pub headings: Option<Vec<f64>>,
     /// Distance at which a waypoint counts as reached, m.
     pub tolerance: f64,
+    /// Heading error at which a waypoint with a heading counts as reached, rad.
+    pub heading_tolerance: f64,
     /// The task fails after this many pokes.
     pub max_pokes: usize,
     /// Pusher speed during a push, m/s.
@@ -112,7 +119,11 @@ struct TaskFile {
     object: String,
     start: [f64; 3],
     waypoints: Vec<[f64; 2]>,
+    #[serde(default)]
+    headings: Option<Vec<f64>>,
     tolerance: f64,
+    #[serde(default = "default_heading_tolerance")]
+    heading_tolerance: f64,
     #[serde(default = "default_max_pokes")]
     max_pokes: usize,
     #[serde(default = "default_weights")]
@@ -125,6 +136,9 @@ struct TaskFile {
     planner: Option<toml::Value>,
 }
 
+fn default_heading_tolerance() -> f64 {
+    10.0
+}
 fn default_max_pokes() -> usize {
     200
 }
@@ -167,7 +181,9 @@ impl TaskDescription {
             object: f.object,
             start: [f.start[0], f.start[1], f.start[2].to_radians()],
             waypoints: f.waypoints,
+            headings: f.headings.map(|h| h.iter().map(|d| d.to_radians()).collect()),
             tolerance: f.tolerance,
+            heading_tolerance: f.heading_tolerance.to_radians(),
             max_pokes: f.max_pokes,
             speed: f.speed,
             online_update: f.online_update,
@@ -202,6 +218,20 @@ impl TaskDescription {
                     return Err(field(format!("waypoints[{i}][{k}]"), v, "must be finite, within 5 m of the table centre"));
                 }
             }
+        }
+        if let Some(h) = &self.headings {
+            if h.len() != self.waypoints.len() {
+                return Err(field("headings", format!("{} values", h.len()), &format!("must hold one heading per waypoint ({})", self.waypoints.len())));
+            }
+            if let Some((i, v)) = h.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(field(format!("headings[{i}]"), v, "must be finite (degrees)"));
+            }
+            if self.planner.weights[2] == 0.0 {
+                return Err(field("weights[2]", 0.0, "must be > 0 when the waypoints have headings (else the rotation is not controlled)"));
+            }
+        }
+        if !(self.heading_tolerance.is_finite() && self.heading_tolerance > 0.0 && self.heading_tolerance <= core::f64::consts::PI) {
+            return Err(field("heading_tolerance", self.heading_tolerance.to_degrees(), "must be in (0, 180] degrees"));
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= 0.5) {
             return Err(field("tolerance", self.tolerance, "must be in (0, 0.5] m"));
@@ -262,6 +292,17 @@ push_max = 0.02
         let e = TaskDescription::from_toml_str(&GOOD.replace("weights = [1.0, 1.0, 0.02]", "weights = [0.0, 0.0, 0.0]"))
             .unwrap_err();
         assert!(e.to_string().contains("weights"), "{e}");
+    }
+
+    #[test]
+    fn headings_need_one_per_waypoint_and_a_rotation_weight() {
+        let with = GOOD.replace("tolerance = 0.008", "tolerance = 0.008\nheadings = [0.0, 45.0]");
+        let t = TaskDescription::from_toml_str(&with).unwrap();
+        assert!((t.headings.unwrap()[1] - core::f64::consts::FRAC_PI_4).abs() < 1e-12);
+        let e = TaskDescription::from_toml_str(&with.replace("[0.0, 45.0]", "[0.0]")).unwrap_err();
+        assert!(e.to_string().starts_with("task headings = 1 values"), "{e}");
+        let e = TaskDescription::from_toml_str(&with.replace("weights = [1.0, 1.0, 0.02]", "weights = [1.0, 1.0, 0.0]")).unwrap_err();
+        assert!(e.to_string().contains("weights[2]"), "{e}");
     }
 
     #[test]
