@@ -180,9 +180,9 @@ fn robot_part(
     let mut part = Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None };
     let r = (|| -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        st.begin(&format!("{robot}: calibrate the camera (arm matching its model; its later error is corrected by visual servoing)"));
+        st.begin(&format!("{robot}: calibrate the camera (robot-driven: the fit absorbs the arm's kinematic error)"));
         let set = set_for(&o.domain, robot, robot, object, &o.data)?;
-        let cal = ensure_calibration(&None, dir, &set, 8, true)?;
+        let cal = ensure_calibration(&None, dir, &set, 8, false)?;
         (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
         st.end();
         let mut sets = Vec::new();

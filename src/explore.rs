@@ -70,6 +70,8 @@ usage: poke explore --pokes N [options]
   --candidates C        random reachable candidates scored per active poke (default: 200)
   --speed V             pusher speed during the push, m/s (default: 0.05)
   --seed S              seed of the poke choice (default: 1)
+  --no-kinematic-error  simulation only: the simulated arm matches its nominal model (give a
+                        calibration made with `poke calibrate --no-kinematic-error`)
   --domain NAME         iceoryx2 domain (default: explore)
   --data DIR            directory with robots/ objects/ config/
 ";
@@ -147,12 +149,15 @@ pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
 }
 
 fn parse(argv: Vec<String>) -> Result<ExploreOptions, String> {
-    let mut a = Args::parse(argv, &[]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--no-kinematic-error"]).map_err(|e| e.to_string())?;
     let domain = match a.value("--domain") {
         Some(d) => Domain::new(&d).map_err(|e| e.to_string())?,
         None => Domain::new("explore").unwrap(),
     };
     let mut set = SetOptions::new(domain);
+    if a.flag("--no-kinematic-error") {
+        set.sim_args.push("--no-kinematic-error".into());
+    }
     set.robot = a.value("--robot").unwrap_or_else(|| "pa10".into());
     if let Some(o) = a.value("--object") {
         set.object = o;
@@ -255,6 +260,8 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
                 set.object = opts.set.object.clone();
                 set.data = opts.set.data.clone();
                 set.full_set = false;
+                // The same arm as the campaign (with or without the kinematic error).
+                set.sim_args = opts.set.sim_args.clone();
                 let copts = CalibrateOptions { set, grid: opts.calibration_grid, out: p.clone() };
                 let r = calibrate(&copts)?;
                 crate::calibrate::print_result(&copts, &r);

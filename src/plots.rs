@@ -188,7 +188,7 @@ mod tests {
     use super::*;
 
     fn sample(t: f64, x: f64, y: f64, h: f64, target: usize) -> TruthSample {
-        TruthSample { t_s: t, pose: [x, y, h], target, path_error: 0.0 }
+        TruthSample { t_s: t, pose: [x, y, h], target, path_error: 0.0, z: 0.02, in_contact: false, pusher: [0.0; 3] }
     }
 
     #[test]

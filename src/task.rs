@@ -327,7 +327,7 @@ impl TruthRecorder {
                     if g.tick % TRUTH_DECIMATION == 0 {
                         let target = t.load(Ordering::Relaxed);
                         if let Ok(mut m) = m.lock() {
-                            m.sample(g.stamp.t_ns as f64 * 1e-9, g.object_pose, target);
+                            m.sample_with(g.stamp.t_ns as f64 * 1e-9, g.object_pose, target, g.object_z, g.in_contact == 1, g.pusher);
                         }
                     }
                     if let Ok(mut l) = l.lock() {
@@ -573,11 +573,11 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     result.waypoint_errors = metrics.waypoint_errors.clone();
     result.metrics = metrics;
     let truth_path = opts.out.join(format!("task_{}_truth.csv", task.name));
-    let mut csv = String::from("t_s,target,x,y,heading,path_error\n");
+    let mut csv = String::from("t_s,target,x,y,heading,path_error,z,in_contact,pusher_x,pusher_y,pusher_z\n");
     for s in &result.metrics.samples {
         csv.push_str(&format!(
-            "{:.3},{},{:.5},{:.5},{:.5},{:.5}\n",
-            s.t_s, s.target, s.pose[0], s.pose[1], s.pose[2], s.path_error
+            "{:.3},{},{:.5},{:.5},{:.5},{:.5},{:.5},{},{:.5},{:.5},{:.5}\n",
+            s.t_s, s.target, s.pose[0], s.pose[1], s.pose[2], s.path_error, s.z, s.in_contact as u8, s.pusher[0], s.pusher[1], s.pusher[2]
         ));
     }
     write_text(&truth_path, &csv)?;

@@ -30,6 +30,12 @@ pub struct TruthSample {
     pub target: usize,
     /// Distance from the current path segment, m.
     pub path_error: f64,
+    /// Height of the object's centre above the table, m (diagnostics).
+    pub z: f64,
+    /// True while the pusher touches the object (diagnostics).
+    pub in_contact: bool,
+    /// True pusher tip position, m (diagnostics).
+    pub pusher: [f64; 3],
 }
 
 /// Accumulates the metrics of one task run.
@@ -50,15 +56,16 @@ impl TaskMetrics {
     }
 
     /// Records a true pose at time `t_s` while waypoint `target` (0-based
-    /// index into the waypoints) is being approached.
-    pub fn sample(&mut self, t_s: f64, pose: [f64; 3], target: usize) {
+    /// index into the waypoints) is being approached, with the object's
+    /// height and the contact flag (diagnostics).
+    pub fn sample_with(&mut self, t_s: f64, pose: [f64; 3], target: usize, z: f64, in_contact: bool, pusher: [f64; 3]) {
         let k = target.min(self.polyline.len().saturating_sub(2));
         let path_error = match (self.polyline.get(k), self.polyline.get(k + 1)) {
             (Some(a), Some(b)) => point_segment_distance([pose[0], pose[1]], *a, *b),
             (Some(a), None) => (pose[0] - a[0]).hypot(pose[1] - a[1]),
             _ => f64::NAN,
         };
-        self.samples.push(TruthSample { t_s, pose, target, path_error });
+        self.samples.push(TruthSample { t_s, pose, target, path_error, z, in_contact, pusher });
     }
 
     /// The controller declared waypoint `target` reached with the object truly at `pose`.
@@ -89,9 +96,9 @@ mod tests {
     #[test]
     fn path_error_is_the_distance_from_the_current_segment() {
         let mut m = TaskMetrics::new(vec![[0.0, 0.0], [0.1, 0.0], [0.1, 0.1]]);
-        m.sample(0.0, [0.05, 0.01, 0.0], 0); // 1 cm beside segment 0
-        m.sample(0.1, [0.12, 0.05, 0.0], 1); // 2 cm beside segment 1
-        m.sample(0.2, [0.05, 0.0, 0.0], 1); // on segment 0 but approaching 1: 5 cm from segment 1
+        m.sample_with(0.0, [0.05, 0.01, 0.0], 0, 0.02, false, [0.0; 3]); // 1 cm beside segment 0
+        m.sample_with(0.1, [0.12, 0.05, 0.0], 1, 0.02, false, [0.0; 3]); // 2 cm beside segment 1
+        m.sample_with(0.2, [0.05, 0.0, 0.0], 1, 0.02, false, [0.0; 3]); // on segment 0 but approaching 1: 5 cm from segment 1
         assert!((m.samples[0].path_error - 0.01).abs() < 1e-12);
         assert!((m.samples[1].path_error - 0.02).abs() < 1e-12);
         assert!((m.samples[2].path_error - 0.05).abs() < 1e-12);
