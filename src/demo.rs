@@ -210,7 +210,13 @@ fn robot_part(
         let all = dir.join(format!("pokes_{object}.csv"));
         union(&all, &sets)?;
         let curve = if sets.len() == 2 { Some((sets[0].as_path(), sets[1].as_path())) } else { None };
-        let model = train(&all, dir, o.seed, curve, &o.data)?;
+        let model = match train(&all, dir, o.seed, curve, &o.data) {
+            Err(e) if curve.is_some() && e.contains("learning curve") => {
+                println!("== poke demo: no learning curve ({e}); training without it");
+                train(&all, dir, o.seed, None, &o.data)?
+            }
+            r => r?,
+        };
         let model_path = dir.join(format!("model_{object}.toml"));
         part.model = Some(model);
         st.end();
@@ -371,6 +377,9 @@ pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
     }
     let o = parse(argv).map_err(CommandError::Usage)?;
     std::fs::create_dir_all(&o.out).map_err(|e| CommandError::Failed(format!("cannot create {}: {e}", o.out.display())))?;
+    let logs = o.out.join("logs");
+    println!("poke demo: the processes' logs go to {}", logs.display());
+    crate::supervisor::set_child_log_dir(Some(logs));
     let wall = Instant::now();
     let n_stages = 5 + if o.skip_hoap3 { 0 } else { 4 };
     let mut st = Stages { n: n_stages, k: 0, t: Instant::now(), wall, times: Vec::new() };

@@ -74,9 +74,37 @@ pub fn describe_status(status: std::process::ExitStatus) -> String {
     }
 }
 
+/// Where children's stderr goes: `None` (default) the launcher's stderr,
+/// else `DIR/<name>.log` (appended).
+static CHILD_LOG_DIR: std::sync::Mutex<Option<std::path::PathBuf>> = std::sync::Mutex::new(None);
+
+/// Sends the stderr of every child started from now on to `dir/<name>.log`
+/// (`None`: to the launcher's stderr). `poke demo` uses it to keep its
+/// output to one status line per step.
+pub fn set_child_log_dir(dir: Option<std::path::PathBuf>) {
+    if let Ok(mut d) = CHILD_LOG_DIR.lock() {
+        *d = dir;
+    }
+}
+
+fn child_stderr(name: &str) -> Stdio {
+    let dir = CHILD_LOG_DIR.lock().ok().and_then(|d| d.clone());
+    match dir {
+        Some(d) => {
+            let _ = std::fs::create_dir_all(&d);
+            match std::fs::OpenOptions::new().create(true).append(true).open(d.join(format!("{name}.log"))) {
+                Ok(f) => Stdio::from(f),
+                Err(_) => Stdio::inherit(),
+            }
+        }
+        None => Stdio::inherit(),
+    }
+}
+
 impl ProcessSet {
     /// Starts `name` from the binary directory with `args`. Its stderr goes
-    /// to the launcher's stderr; its stdout is discarded (processes log to stderr).
+    /// to the launcher's stderr (or the log directory, see
+    /// [`set_child_log_dir`]); its stdout is discarded (processes log to stderr).
     pub fn spawn(&mut self, name: &'static str, args: &[String]) -> Result<u32, SpawnError> {
         let path = bin_dir().join(name);
         if !path.is_file() {
@@ -86,7 +114,7 @@ impl ProcessSet {
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
+            .stderr(child_stderr(name))
             .spawn()
             .map_err(|error| SpawnError::Os { name, error })?;
         let pid = child.id();
