@@ -33,6 +33,8 @@ usage: poke demo [options]
                      (default: 400)
   --hoap3-pokes M    exploratory pokes of the small square on the Hoap-3 (default: 100)
   --skip-hoap3       run the PA-10 part only
+  --accurate-arm     simulation only: the simulated arms match their nominal models (no
+                     deliberate kinematic error) in every stage
   --seed S           seed of every stage (default: 1)
   --domain NAME      iceoryx2 domain prefix (default: demo)
   --data DIR         directory with robots/ objects/ config/ tasks/
@@ -43,19 +45,21 @@ struct DemoOptions {
     pokes: usize,
     hoap3_pokes: usize,
     skip_hoap3: bool,
+    accurate_arm: bool,
     seed: u64,
     domain: String,
     data: Option<String>,
 }
 
 fn parse(argv: Vec<String>) -> Result<DemoOptions, String> {
-    let mut a = Args::parse(argv, &["--skip-hoap3"]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--skip-hoap3", "--accurate-arm"]).map_err(|e| e.to_string())?;
     let e = |x: process::ArgError| x.to_string();
     let o = DemoOptions {
         out: PathBuf::from(a.value("--out").unwrap_or_else(|| "out/demo".into())),
         pokes: a.parsed("--pokes", 400usize, "an integer 40..=100000", |n| (40..=100_000).contains(&n)).map_err(e)?,
         hoap3_pokes: a.parsed("--hoap3-pokes", 100usize, "an integer 20..=100000", |n| (20..=100_000).contains(&n)).map_err(e)?,
         skip_hoap3: a.flag("--skip-hoap3"),
+        accurate_arm: a.flag("--accurate-arm"),
         seed: a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?,
         domain: a.value("--domain").unwrap_or_else(|| "demo".into()),
         data: a.value("--data"),
@@ -100,7 +104,8 @@ struct Part {
     error: Option<String>,
 }
 
-fn set_for(domain: &str, suffix: &str, robot: &str, object: &str, data: &Option<String>) -> Result<SetOptions, String> {
+fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> Result<SetOptions, String> {
+    let (domain, data) = (&o.domain, &o.data);
     let d = Domain::new(&format!("{domain}_{suffix}")).map_err(|e| e.to_string())?;
     let mut s = SetOptions::new(d);
     s.robot = robot.into();
@@ -109,6 +114,9 @@ fn set_for(domain: &str, suffix: &str, robot: &str, object: &str, data: &Option<
     s.lockstep = true;
     s.full_set = true;
     s.camera = true;
+    if o.accurate_arm {
+        s.sim_args.push("--no-kinematic-error".into());
+    }
     Ok(s)
 }
 
@@ -181,8 +189,8 @@ fn robot_part(
     let r = (|| -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         st.begin(&format!("{robot}: calibrate the camera (robot-driven: the fit absorbs the arm's kinematic error)"));
-        let set = set_for(&o.domain, robot, robot, object, &o.data)?;
-        let cal = ensure_calibration(&None, dir, &set, 8, false)?;
+        let set = set_for(o, robot, robot, object)?;
+        let cal = ensure_calibration(&None, dir, &set, 8, o.accurate_arm)?;
         (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
         st.end();
         let mut sets = Vec::new();
@@ -231,7 +239,7 @@ fn robot_part(
             retrain_every: 10,
             data_set: Some(all),
             seed: o.seed,
-            set: set_for(&o.domain, &format!("{robot}_task"), robot, object, &o.data)?,
+            set: set_for(o, &format!("{robot}_task"), robot, object)?,
         };
         let r = run_task(&topts)?;
         print_task(&r);
@@ -303,8 +311,15 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
 fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(String, f64)], wall_s: f64) -> String {
     let mut s = String::from("# poke demo: results\n\n");
     s += &format!(
-        "All stages ran the real process set in lockstep simulated time. Wall time {:.0} s. Seed {}. Exploratory pokes requested on the PA-10: {} (half random, half active).\n\n",
-        wall_s, o.seed, o.pokes
+        "All stages ran the real process set in lockstep simulated time. Wall time {:.0} s. Seed {}. Exploratory pokes requested on the PA-10: {} (half random, half active). Simulated arms: {}.\n\n",
+        wall_s,
+        o.seed,
+        o.pokes,
+        if o.accurate_arm {
+            "matching their nominal models (`--accurate-arm`)"
+        } else {
+            "with the deliberate kinematic error of the robot files (PA-10 ~22 mm RMS at the tip); the camera calibration is robot-driven and absorbs it"
+        }
     );
     s += "## Tasks\n\nMetrics from the simulator's ground truth (the controller saw perception only). Waypoint error: true distance of the object's centre from the waypoint when the controller declared it reached. Path error: true distance from the segment between the previous and the current waypoint, sampled at ~30 Hz.\n\n";
     s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes | simulated s | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
