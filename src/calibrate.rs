@@ -14,7 +14,7 @@
 use crate::run::CommandError;
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use perception::{Calibration, CalibrationOptions, CalibrationSample, PerceptionConfig, Tracker, MarkerGeometry};
+use perception::{Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Tracker};
 use poke_contract::client::ControllerClient;
 use poke_contract::process::{self, Args};
 use poke_contract::*;
@@ -142,8 +142,32 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     let report = set.shutdown();
     let _ = finish(set, report);
     let (samples, truth_pairs, rejected_frames) = result?;
-    let fit_opts = CalibrationOptions::new(pconfig.image.width, pconfig.image.height);
-    let fit = Calibration::fit(&samples, &fit_opts).map_err(|e| format!("calibration fit failed: {e}"))?;
+    // The fit with the default distortion terms; if that mapping cannot map
+    // every used point back to the table (a degenerate distortion fit, seen
+    // with the Hoap-3's 2.5 cm height span), fewer terms, down to none.
+    let mut fit = None;
+    let mut last_error = String::new();
+    for terms in [DistortionTerms::K1K2Centre, DistortionTerms::K1K2, DistortionTerms::K1, DistortionTerms::None] {
+        let mut fit_opts = CalibrationOptions::new(pconfig.image.width, pconfig.image.height);
+        fit_opts.distortion = terms;
+        match Calibration::fit(&samples, &fit_opts) {
+            Ok(f) if f.calibration.residuals.rms_m.is_finite() && f.calibration.residuals.rms_px.is_finite() => {
+                if terms != DistortionTerms::K1K2Centre {
+                    eprintln!("poke calibrate: the fit with more distortion terms could not map every point back to the table; using {terms:?}");
+                }
+                fit = Some(f);
+                break;
+            }
+            Ok(f) => {
+                last_error = format!(
+                    "distortion {terms:?}: residuals {} px, {} m RMS (a point cannot be mapped back to the table)",
+                    f.calibration.residuals.rms_px, f.calibration.residuals.rms_m
+                )
+            }
+            Err(e) => last_error = format!("distortion {terms:?}: {e}"),
+        }
+    }
+    let fit = fit.ok_or_else(|| format!("calibration fit failed: {last_error}"))?;
     if let Some(parent) = opts.out.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
