@@ -30,6 +30,8 @@ pub struct SetOptions {
     pub latency_report: Option<PathBuf>,
     /// Extra arguments for perception (e.g. `--calibration FILE`).
     pub perception_args: Vec<String>,
+    /// Extra arguments for the learner (e.g. `--observe FILE.csv`).
+    pub learner_args: Vec<String>,
 }
 
 impl SetOptions {
@@ -46,6 +48,7 @@ impl SetOptions {
             full_set: true,
             latency_report: None,
             perception_args: Vec::new(),
+            learner_args: Vec::new(),
         }
     }
 }
@@ -122,6 +125,7 @@ impl RunningSet {
                 kinds.push((ProcessKind::Perception, "perception"));
                 let mut learn = common.clone();
                 learn.extend(["--object".to_string(), opts.object.clone()]);
+                learn.extend(opts.learner_args.iter().cloned());
                 spawn(&mut procs, "learner", &learn)?;
                 kinds.push((ProcessKind::Learner, "learner"));
             }

@@ -116,16 +116,8 @@ fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize) {
     // Park the pusher high in the far corner, out of the way of the object
     // and of the camera's view of it.
     let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
-    let mut park = PusherGoal {
-        goal_id: client.new_goal_id(),
-        kind: GoalKind::Polyline.code(),
-        n_points: 1,
-        speed: 0.15,
-        ..PusherGoal::default()
-    };
-    park.points[0] = [0.18, -0.18, 0.14];
-    client.send_goal(&park, Duration::from_secs(10)).unwrap();
-    client.wait_goal(park.goal_id, Duration::from_secs(60), |_| {}).unwrap();
+    let park = send_park_goal(&mut client);
+    client.wait_goal(park, Duration::from_secs(60), |_| {}).unwrap();
     let reset = sim_reset(&n).unwrap().client_builder().create().unwrap();
     let poses = object_pose(&n).unwrap().subscriber_builder().create().unwrap();
     // Evaluation only.

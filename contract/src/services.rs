@@ -57,6 +57,10 @@ pub const CAMERA_IMAGE_READY: &str = "poke/camera/image_ready";
 pub const OBJECT_POSE: &str = "poke/perception/object_pose";
 /// `PusherEstimate`, perception → all, camera rate.
 pub const PUSHER_ESTIMATE: &str = "poke/perception/pusher";
+/// `PusherEstimate` of the demonstrator's stick (someone else's pusher, not
+/// the robot's), perception → learner, camera rate; published only when
+/// perception is configured with a `[demonstrator]` marker.
+pub const DEMONSTRATOR_ESTIMATE: &str = "poke/perception/demonstrator";
 
 /// Every service name of the contract, for tools that list or clean up.
 pub const ALL_SERVICES: &[&str] = &[
@@ -78,6 +82,7 @@ pub const ALL_SERVICES: &[&str] = &[
     CAMERA_IMAGE_READY,
     OBJECT_POSE,
     PUSHER_ESTIMATE,
+    DEMONSTRATOR_ESTIMATE,
 ];
 
 /// A service of the contract could not be opened or created.
@@ -254,6 +259,10 @@ pub fn object_pose(node: &Node<Ipc>) -> Result<Topic<ObjectPoseEstimate>, Servic
 /// [`PUSHER_ESTIMATE`]: buffer 64, history 1.
 pub fn pusher_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
     topic(node, PUSHER_ESTIMATE, 64, 1, 1)
+}
+/// [`DEMONSTRATOR_ESTIMATE`]: buffer 64, history 1 (as [`PUSHER_ESTIMATE`]).
+pub fn demonstrator_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
+    topic(node, DEMONSTRATOR_ESTIMATE, 64, 1, 1)
 }
 
 /// Creates a node in `domain` with a name like `rt_control` or `rt_control.io`.

@@ -107,6 +107,55 @@ pub struct VelocityConfig {
     pub max_gap_ms: u64,
 }
 
+/// The demonstrator's stick marker (`[demonstrator]`, optional): someone
+/// else's pusher, whose table-plane position perception publishes on
+/// `poke/perception/demonstrator`. Its colour box becomes the colour class
+/// `demonstrator` (after the `[[class]]` ones).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemonstratorConfig {
+    /// Hue range `[min, max]` of the marker, degrees (wraps as for a class).
+    pub hue: [f64; 2],
+    /// Saturation range `[min, max]`, 0..1.
+    pub sat: [f64; 2],
+    /// Value range `[min, max]`, 0..1.
+    pub val: [f64; 2],
+    /// Height of the marker's plane above the table, m.
+    pub marker_height: f64,
+    /// Radius of the marker disc, m.
+    pub marker_radius: f64,
+    /// Radius of the stick at the table, m (the learner's contact distance).
+    pub stick_radius: f64,
+}
+
+/// Name of the colour class made from [`DemonstratorConfig`].
+pub const DEMONSTRATOR_CLASS: &str = "demonstrator";
+
+impl DemonstratorConfig {
+    /// The colour class of the marker.
+    pub fn class(&self) -> ColourClass {
+        ColourClass { name: DEMONSTRATOR_CLASS.into(), hue: self.hue, sat: self.sat, val: self.val }
+    }
+
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for k in 0..2 {
+            check(format!("demonstrator.hue[{k}]"), self.hue[k], (0.0..=360.0).contains(&self.hue[k]), "in 0..=360 deg")?;
+            check(format!("demonstrator.sat[{k}]"), self.sat[k], (0.0..=1.0).contains(&self.sat[k]), "in 0..=1")?;
+            check(format!("demonstrator.val[{k}]"), self.val[k], (0.0..=1.0).contains(&self.val[k]), "in 0..=1")?;
+        }
+        check("demonstrator.sat[1]", self.sat[1], self.sat[1] >= self.sat[0], ">= demonstrator.sat[0]")?;
+        check("demonstrator.val[1]", self.val[1], self.val[1] >= self.val[0], ">= demonstrator.val[0]")?;
+        let h = self.marker_height;
+        check("demonstrator.marker_height", h, (0.0..=0.5).contains(&h), "in [0, 0.5] m")?;
+        let r = self.marker_radius;
+        check("demonstrator.marker_radius", r, r > 0.0 && r <= 0.05, "in (0, 0.05] m")?;
+        let s = self.stick_radius;
+        check("demonstrator.stick_radius", s, s > 0.0 && s <= 0.05, "in (0, 0.05] m")?;
+        Ok(())
+    }
+}
+
 /// The whole perception configuration.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -128,6 +177,9 @@ pub struct PerceptionConfig {
     pub blend: BlendConfig,
     /// Velocity filter settings.
     pub velocity: VelocityConfig,
+    /// The demonstrator's stick marker, if perception is to track one.
+    #[serde(default)]
+    pub demonstrator: Option<DemonstratorConfig>,
 }
 
 /// Why a perception configuration was refused.
@@ -292,6 +344,14 @@ impl PerceptionConfig {
             if self.classes[..i].iter().any(|o| o.name == c.name) {
                 return Err(ConfigError::DuplicateClass { name: c.name.clone() });
             }
+        }
+        if let Some(d) = &self.demonstrator {
+            d.validate()?;
+            if self.classes.iter().any(|c| c.name == DEMONSTRATOR_CLASS) {
+                return Err(ConfigError::DuplicateClass { name: DEMONSTRATOR_CLASS.into() });
+            }
+            let n = self.classes.len() + 1;
+            check("class.len", n as f64, n <= MAX_CLASSES, "in 1..=14 classes with [demonstrator]")?;
         }
         for name in ["object_a", "object_b", "pusher"] {
             if !self.classes.iter().any(|c| c.name == name) {

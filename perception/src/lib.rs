@@ -33,7 +33,7 @@ pub use calibration::{
     Calibration, CalibrationError, CalibrationKind, CalibrationLoadError, CalibrationOptions, CalibrationReport,
     CalibrationSample, DistortionTerms, MapError, Residuals,
 };
-pub use config::{ColourClass, ConfigError, PerceptionConfig};
+pub use config::{ColourClass, ConfigError, DemonstratorConfig, PerceptionConfig, DEMONSTRATOR_CLASS};
 pub use distortion::LensDistortion;
 pub use homography::{FitError, Homography};
 pub use lm::{LmOptions, LmReport};

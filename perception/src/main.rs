@@ -5,6 +5,10 @@
 //! pusher estimate at camera rate. Without a calibration file it cannot map
 //! the image to the table: it then publishes object poses marked invalid and
 //! a kinematics-only pusher estimate (`vision_weight = 0`), and says so.
+//! With a `[demonstrator]` marker configured it also publishes the
+//! demonstrator's stick (someone else's pusher) on
+//! `poke/perception/demonstrator`: its marker mapped to the table plane
+//! through the calibration at the marker's height.
 
 use nalgebra::Vector3;
 use poke_contract::process::{self, Args, HeartbeatPublisher};
@@ -140,6 +144,18 @@ fn run(config: Config) -> Result<(), String> {
         .publisher_builder()
         .create()
         .map_err(|e| format!("cannot publish {PUSHER_ESTIMATE}: {e:?}"))?;
+    let demonstrator = config.perception.demonstrator;
+    let demonstrator_pub = match demonstrator {
+        Some(_) => Some(
+            demonstrator_estimate(&node)
+                .map_err(|e| e.to_string())?
+                .publisher_builder()
+                .create()
+                .map_err(|e| format!("cannot publish {DEMONSTRATOR_ESTIMATE}: {e:?}"))?,
+        ),
+        None => None,
+    };
+    let mut last_demonstrator_error = String::new();
     let status = match &config.calibration_path {
         Some(p) => format!("calibrated ({})", p.display()),
         None => "no calibration: object poses invalid, pusher from kinematics".to_string(),
@@ -243,6 +259,36 @@ fn run(config: Config) -> Result<(), String> {
                     vision_weight: weight,
                 });
                 c[4] += 1;
+            }
+            if let (Some(d), Some(publisher)) = (&demonstrator, &demonstrator_pub) {
+                // The stick is vertical: its marker stands over where it
+                // touches the table.
+                let seen = obs.demonstrator;
+                let mut est = PusherEstimate {
+                    stamp,
+                    valid: 0,
+                    marker_found: seen.is_found() as u32,
+                    position: [0.0; 3],
+                    position_std: [0.001, 0.001, 0.0],
+                    vision_weight: 1.0,
+                };
+                if let (true, Some(cal)) = (seen.is_valid(), &config.calibration) {
+                    match cal.image_to_plane(seen.centroid, d.marker_height) {
+                        Ok(xy) => {
+                            est.valid = 1;
+                            est.position = [xy[0], xy[1], 0.0];
+                            last_demonstrator_error.clear();
+                        }
+                        Err(e) => {
+                            let text = e.to_string();
+                            if text != last_demonstrator_error {
+                                eprintln!("perception: frame {}: demonstrator marker not mapped: {text}", h.stamp.seq);
+                                last_demonstrator_error = text;
+                            }
+                        }
+                    }
+                }
+                let _ = publisher.send_copy(est);
             }
             times.record(poke_contract::time::monotonic_ns() - t0);
         }

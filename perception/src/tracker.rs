@@ -97,6 +97,9 @@ pub struct Observation {
     pub object_b: MarkerObservation,
     /// The pusher marker.
     pub pusher: MarkerObservation,
+    /// The demonstrator's stick marker (`NOT_FOUND` unless `[demonstrator]`
+    /// is configured).
+    pub demonstrator: MarkerObservation,
     /// The segmenter ran out of capacity: blobs may be missing.
     pub overflow: bool,
 }
@@ -185,6 +188,8 @@ pub struct Tracker {
     label_b: u8,
     label_pusher: u8,
     label_occluder: Option<u8>,
+    /// The demonstrator's marker class and geometry, if configured.
+    demonstrator: Option<(u8, MarkerGeometry)>,
     calibration: Option<Calibration>,
     object_geometry: Option<MarkerGeometry>,
     pusher_geometry: Option<MarkerGeometry>,
@@ -194,13 +199,25 @@ impl Tracker {
     /// Builds a tracker from a (validated) configuration.
     pub fn new(cfg: &PerceptionConfig) -> Result<Tracker, ConfigError> {
         cfg.validate()?;
-        let seg = Segmenter::new(&cfg.classes, &cfg.segmenter, cfg.image.width as usize, cfg.image.height as usize);
+        let mut classes = cfg.classes.clone();
+        if let Some(d) = &cfg.demonstrator {
+            classes.push(d.class());
+        }
+        let seg = Segmenter::new(&classes, &cfg.segmenter, cfg.image.width as usize, cfg.image.height as usize);
         let label = |name: &'static str| seg.label_of(name).ok_or(ConfigError::MissingClass { name });
+        let demonstrator = match &cfg.demonstrator {
+            Some(d) => Some((
+                label(crate::config::DEMONSTRATOR_CLASS)?,
+                MarkerGeometry { radius: d.marker_radius, height: d.marker_height },
+            )),
+            None => None,
+        };
         Ok(Tracker {
             label_a: label("object_a")?,
             label_b: label("object_b")?,
             label_pusher: label("pusher")?,
             label_occluder: seg.label_of("occluder"),
+            demonstrator,
             seg,
             cfg: cfg.tracker,
             width: cfg.image.width,
@@ -262,7 +279,11 @@ impl Tracker {
         let a = self.marker(self.label_a, self.object_geometry, self.cfg.occluder_check_object);
         let b = self.marker(self.label_b, self.object_geometry, self.cfg.occluder_check_object);
         let p = self.marker(self.label_pusher, self.pusher_geometry, self.cfg.occluder_check_pusher);
-        Ok(Observation { object_a: a, object_b: b, pusher: p, overflow: self.seg.overflowed() })
+        let d = match self.demonstrator {
+            Some((label, g)) => self.marker(label, Some(g), self.cfg.occluder_check_pusher),
+            None => MarkerObservation::NOT_FOUND,
+        };
+        Ok(Observation { object_a: a, object_b: b, pusher: p, demonstrator: d, overflow: self.seg.overflowed() })
     }
 
     fn marker(&self, label: u8, geometry: Option<MarkerGeometry>, occluder_check: bool) -> MarkerObservation {
@@ -318,7 +339,9 @@ impl Tracker {
         // hidden: its centroid is then biased.
         let near = |l: u8| self.seg.blob_near_label(index, l, cfg.occluder_min_area_px, cfg.occluder_margin_px);
         let occluded = (occluder_check && self.label_occluder.is_some_and(near))
-            || [self.label_a, self.label_b, self.label_pusher].iter().any(|&l| l != label && near(l));
+            || [self.label_a, self.label_b, self.label_pusher, self.demonstrator.map_or(0, |d| d.0)]
+                .iter()
+                .any(|&l| l != 0 && l != label && near(l));
         if occluded {
             confidence *= 0.5;
         }

@@ -1,6 +1,7 @@
 //! The camera's view of the simulated robot: builds each frame's
 //! [`SceneView`] from the object's pose and the true arm (link capsules,
-//! L-shaped sticks, pusher marker), clipped at the camera's near plane.
+//! L-shaped sticks, pusher marker) and the demonstrator's stick, clipped at
+//! the camera's near plane.
 //! Fixed-capacity: nothing is allocated per frame.
 
 use crate::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView, MAX_OCCLUDERS, OCCLUDER_GREY};
@@ -20,6 +21,24 @@ pub const STICK_RADIUS: f64 = 0.004;
 /// Distance in front of the camera centre at which occluders are clipped, m.
 pub const NEAR_PLANE: f64 = 0.05;
 
+/// The demonstrator's stick as the camera sees it: a vertical grey stick
+/// standing on the table with a disc marker on its top.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemonstratorView {
+    /// Where the stick stands, `world` x, y, m.
+    pub xy: [f64; 2],
+    /// Height of its lower end above the table, m.
+    pub tip_z: f64,
+    /// Stick radius, m.
+    pub stick_radius: f64,
+    /// Height of the marker (the stick's top) above the table, m.
+    pub marker_height: f64,
+    /// Marker disc radius, m.
+    pub marker_radius: f64,
+    /// Marker colour, RGB.
+    pub marker_rgb: [u8; 3],
+}
+
 /// What one frame's scene is built from.
 #[derive(Debug, Clone, Copy)]
 pub struct ArmSceneInput<'a> {
@@ -35,6 +54,8 @@ pub struct ArmSceneInput<'a> {
     pub chains: &'a [KinematicChain],
     /// True joint positions.
     pub q: &'a JointVector,
+    /// The demonstrator's stick, while it is on the table.
+    pub demonstrator: Option<DemonstratorView>,
 }
 
 /// Rebuilds `scene` (reusing its storage) for `input` as the camera `model` sees it.
@@ -77,6 +98,18 @@ pub fn build_scene(scene: &mut SceneView, model: &CameraModel, input: &ArmSceneI
     }
     // The arm and the sticks, which can hide markers from the camera.
     scene.occluders.clear();
+    // The demonstrator's stick first (it must never be dropped for lack of
+    // room), ending its radius below its marker so the marker shows.
+    scene.demonstrator_marker = None;
+    if let Some(d) = input.demonstrator {
+        let [x, y] = d.xy;
+        scene.demonstrator_marker =
+            Some(DiscMarker { centre: [x, y, d.marker_height], radius: d.marker_radius, rgb: d.marker_rgb });
+        let (za, zb) = (d.tip_z + d.stick_radius, d.marker_height - d.stick_radius);
+        if zb > za {
+            let _ = scene.occluders.push(Capsule { a: [x, y, za], b: [x, y, zb], radius: d.stick_radius, rgb: OCCLUDER_GREY });
+        }
+    }
     if let Some(chain) = input.chains.first() {
         let points = chain.joint_positions(q);
         let pts = points.as_slice();

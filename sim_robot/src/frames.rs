@@ -5,7 +5,7 @@
 use poke_contract::time::monotonic_ns;
 use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
-use sim_robot::arm_scene::{build_scene, ArmSceneInput};
+use sim_robot::arm_scene::{build_scene, ArmSceneInput, DemonstratorView};
 use sim_robot::camera::scene::SceneView;
 use sim_robot::camera::{CameraModel, Renderer};
 use crossbeam::queue::ArrayQueue;
@@ -46,6 +46,7 @@ impl Camera {
         table_size: [f64; 2],
         object: &ObjectDescription,
         chains: &[KinematicChain],
+        demonstrator: Option<DemonstratorView>,
         out: &mut [u8],
     ) -> Result<(u32, u32, u32), String> {
         let input = ArmSceneInput {
@@ -55,6 +56,10 @@ impl Camera {
             object_z: snap.object_z,
             chains,
             q: &snap.q,
+            demonstrator: match (demonstrator, snap.demonstrator) {
+                (Some(d), Some(xy)) => Some(DemonstratorView { xy, ..d }),
+                _ => None,
+            },
         };
         build_scene(&mut self.scene, self.renderer.model(), &input);
         let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;
@@ -75,6 +80,8 @@ pub struct CameraSnapshot {
     pub object_pose: [f64; 3],
     /// Height of the object's centre above the table, m.
     pub object_z: f64,
+    /// Where the demonstrator's stick stands, while it is on the table.
+    pub demonstrator: Option<[f64; 2]>,
 }
 
 /// Counters the camera thread shares with the servo loop.
@@ -91,6 +98,8 @@ pub struct CameraThread {
     pub table_size: [f64; 2],
     pub object: ObjectDescription,
     pub chains: Vec<KinematicChain>,
+    /// The demonstrator's stick and marker (its position comes with each snapshot).
+    pub demonstrator: Option<DemonstratorView>,
 }
 
 impl CameraThread {
@@ -130,7 +139,14 @@ impl CameraThread {
             };
             let mut sample = sample.write_from_fn(|_| 0u8);
             let t0 = monotonic_ns();
-            let rendered = self.camera.render(&snap, self.table_size, &self.object, &self.chains, sample.payload_mut());
+            let rendered = self.camera.render(
+                &snap,
+                self.table_size,
+                &self.object,
+                &self.chains,
+                self.demonstrator,
+                sample.payload_mut(),
+            );
             counters.render_ns.fetch_add(monotonic_ns() - t0, Ordering::Relaxed);
             match rendered {
                 Ok((width, height, stride)) => {

@@ -6,7 +6,9 @@ use nalgebra::Vector3;
 use poke_contract::*;
 use poke_description::{ObjectDescription, RobotDescription};
 use rt_control::{JointVector, KinematicChain};
+use sim_robot::arm_scene::DemonstratorView;
 use sim_robot::command::{CommandLimits, CommandRejection, CommandValidator};
+use sim_robot::demonstrator::{DemonstratorSchedule, DemonstratorScript, STICK_TIP_Z};
 use sim_robot::servo::{JointServoParams, ServoArray, ServoCommand};
 use sim_robot::world::{PusherGeometry, SimConfig, TableWorld};
 use std::path::PathBuf;
@@ -21,6 +23,17 @@ pub struct HardwareConfig {
     pub seed: u64,
     pub lockstep: bool,
     pub object_pose: Option<[f64; 3]>,
+    /// A scripted external pusher (`--demonstrator FILE`).
+    pub demonstrator: Option<PathBuf>,
+}
+
+/// The scripted external pusher: its stroke schedule, pusher index in the
+/// world and current position.
+struct Demonstrator {
+    schedule: DemonstratorSchedule,
+    index: usize,
+    view: DemonstratorView,
+    xy: Option<[f64; 2]>,
 }
 
 /// What happened to one tick's command.
@@ -61,6 +74,7 @@ pub struct Hardware {
     camera: Option<crate::Camera>,
     frame_period_ticks: u64,
     table_size: [f64; 2],
+    demonstrator: Option<Demonstrator>,
 }
 
 impl Hardware {
@@ -108,6 +122,28 @@ impl Hardware {
                 [(t.reach_min[0] + t.reach_max[0]) * 0.5, (t.reach_min[1] + t.reach_max[1]) * 0.5, 0.0]
             }
         };
+        let demonstrator = match &config.demonstrator {
+            Some(path) => {
+                let script = DemonstratorScript::load(path).map_err(|e| e.to_string())?;
+                script.check_on_table(sim.table.size).map_err(|e| e.to_string())?;
+                let index = pushers.len();
+                pushers.push(PusherGeometry { radius: script.stick_radius, length: script.marker_height - STICK_TIP_Z });
+                Some(Demonstrator {
+                    schedule: DemonstratorSchedule::new(&script),
+                    index,
+                    view: DemonstratorView {
+                        xy: [0.0; 2],
+                        tip_z: STICK_TIP_Z,
+                        stick_radius: script.stick_radius,
+                        marker_height: script.marker_height,
+                        marker_radius: script.marker_radius,
+                        marker_rgb: script.marker_rgb,
+                    },
+                    xy: None,
+                })
+            }
+            None => None,
+        };
         let world = TableWorld::new(&sim.table, &object, &pushers, pose).map_err(|e| e.to_string())?;
         let table_size = sim.table.size;
         let camera = match &config.camera {
@@ -132,6 +168,7 @@ impl Hardware {
             camera,
             frame_period_ticks,
             table_size,
+            demonstrator,
         };
         hw.place_pushers()?;
         Ok(hw)
@@ -158,13 +195,19 @@ impl Hardware {
 
     fn place_pushers(&mut self) -> Result<(), String> {
         let q = self.true_q();
-        let mut poses: heapless::Vec<([f64; 3], [f64; 3]), 4> = heapless::Vec::new();
+        let mut poses: heapless::Vec<([f64; 3], [f64; 3]), 5> = heapless::Vec::new();
         for chain in self.true_chains.iter().take(4) {
             let tip = chain.tip(&q);
             let _ = poses.push((
                 [tip.position.x, tip.position.y, tip.position.z],
                 [tip.axis.x, tip.axis.y, tip.axis.z],
             ));
+        }
+        if let Some(d) = &self.demonstrator {
+            let _ = poses.push(match d.xy {
+                Some([x, y]) => ([x, y, STICK_TIP_Z], [0.0, 0.0, 1.0]),
+                None => TableWorld::parked_pusher(d.index),
+            });
         }
         self.world.set_pushers(&poses).map_err(|e| e.to_string())
     }
@@ -214,6 +257,11 @@ impl Hardware {
     /// Advances servos and physics by one tick.
     pub fn step(&mut self) {
         self.servos.step(&self.hold, 1e-3);
+        // The demonstrator's stick where its script puts it at the end of this step.
+        let t_end = (self.world.steps() + 1) as f64 * self.world.params().dt;
+        if let Some(d) = &mut self.demonstrator {
+            d.xy = d.schedule.stick_at(t_end);
+        }
         if let Err(e) = self.place_pushers() {
             eprintln!("sim_robot: pusher placement failed: {e}");
         }
@@ -243,9 +291,24 @@ impl Hardware {
             object_velocity: self.world.object_velocity(),
             object_z: self.world.object_z(),
             pusher: [tip.x, tip.y, tip.z],
-            in_contact: self.world.in_contact() as u32,
+            // The robot's pushers only (not the demonstrator's stick).
+            in_contact: (0..self.true_chains.len()).any(|i| self.world.pusher_in_contact(i)) as u32,
             resets: self.world.resets() as u32,
             ..Default::default()
+        }
+    }
+
+    /// A one-line description of the demonstrator's script, for the log.
+    pub fn demonstrator_summary(&self) -> String {
+        match &self.demonstrator {
+            Some(d) => format!(
+                "strokes end at {:.2} s, stick radius {} m, marker {:?} at {} m",
+                d.schedule.end_s(),
+                d.view.stick_radius,
+                d.view.marker_rgb,
+                d.view.marker_height
+            ),
+            None => "none".into(),
         }
     }
 
@@ -260,6 +323,7 @@ impl Hardware {
             table_size: self.table_size,
             object: self.object.clone(),
             chains: self.true_chains.clone(),
+            demonstrator: self.demonstrator.as_ref().map(|d| d.view),
         })
     }
 
@@ -271,6 +335,7 @@ impl Hardware {
             q: self.true_q(),
             object_pose: self.world.object_pose(),
             object_z: self.world.object_z(),
+            demonstrator: self.demonstrator.as_ref().and_then(|d| d.xy),
         }
     }
 }

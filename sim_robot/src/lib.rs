@@ -5,6 +5,7 @@
 pub mod arm_scene;
 pub mod camera;
 pub mod command;
+pub mod demonstrator;
 pub mod object;
 pub mod servo;
 pub mod world;

@@ -37,6 +37,8 @@ usage: sim_robot [--lockstep | --realtime] [options]
   --lockstep           advance one tick per controller command (default)
   --park               lockstep: start parked at tick 0 until a step permit arrives
   --realtime           run at wall-clock 1 kHz
+  --demonstrator FILE  a scripted external pusher (a stand-in for a human
+                       demonstrator): see config/demonstrator.toml
 ";
 
 fn main() -> ExitCode {
@@ -85,6 +87,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
             Some([parts[0], parts[1], parts[2]])
         }
     };
+    let demonstrator = a.value("--demonstrator").map(Into::into);
     a.finish().map_err(|e| e.to_string())?;
     Ok(Config {
         domain,
@@ -99,6 +102,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
             seed,
             lockstep: !realtime,
             object_pose,
+            demonstrator,
         },
     })
 }
@@ -241,6 +245,9 @@ fn run(config: Config) -> Result<(), String> {
         if config.lockstep { "lockstep" } else { "realtime" },
         config.domain
     );
+    if let Some(path) = &config.hardware.demonstrator {
+        eprintln!("sim_robot: demonstrator script {} ({})", path.display(), hw.demonstrator_summary());
+    }
     publish(&hw, tick, &mut state_seq, &mut truth_seq);
 
     let mut clock = PeriodicClock::new(TICK_NS);

@@ -150,3 +150,21 @@ pub fn wait_ready(node: &Node<Ipc>, kinds: &[ProcessKind], procs: &mut [&mut Pro
 }
 
 pub use poke_contract::leftovers;
+
+/// Where the tests park the PA-10's pusher: high in the far corner, out of
+/// the way of the object and of the camera's view of it.
+pub const PARK_POINT: [f64; 3] = [0.18, -0.18, 0.14];
+
+/// Sends the goal that moves the pusher to [`PARK_POINT`] at 0.15 m/s; returns its id.
+pub fn send_park_goal(client: &mut poke_contract::client::ControllerClient) -> u64 {
+    let mut park = PusherGoal {
+        goal_id: client.new_goal_id(),
+        kind: GoalKind::Polyline.code(),
+        n_points: 1,
+        speed: 0.15,
+        ..PusherGoal::default()
+    };
+    park.points[0] = PARK_POINT;
+    client.send_goal(&park, Duration::from_secs(10)).unwrap();
+    park.goal_id
+}

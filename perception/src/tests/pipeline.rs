@@ -1,7 +1,7 @@
 //! End to end: render → track → calibrate with the pusher marker → object poses.
 
 use super::scenes::*;
-use super::sim_camera::SceneView;
+use super::sim_camera::{Capsule, DiscMarker, SceneView, OCCLUDER_GREY};
 use crate::*;
 
 /// Pusher-marker calibration samples, as the robot would collect them: the
@@ -182,4 +182,44 @@ fn calibrated_pose_meets_1mm_and_half_degree_on_rendered_images() {
     assert!(e.refused <= 2, "{} of 100 poses refused", e.refused);
     assert!(e.rms_pos <= 1e-3, "position rms {:.3} mm > 1 mm", e.rms_pos * 1e3);
     assert!(e.rms_heading <= 0.5f64.to_radians(), "heading rms {:.3} deg > 0.5", e.rms_heading.to_degrees());
+}
+
+/// The demonstrator's yellow stick marker, rendered beside the square, is
+/// found and mapped to where the stick stands (through the calibration at the
+/// configured marker height); without it the marker is not found.
+#[test]
+fn demonstrator_marker_is_tracked_and_mapped_to_the_table() {
+    let cfg = perception_config();
+    let d = cfg.demonstrator.expect("config/perception.toml has a [demonstrator] table");
+    let cal = shared_calibration().calibration;
+    let mut tracker = Tracker::new(&cfg).unwrap();
+    tracker.set_calibration(Some(cal));
+    let mut r = renderer();
+    let mut frame = vec![0u8; r.frame_len()];
+    let sq = square();
+    let mut worst = 0.0f64;
+    for (i, xy) in [[0.12, 0.0], [0.02, -0.07], [-0.05, 0.15], [0.2, 0.1]].iter().enumerate() {
+        let mut scene = SceneView::default();
+        add_square(&mut scene, &sq, [0.015, 0.0, 0.0]);
+        scene.demonstrator_marker =
+            Some(DiscMarker { centre: [xy[0], xy[1], d.marker_height], radius: d.marker_radius, rgb: [230, 200, 40] });
+        let _ = scene.occluders.push(Capsule {
+            a: [xy[0], xy[1], 0.001 + d.stick_radius],
+            b: [xy[0], xy[1], d.marker_height - d.stick_radius],
+            radius: d.stick_radius,
+            rgb: OCCLUDER_GREY,
+        });
+        r.render(&scene, &mut frame).unwrap();
+        let obs = tracker.process(&header(), &frame).unwrap();
+        assert!(obs.demonstrator.is_valid(), "position {i}: {:?}", obs.demonstrator);
+        assert!(obs.object_a.is_valid() && obs.object_b.is_valid(), "position {i}: the object markers were disturbed");
+        let p = cal.image_to_plane(obs.demonstrator.centroid, d.marker_height).unwrap();
+        worst = worst.max((p[0] - xy[0]).hypot(p[1] - xy[1]));
+    }
+    assert!(worst < 0.002, "demonstrator position error {worst} m");
+    // Not configured: never reported.
+    let mut plain = cfg.clone();
+    plain.demonstrator = None;
+    let obs = Tracker::new(&plain).unwrap().process(&header(), &frame).unwrap();
+    assert_eq!(obs.demonstrator.status, MarkerStatus::NotFound);
 }

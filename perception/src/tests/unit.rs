@@ -326,6 +326,16 @@ fn perception_config_parses_and_names_bad_fields() {
     let e = PerceptionConfig::from_toml_str(&text.replace("window = 7", "window = 99")).unwrap_err();
     assert!(e.to_string().contains("velocity.window = 99"), "{e}");
     assert!(matches!(PerceptionConfig::from_toml_str("version = 1"), Err(ConfigError::Parse { .. })));
+    // The optional [demonstrator] table.
+    assert!(cfg.demonstrator.is_some_and(|d| d.stick_radius > 0.0));
+    let e = PerceptionConfig::from_toml_str(&text.replace("marker_height = 0.06 ", "marker_height = -0.1 ")).unwrap_err();
+    assert_eq!(e.to_string(), "perception config demonstrator.marker_height = -0.1: must be in [0, 0.5] m");
+    let e = PerceptionConfig::from_toml_str(&text.replace("hue = [35.0, 70.0]", "hue = [35.0, 700.0]")).unwrap_err();
+    assert!(e.to_string().contains("demonstrator.hue[1] = 700"), "{e}");
+    let e = PerceptionConfig::from_toml_str(&text.replace("name = \"occluder\"", "name = \"demonstrator\"")).unwrap_err();
+    assert_eq!(e, ConfigError::DuplicateClass { name: "demonstrator".into() });
+    let i = text.find("[demonstrator]").unwrap();
+    assert!(PerceptionConfig::from_toml_str(&text[..i]).unwrap().demonstrator.is_none());
 }
 
 #[test]
@@ -421,7 +431,7 @@ fn pose_from_points_inverts_placement_and_std_matches_monte_carlo() {
     let pb = cal.world_to_image([w(markers.b)[0], w(markers.b)[1], 0.03]).unwrap();
     let obs_at = |pa: [f64; 2], pb: [f64; 2]| {
         let m = |c| MarkerObservation { status: MarkerStatus::Ok, centroid: c, area: 100, expected_area: 100.0, fill: 1.0, confidence: 1.0, candidates: 1 };
-        Observation { object_a: m(pa), object_b: m(pb), pusher: MarkerObservation::NOT_FOUND, overflow: false }
+        Observation { object_a: m(pa), object_b: m(pb), pusher: MarkerObservation::NOT_FOUND, demonstrator: MarkerObservation::NOT_FOUND, overflow: false }
     };
     let predicted = est.estimate(&obs_at(pa, pb), &cal).unwrap();
     assert!((predicted.pose[0] - pose[0]).abs() < 1e-7 && (predicted.pose[2] - pose[2]).abs() < 1e-6);

@@ -9,8 +9,9 @@ use nalgebra::Vector3;
 pub const MAX_POLYGON_VERTICES: usize = 16;
 /// Largest number of disc markers on the object.
 pub const MAX_DISCS: usize = 4;
-/// Largest number of occluders (arm links, stick, pusher body).
-pub const MAX_OCCLUDERS: usize = 8;
+/// Largest number of occluders (arm links, stick, pusher body, the
+/// demonstrator's stick).
+pub const MAX_OCCLUDERS: usize = 10;
 /// The colour occluders are drawn with by convention (perception's
 /// `occluder` colour class expects a neutral grey).
 pub const OCCLUDER_GREY: [u8; 3] = [128, 128, 132];
@@ -87,6 +88,9 @@ pub struct SceneView {
     pub object_markers: heapless::Vec<DiscMarker, MAX_DISCS>,
     /// The marker on top of the pusher (green `[40, 200, 60]` by convention).
     pub pusher_marker: Option<DiscMarker>,
+    /// The marker on top of the demonstrator's stick (someone else's pusher;
+    /// in the simulator the scripted external pusher), if it is on the table.
+    pub demonstrator_marker: Option<DiscMarker>,
     /// Occluders: arm links, the stick, the pusher body.
     pub occluders: heapless::Vec<Capsule, MAX_OCCLUDERS>,
 }
@@ -106,6 +110,8 @@ pub enum Surface {
     ObjectMarker(u8),
     /// The pusher marker.
     PusherMarker,
+    /// The demonstrator's stick marker.
+    DemonstratorMarker,
     /// Occluder `i` of [`SceneView::occluders`].
     Occluder(u8),
 }
@@ -200,6 +206,10 @@ impl SceneView {
         if let Some(d) = &self.pusher_marker {
             finite3("pusher_marker.centre", 0, &d.centre)?;
             radius("pusher_marker.radius", 0, d.radius)?;
+        }
+        if let Some(d) = &self.demonstrator_marker {
+            finite3("demonstrator_marker.centre", 0, &d.centre)?;
+            radius("demonstrator_marker.radius", 0, d.radius)?;
         }
         for (i, c) in self.occluders.iter().enumerate() {
             finite3("occluders.a", i, &c.a)?;
@@ -297,12 +307,15 @@ impl SceneView {
         if let Some(m) = &self.pusher_marker {
             disc(m, Surface::PusherMarker, &mut hit);
         }
+        if let Some(m) = &self.demonstrator_marker {
+            disc(m, Surface::DemonstratorMarker, &mut hit);
+        }
         hit
     }
 
     /// Axis-aligned world bounding boxes (min, max corners) of the dynamic
-    /// elements: the object (with its markers), the pusher marker and each
-    /// occluder. `f` is called once per element.
+    /// elements: the object (with its markers), the pusher marker, the
+    /// demonstrator's marker and each occluder. `f` is called once per element.
     pub fn for_each_dynamic_box(&self, mut f: impl FnMut(Vector3<f64>, Vector3<f64>, Element)) {
         if let Some(o) = &self.object {
             let mut lo = Vector3::new(f64::INFINITY, f64::INFINITY, 0.0);
@@ -338,6 +351,11 @@ impl SceneView {
             let r = Vector3::new(d.radius, d.radius, 0.0);
             f(c - r, c + r, Element::PusherMarker);
         }
+        if let Some(d) = &self.demonstrator_marker {
+            let c = Vector3::from(d.centre);
+            let r = Vector3::new(d.radius, d.radius, 0.0);
+            f(c - r, c + r, Element::DemonstratorMarker);
+        }
         for (i, c) in self.occluders.iter().enumerate() {
             let (a, b) = (Vector3::from(c.a), Vector3::from(c.b));
             let r = Vector3::repeat(c.radius);
@@ -355,6 +373,7 @@ impl SceneView {
             }
             Element::ObjectMarkers => self.object_markers = from.object_markers.clone(),
             Element::PusherMarker => self.pusher_marker = from.pusher_marker,
+            Element::DemonstratorMarker => self.demonstrator_marker = from.demonstrator_marker,
             Element::Occluder(i) => {
                 if let Some(c) = from.occluders.get(i as usize) {
                     let _ = self.occluders.push(*c);
@@ -373,6 +392,8 @@ pub enum Element {
     ObjectMarkers,
     /// The pusher marker.
     PusherMarker,
+    /// The demonstrator's stick marker.
+    DemonstratorMarker,
     /// Occluder `i`.
     Occluder(u8),
 }

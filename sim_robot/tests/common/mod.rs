@@ -81,6 +81,7 @@ pub fn arm_scenes(robot: &str, model: &CameraModel, n_targets: usize) -> Vec<Sce
                     object_z,
                     chains: &chains,
                     q: &q,
+                    demonstrator: None,
                 };
                 build_scene(&mut scene, model, &input);
                 scenes.push(scene);
