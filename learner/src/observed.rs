@@ -69,7 +69,7 @@ enum State {
     /// Waiting for contact; the last settled pose is kept.
     Idle,
     /// In contact since `start_ns`.
-    Contact { start_ns: u64, before: [f64; 3], first: [f64; 2], last: [f64; 2], travel: f64, lost: bool, outside: u32 },
+    Contact { start_ns: u64, last_ns: u64, before: [f64; 3], first: [f64; 2], last: [f64; 2], travel: f64, lost: bool, outside: u32 },
     /// Contact ended; waiting for the object to settle.
     After { start_ns: u64, end_ns: u64, before: [f64; 3], first: [f64; 2], last: [f64; 2], travel: f64, lost: bool },
 }
@@ -196,17 +196,20 @@ impl ObservedPokeDetector {
                 if touching && speed >= self.cfg.min_speed {
                     if let Some(before) = self.settled {
                         // The band is wider than the stick: the contact itself
-                        // begins about `clearance - radius` further on.
+                        // begins about `clearance - radius` further on, and
+                        // about `lead / speed` later.
                         let lead = (self.clearance(pose, s.xy) - self.cfg.pusher_radius).max(0.0);
+                        let start_ns = s.t_ns + (lead / speed * 1e9) as u64;
                         self.state =
-                            State::Contact { start_ns: s.t_ns, before, first: s.xy, last: s.xy, travel: -lead, lost: false, outside: 0 };
+                            State::Contact { start_ns, last_ns: start_ns, before, first: s.xy, last: s.xy, travel: -lead, lost: false, outside: 0 };
                     }
                 }
             }
-            State::Contact { start_ns, before, first, last, travel, lost, outside } => {
+            State::Contact { start_ns, last_ns, before, first, last, travel, lost, outside } => {
                 if touching && speed >= self.cfg.min_speed {
                     *travel += (s.xy[0] - last[0]).hypot(s.xy[1] - last[1]);
                     *last = s.xy;
+                    *last_ns = s.t_ns;
                     *outside = 0;
                 } else {
                     *outside += 1;
@@ -214,7 +217,9 @@ impl ObservedPokeDetector {
                 if *outside >= 2 {
                     let st = State::After {
                         start_ns: *start_ns,
-                        end_ns: s.t_ns,
+                        // The contact ended at the last touching sample (the
+                        // two after it only confirm it).
+                        end_ns: *last_ns,
                         before: *before,
                         first: *first,
                         last: *last,
@@ -345,7 +350,9 @@ mod tests {
         // Travel in contact ~3 cm (plus the tolerance band): vx ~ 0.018 / 0.03.
         assert!((p.push_length - 0.03).abs() < 0.006, "travel {}", p.push_length);
         assert!((p.vx - 0.6).abs() < 0.12 && p.vy.abs() < 1e-6, "{p:?}");
-        assert!((p.speed - 0.05).abs() < 0.01, "speed {}", p.speed);
+        // Regression: the contact time once included the two samples that
+        // confirm its end, and the speed read ~20 % low.
+        assert!((p.speed - 0.05).abs() < 0.004, "speed {}", p.speed);
     }
 
     #[test]
