@@ -164,9 +164,11 @@ impl TaskResult {
             v.sort_by(|a, b| a.total_cmp(b));
             if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
         };
-        let tools: Vec<String> = self.pokes.iter().map(|p| p.tool.to_string()).collect();
+        let n_tools = self.pokes.iter().map(|p| p.tool + 1).max().unwrap_or(0);
+        let tools: Vec<String> =
+            (0..n_tools).map(|t| self.pokes.iter().filter(|p| p.tool == t).count().to_string()).collect();
         format!(
-            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"tools_used\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
             self.name,
             self.robot,
             self.object,
