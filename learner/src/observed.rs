@@ -21,6 +21,7 @@
 //! The records carry [`Source::Observed`].
 
 use crate::footprint::boundary_point;
+use crate::poke_geometry::inside_convex;
 use crate::measure::{response_from_poses, MeasureConfig, MeasureError, PoseSample, SettleDetector};
 use crate::record::{quality, PokeRecord, Source};
 use core::f64::consts::{PI, TAU};
@@ -110,22 +111,6 @@ fn nearest_on_boundary(poly: &[[f64; 2]], p: [f64; 2]) -> ([f64; 2], f64) {
     best
 }
 
-fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
-    let mut sign = 0.0f64;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        let c = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
-        if c != 0.0 {
-            if sign == 0.0 {
-                sign = c.signum();
-            } else if c.signum() != sign {
-                return false;
-            }
-        }
-    }
-    true
-}
-
 impl ObservedPokeDetector {
     /// A detector for `object` with this footprint (object frame, convex,
     /// counter-clockwise). Fails if the settle thresholds are invalid.
@@ -147,7 +132,7 @@ impl ObservedPokeDetector {
     fn clearance(&self, pose: [f64; 3], p: [f64; 2]) -> f64 {
         let local = to_local(pose, p);
         let (_, d) = nearest_on_boundary(&self.vertices, local);
-        if inside(&self.vertices, local) { -d } else { d }
+        if inside_convex(local, &self.vertices) { -d } else { d }
     }
 
     /// Feeds one object pose; returns a poke when one is complete.

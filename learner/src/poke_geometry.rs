@@ -399,7 +399,7 @@ fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
 }
 
 /// True if `p` is inside (or on) the convex polygon `poly` (either order).
-fn inside_convex(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
+pub fn inside_convex(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
     let n = poly.len();
     let mut sign = 0.0;
     for i in 0..n {

@@ -149,6 +149,7 @@ pub fn wait_ready(node: &Node<Ipc>, kinds: &[ProcessKind], procs: &mut [&mut Pro
     }
 }
 
+#[allow(unused_imports)] // not every test binary uses it
 pub use poke_contract::leftovers;
 
 /// Where the tests park the PA-10's pusher: high in the far corner, out of
