@@ -188,7 +188,10 @@ fn robot_part(
     let mut part = Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None };
     let r = (|| -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        st.begin(&format!("{robot}: calibrate the camera (robot-driven: the fit absorbs the arm's kinematic error)"));
+        st.begin(&format!(
+            "{robot}: calibrate the camera ({})",
+            if o.accurate_arm { "robot-driven, the arm matching its model" } else { "robot-driven: the fit absorbs the arm's kinematic error" }
+        ));
         let set = set_for(o, robot, robot, object)?;
         let cal = ensure_calibration(&None, dir, &set, 8, o.accurate_arm)?;
         (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
