@@ -204,8 +204,7 @@ pub fn run(
     const RING: usize = 512;
     let mut tip_ring = [(u64::MAX, usize::MAX, Vector3::<f64>::zeros()); RING];
     let mut vision_offset = Vector3::<f64>::zeros();
-    // Vision measured the offset on the plane at least once with this tool.
-    let mut vision_seen = false;
+    let mut vision_until_ns = 0u64;
     let mut vision_tool = usize::MAX;
     let mut poke: Option<PokeExecutor> = None;
     let mut poke_seq = 0u64;
@@ -322,16 +321,10 @@ pub fn run(
                 if n > 0.03 {
                     vision_offset *= 0.03 / n;
                 }
-                vision_seen = true;
+                vision_until_ns = e.stamp.t_ns + 300_000_000;
             }
         }
-        // The offset is the arm's kinematic error near where vision last saw the
-        // pusher on the plane. It varies slowly over the workspace, so it is
-        // held and applied at every height: lifted above the plane (where
-        // vision gives way to kinematics) the pusher keeps the correction, and
-        // a descent beside the object does not swerve by the whole error when
-        // vision takes over again.
-        let vision_active = config.visual_servoing && vision_seen && vision_tool == active_tool;
+        let vision_active = config.visual_servoing && vision_tool == active_tool && state.stamp.t_ns <= vision_until_ns;
 
         // 3. Goals from the I/O thread.
         if faults == 0 {
