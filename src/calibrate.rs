@@ -20,7 +20,7 @@ use poke_contract::process::{self, Args};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use rt_control::{JointVector, KinematicChain};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const USAGE: &str = "\
@@ -60,8 +60,7 @@ pub struct CalibrateResult {
 }
 
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if crate::run::print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let opts = parse(argv).map_err(CommandError::Usage)?;
@@ -322,4 +321,31 @@ fn dump_ppm(dir: &str, index: usize, h: &FrameHeader, pixels: &[u8]) {
         out.extend_from_slice(&pixels[start..start + h.width as usize * 3]);
     }
     let _ = std::fs::write(format!("{dir}/frame_{index:04}.ppm"), out);
+}
+
+/// The calibration of a run: `given`, or `out/calibration_<robot>.toml`,
+/// made first with `grid` if missing. It calibrates the same arm as `set`
+/// (with `--no-kinematic-error` among `set.sim_args`, the simulated arm
+/// matching its model; otherwise with the robot file's deliberate error).
+pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> Result<PathBuf, String> {
+    let p = match given {
+        Some(p) => p.clone(),
+        None => out.join(format!("calibration_{}.toml", crate::explore::robot_stem(&set.robot))),
+    };
+    if !p.is_file() {
+        if given.is_some() {
+            return Err(format!("--calibration {}: no such file", p.display()));
+        }
+        println!("poke: no calibration given: calibrating the camera first ({})", p.display());
+        let mut cset = SetOptions::new(set.domain.clone());
+        cset.robot = set.robot.clone();
+        cset.object = set.object.clone();
+        cset.data = set.data.clone();
+        cset.full_set = false;
+        cset.sim_args = set.sim_args.iter().filter(|a| *a == "--no-kinematic-error").cloned().collect();
+        let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
+        let r = calibrate(&copts)?;
+        print_result(&copts, &r);
+    }
+    Ok(p)
 }

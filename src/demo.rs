@@ -16,8 +16,9 @@ use crate::explore::{explore, ExploreOptions};
 use crate::plots::{fig10_rotation_svg, fig11_contacts_svg, fig8_path_svg};
 use crate::run::CommandError;
 use crate::set::SetOptions;
-use crate::task::{ensure_calibration, load_task, print_task, run_task, TaskOptions, TaskResult};
-use learner::{PokeDataset, PokeModel};
+use crate::calibrate::ensure_calibration;
+use crate::task::{load_task, print_task, run_task, TaskOptions, TaskResult};
+use learner::{json_num, json_str, PokeDataset, PokeModel};
 use poke_contract::process::{self, Args};
 use poke_contract::Domain;
 use std::path::{Path, PathBuf};
@@ -127,25 +128,14 @@ fn calibration_numbers(path: &Path) -> (usize, f64) {
     }
 }
 
-/// Concatenates data sets (same header) into `out`.
+/// Writes the rows of the data sets `parts` into `out` (replacing it).
 fn union(out: &Path, parts: &[PathBuf]) -> Result<usize, String> {
-    let mut text = String::new();
+    let mut text = format!("{}\n", PokeDataset::HEADER);
     let mut n = 0;
-    for (i, p) in parts.iter().enumerate() {
-        let t = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        for (k, line) in t.lines().enumerate() {
-            if k == 0 {
-                if i == 0 {
-                    text.push_str(line);
-                    text.push('\n');
-                }
-                continue;
-            }
-            if !line.trim().is_empty() {
-                text.push_str(line);
-                text.push('\n');
-                n += 1;
-            }
+    for p in parts {
+        for r in PokeDataset::load(p).map_err(|e| format!("{}: {e}", p.display()))? {
+            text.push_str(&learner::format_row(&r));
+            n += 1;
         }
     }
     std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
@@ -193,7 +183,7 @@ fn robot_part(
             if o.accurate_arm { "robot-driven, the arm matching its model" } else { "robot-driven: the fit absorbs the arm's kinematic error" }
         ));
         let set = set_for(o, robot, robot, object)?;
-        let cal = ensure_calibration(&None, dir, &set, 8, o.accurate_arm)?;
+        let cal = ensure_calibration(&None, dir, &set, 8)?;
         (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
         st.end();
         let mut sets = Vec::new();
@@ -270,9 +260,6 @@ fn robot_part(
     part
 }
 
-fn f(x: f64) -> String {
-    if x.is_finite() { format!("{x:.6}") } else { "null".into() }
-}
 
 fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64) -> String {
     let models = match &pa10.model {
@@ -285,7 +272,7 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
                         names[i],
                         m.nets[i].hidden1(),
                         m.nets[i].hidden2(),
-                        f(m.meta.validation_rmse[i])
+                        json_num(m.meta.validation_rmse[i])
                     )
                 })
                 .collect();
@@ -296,15 +283,15 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
     let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| t.to_json())).collect();
     let errors: Vec<String> = std::iter::once(("pa10", pa10))
         .chain(hoap3.map(|h| ("hoap3", h)))
-        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": \"{}\"", e.replace('\\', "\\\\").replace('"', "'"))))
+        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json_str(e))))
         .collect();
     format!(
         "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}}}\n",
         pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
         pa10.calibration_points,
-        f(pa10.calibration_rms_m),
+        json_num(pa10.calibration_rms_m),
         tasks.join(", "),
-        f(wall_s),
+        json_num(wall_s),
         o.pokes,
         hoap3.map_or(0, |h| h.pokes_explored),
         errors.join(", ")
@@ -389,8 +376,7 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
 
 /// `poke demo ARGS`.
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if crate::run::print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let o = parse(argv).map_err(CommandError::Usage)?;

@@ -38,7 +38,7 @@
 //!    the next poke starts. A later run with the same `--out` continues the
 //!    file; `--pokes` is the total in the file.
 
-use crate::calibrate::{calibrate, CalibrateOptions};
+use crate::calibrate::ensure_calibration;
 use crate::poking::*;
 use crate::run::{load_robot, CommandError};
 use crate::set::{finish, RunningSet, SetOptions};
@@ -138,8 +138,7 @@ pub struct ExploreSummary {
 
 /// `poke explore ARGS`: parses the options, runs the campaign, prints the summary.
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if crate::run::print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let opts = parse(argv).map_err(CommandError::Usage)?;
@@ -249,29 +248,7 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
     }
     let setups = tool_setups(&desc, &object)?;
 
-    let calibration = match &opts.calibration {
-        Some(p) => p.clone(),
-        None => {
-            let p = opts.out.join(format!("calibration_{}.toml", robot_stem(&opts.set.robot)));
-            if !p.is_file() {
-                println!("poke explore: no calibration given: calibrating the camera first ({})", p.display());
-                let mut set = SetOptions::new(opts.set.domain.clone());
-                set.robot = opts.set.robot.clone();
-                set.object = opts.set.object.clone();
-                set.data = opts.set.data.clone();
-                set.full_set = false;
-                // The same arm as the campaign (with or without the kinematic error).
-                set.sim_args = opts.set.sim_args.clone();
-                let copts = CalibrateOptions { set, grid: opts.calibration_grid, out: p.clone() };
-                let r = calibrate(&copts)?;
-                crate::calibrate::print_result(&copts, &r);
-            }
-            p
-        }
-    };
-    if !calibration.is_file() {
-        return Err(format!("--calibration {}: no such file", calibration.display()));
-    }
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &opts.set, opts.calibration_grid)?;
 
     let mut set_opts = opts.set.clone();
     set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];

@@ -14,6 +14,15 @@ pub enum CommandError {
     Failed(String),
 }
 
+/// True (after printing `usage`) if `argv` asks for help (`--help` or `-h`).
+pub fn print_help_if_asked(argv: &[String], usage: &str) -> bool {
+    let asked = argv.iter().any(|a| a == "--help" || a == "-h");
+    if asked {
+        print!("{usage}");
+    }
+    asked
+}
+
 const USAGE: &str = "\
 poke run: start the process set and move the pusher along a commanded path
 
@@ -100,8 +109,7 @@ pub fn demo_path(desc: &RobotDescription) -> Vec<Vector3<f64>> {
 }
 
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let opts = parse(argv).map_err(CommandError::Usage)?;

@@ -18,8 +18,8 @@
 //! read by a separate evaluation thread ([`TruthRecorder`]) whose data never
 //! flow back into planning.
 
-use crate::calibrate::{calibrate, print_result, CalibrateOptions};
-use crate::explore::{load_object, robot_stem, tool_setups};
+use crate::calibrate::ensure_calibration;
+use crate::explore::{load_object, tool_setups};
 use crate::poking::*;
 use crate::run::{load_robot, CommandError};
 use crate::set::{finish, RunningSet, SetOptions};
@@ -27,8 +27,9 @@ use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
 use learner::poke_geometry::{PokeGeometry, PokeSetup};
 use learner::{
-    boundary_point, quality, search, Footprint, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig,
-    Source, TaskDescription,
+    json_num, json_str,
+    quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
+    TaskDescription,
 };
 use poke_contract::process::{self, Args};
 use poke_contract::*;
@@ -158,7 +159,7 @@ impl TaskResult {
 
     /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
     pub fn to_json(&self) -> String {
-        let f = |x: f64| if x.is_finite() { format!("{x:.6}") } else { "null".into() };
+        let f = json_num;
         let median_plan = {
             let mut v: Vec<f64> = self.pokes.iter().map(|p| p.plan_us).collect();
             v.sort_by(|a, b| a.total_cmp(b));
@@ -168,10 +169,10 @@ impl TaskResult {
         let tools: Vec<String> =
             (0..n_tools).map(|t| self.pokes.iter().filter(|p| p.tool == t).count().to_string()).collect();
         format!(
-            "{{\"name\": \"{}\", \"robot\": \"{}\", \"object\": \"{}\", \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
-            self.name,
-            self.robot,
-            self.object,
+            "{{\"name\": {}, \"robot\": {}, \"object\": {}, \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            json_str(&self.name),
+            json_str(&self.robot),
+            json_str(&self.object),
             self.model_pokes,
             self.waypoints,
             self.waypoints_reached,
@@ -186,18 +187,14 @@ impl TaskResult {
             f(median_plan),
             f(self.sim_s),
             f(self.wall_s),
-            match &self.failure {
-                Some(s) => format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "'")),
-                None => "null".into(),
-            }
+            self.failure.as_deref().map_or("null".into(), json_str)
         )
     }
 }
 
 /// `poke task ARGS`.
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if crate::run::print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let opts = parse(argv).map_err(CommandError::Usage)?;
@@ -363,21 +360,6 @@ impl TruthRecorder {
     }
 }
 
-/// The `(phi, alpha)` of a poke at `contact` pushing along `dir` on the
-/// object at `pose` (the inverse of the planner's geometry).
-fn poke_angles(vertices: &[[f64; 2]], pose: [f64; 3], contact: [f64; 2], dir: [f64; 2]) -> Option<(f64, f64)> {
-    let (s, c) = pose[2].sin_cos();
-    let d = [contact[0] - pose[0], contact[1] - pose[1]];
-    let local = [c * d[0] + s * d[1], -s * d[0] + c * d[1]];
-    let phi = learner::angles::wrap_2pi(local[1].atan2(local[0])).min(std::f64::consts::TAU - 1e-12);
-    let bp = boundary_point(vertices, phi)?;
-    let n = bp.inward_normal;
-    let nw = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
-    let alpha = (nw[0] * dir[1] - nw[1] * dir[0]).atan2(nw[0] * dir[0] + nw[1] * dir[1]);
-    let alpha = if alpha <= -std::f64::consts::PI { std::f64::consts::PI } else { alpha };
-    Some((phi, alpha))
-}
-
 /// The tool setups with the push travel set to `travel`.
 fn with_travel(setups: &[PokeSetup], travel: f64) -> Vec<PokeSetup> {
     setups
@@ -414,37 +396,6 @@ fn pick_tool(
 
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
-}
-
-/// The task's calibration: the given file, or `out/calibration_<robot>.toml`, calibrating first if missing.
-///
-/// With `exact_arm` the simulated arm matches its nominal model while it
-/// calibrates (`--no-kinematic-error`): the camera is calibrated in the true
-/// table frame, as after an accurate kinematic calibration of the arm; the
-/// deliberate error of the later runs is then corrected by visual servoing.
-pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize, exact_arm: bool) -> Result<PathBuf, String> {
-    let p = match given {
-        Some(p) => p.clone(),
-        None => out.join(format!("calibration_{}.toml", robot_stem(&set.robot))),
-    };
-    if !p.is_file() {
-        if given.is_some() {
-            return Err(format!("--calibration {}: no such file", p.display()));
-        }
-        println!("poke: no calibration given: calibrating the camera first ({})", p.display());
-        let mut cset = SetOptions::new(set.domain.clone());
-        cset.robot = set.robot.clone();
-        cset.object = set.object.clone();
-        cset.data = set.data.clone();
-        cset.full_set = false;
-        if exact_arm {
-            cset.sim_args.push("--no-kinematic-error".into());
-        }
-        let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
-        let r = calibrate(&copts)?;
-        print_result(&copts, &r);
-    }
-    Ok(p)
 }
 
 /// Runs one task: starts the set with the object at the task's start, pushes
@@ -491,7 +442,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     let footprint = Footprint { vertices: object.vertices().to_vec() };
     let planner = Planner::new(&footprint, task.planner.clone()).map_err(|e| format!("task {}: {e}", task.name))?;
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8, false)?;
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
     let mut training: Vec<PokeRecord> = match &opts.data_set {
         Some(p) if opts.online_update => PokeDataset::load(p).map_err(|e| format!("--data-set {}: {e}", p.display()))?,
         _ => Vec::new(),
@@ -617,9 +568,10 @@ fn control_loop(
     let mut target = 0usize;
     let mut unseen = 0usize;
     let mut since_retrain = 0usize;
-    let vertices = setups[0].vertices.clone();
     // Pokes that left the object where it was, at the pose they were planned
     // for: the planner avoids their neighbourhood until the object moves.
+    // The tools' reach at the longest push, for the planner's reachability hook.
+    let nominal = with_travel(setups, planner.config().push_max);
     let mut dead: Vec<(f64, f64)> = Vec::new();
     let mut dead_at = [f64::NAN; 3];
     while target < task.waypoints.len() {
@@ -671,7 +623,6 @@ fn control_loop(
         let from = [tip[0], tip[1]];
         // Plan with the reachability of the allowed tools at a nominal push length.
         let t0 = Instant::now();
-        let nominal = with_travel(setups, planner.config().push_max);
         let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION
             || (learner::angles::wrap_pi(pose[2] - dead_at[2])).abs() > DEAD_POKE_MOTION_RAD;
         if moved {
@@ -682,10 +633,9 @@ fn control_loop(
                 learner::angles::wrap_pi(phi - p).abs() < DEAD_POKE_RADIUS && learner::angles::wrap_pi(alpha - a).abs() < DEAD_POKE_RADIUS
             })
         };
-        let reach = |contact: [f64; 2], dir: [f64; 2]| {
-            poke_angles(&vertices, pose, contact, dir).is_some_and(|(phi, alpha)| {
-                !near_dead(phi, alpha) && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], pose, phi, alpha, from).is_ok())
-            })
+        let reach = |c: &PokeCandidate| {
+            !near_dead(c.phi, c.alpha)
+                && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], pose, c.phi, c.alpha, from).is_ok())
         };
         let (plan, push) =
             planner.plan_towards_pose(&*model, pose, wp, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
@@ -819,29 +769,4 @@ fn control_loop(
         result.pokes.push(tp);
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use std::f64::consts::PI;
-
-    #[test]
-    fn poke_angles_invert_the_contact_geometry() {
-        let v = [[-0.045, -0.045], [0.045, -0.045], [0.045, 0.045], [-0.045, 0.045]];
-        let pose: [f64; 3] = [0.1, -0.05, 0.7];
-        for &(phi, alpha) in &[(0.3, 0.2), (2.0, -1.0), (4.0, 2.5), (5.9, PI)] {
-            let bp = boundary_point(&v, phi).unwrap();
-            let (s, c) = pose[2].sin_cos();
-            let p = bp.point;
-            let contact = [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]];
-            let n = bp.inward_normal;
-            let nw = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
-            let (sa, ca) = alpha.sin_cos();
-            let dir = [ca * nw[0] - sa * nw[1], sa * nw[0] + ca * nw[1]];
-            let (p2, a2) = poke_angles(&v, pose, contact, dir).unwrap();
-            assert!((p2 - phi).abs() < 1e-9, "phi {phi} -> {p2}");
-            assert!((a2 - alpha).abs() < 1e-9, "alpha {alpha} -> {a2}");
-        }
-    }
 }

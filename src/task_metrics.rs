@@ -11,13 +11,7 @@
 //!   being approached, sampled at camera rate; mean and max over the run;
 //! - the true heading along the way (the paper's Fig. 10).
 
-/// Distance from `p` to the segment `a`-`b`.
-pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let e = [b[0] - a[0], b[1] - a[1]];
-    let l2 = e[0] * e[0] + e[1] * e[1];
-    let t = if l2 > 0.0 { (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    (p[0] - a[0] - t * e[0]).hypot(p[1] - a[1] - t * e[1])
-}
+pub use learner::poke_geometry::point_segment_distance;
 
 /// One ground-truth sample of the run.
 #[derive(Debug, Clone, Copy, PartialEq)]

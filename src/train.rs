@@ -200,8 +200,7 @@ fn write(path: &Path, text: &str, files: &mut Vec<String>) -> Result<(), Command
 
 /// Entry point of `poke train` (exit 2 on usage errors, 1 on failures).
 pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
+    if crate::run::print_help_if_asked(&argv, USAGE) {
         return Ok(());
     }
     let opts = parse(argv).map_err(CommandError::Usage)?;

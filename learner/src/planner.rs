@@ -18,7 +18,7 @@
 //! Search: the cost is evaluated on a coarse grid (`grid_phi x grid_alpha`
 //! cell centres, `alpha` within `±alpha_limit`), the `starts` best grid points
 //! are refined by Nelder-Mead on `(phi, alpha)`, and the best result wins.
-//! A reachability hook (contact point and push direction in `world` → bool)
+//! A reachability hook (a [`PokeCandidate`]: angles, contact point and push direction in `world` → bool)
 //! adds `unreachable_cost` to pokes a tool cannot make.
 //!
 //! `plan` does not allocate: the footprint is copied when the planner is built.
@@ -202,6 +202,20 @@ impl fmt::Display for PlanError {
 
 impl std::error::Error for PlanError {}
 
+/// A poke the reachability hook is asked about: its angles (wrapped to
+/// `[0, 2π)` and `(-π, π]`) and where it touches and pushes in `world`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PokeCandidate {
+    /// Point of contact, rad.
+    pub phi: f64,
+    /// Angle of contact, rad.
+    pub alpha: f64,
+    /// Contact point, `world`, m.
+    pub contact_world: [f64; 2],
+    /// Unit push direction, `world`.
+    pub push_dir_world: [f64; 2],
+}
+
 /// A chosen poke.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PokePlan {
@@ -273,7 +287,7 @@ fn rot(theta: f64, v: [f64; 2]) -> [f64; 2] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1]]
 }
 
-impl<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool> Ctx<'_, M, F> {
+impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
     fn angles(&self, phi: f64, alpha: f64) -> (f64, f64, f64) {
         let lim = self.planner.cfg.alpha_limit;
         let phi = wrap_2pi(phi);
@@ -322,7 +336,7 @@ impl<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool> Ctx<'_, M, F>
             }
         };
         let reachable = match self.geometry(phi, alpha) {
-            Some((c, _, d)) => (self.reachable)(c, d),
+            Some((c, _, d)) => (self.reachable)(&PokeCandidate { phi, alpha, contact_world: c, push_dir_world: d }),
             None => false,
         };
         if !reachable {
@@ -422,14 +436,13 @@ impl Planner {
         pose: [f64; 3],
         desired_world: [f64; 3],
     ) -> Result<PokePlan, PlanError> {
-        self.plan_with_reach(model, pose, desired_world, |_, _| true)
+        self.plan_with_reach(model, pose, desired_world, |_| true)
     }
 
     /// Plans one poke. `pose` = `[x, y, theta]` of the object in `world`;
     /// `desired_world` = desired `[vx, vy, omega]` in `world`; `reachable`
-    /// gets the contact point and the unit push direction in `world` and says
-    /// whether a tool can make that poke.
-    pub fn plan_with_reach<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+    /// gets each [`PokeCandidate`] and says whether a tool can make that poke.
+    pub fn plan_with_reach<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool>(
         &self,
         model: &M,
         pose: [f64; 3],
@@ -521,7 +534,7 @@ impl Planner {
     /// desired motion is `[dx, dy, wrap(heading - theta)]` (omega 0 without a
     /// heading), weighted by `weights`. The push length covers `push_gain`
     /// of the remaining weighted distance `|(dx, dy, w_omega * dtheta)|`.
-    pub fn plan_towards_pose<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+    pub fn plan_towards_pose<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool>(
         &self,
         model: &M,
         pose: [f64; 3],
@@ -545,7 +558,7 @@ impl Planner {
     /// Plans a poke that moves the object's centre towards `waypoint`
     /// (`world`, m) and the push length for it (rotation as weighted by
     /// `weights[2]`: the desired omega is 0).
-    pub fn plan_towards<M: ResponseModel + ?Sized, F: Fn([f64; 2], [f64; 2]) -> bool>(
+    pub fn plan_towards<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool>(
         &self,
         model: &M,
         pose: [f64; 3],
@@ -666,17 +679,18 @@ mod tests {
         let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
         let pose = [0.2, 0.0, 0.3];
         // Only contact points on the robot's side (world x below the object's centre).
-        let reach = |c: [f64; 2], _d: [f64; 2]| c[0] < pose[0] - 0.01;
+        let reach = |c: &PokeCandidate| c.contact_world[0] < pose[0] - 0.01;
         // Reachable faces: normals at 17, 107 and -73 degrees (world), each
         // moving the object within atan(0.3) = 16.7 degrees of its normal.
         for dir_deg in [10.0f64, 25.0, 100.0, -70.0] {
             let dir = dir_deg.to_radians();
             let plan = planner.plan_with_reach(&m, pose, [dir.cos(), dir.sin(), 0.0], reach).unwrap();
-            assert!(plan.reachable && reach(plan.contact_world, plan.push_dir_world), "{plan:?}");
+            let chosen = PokeCandidate { phi: plan.phi, alpha: plan.alpha, contact_world: plan.contact_world, push_dir_world: plan.push_dir_world };
+            assert!(plan.reachable && reach(&chosen), "{plan:?}");
             assert!(plan.direction_error.to_degrees() < 2.0, "{dir_deg}: {plan:?}");
         }
         // Nothing reachable: the plan says so.
-        let plan = planner.plan_with_reach(&m, pose, [1.0, 0.0, 0.0], |_, _| false).unwrap();
+        let plan = planner.plan_with_reach(&m, pose, [1.0, 0.0, 0.0], |_| false).unwrap();
         assert!(!plan.reachable);
     }
 
@@ -685,13 +699,13 @@ mod tests {
         let (fp, m) = setup();
         let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
         let pose = [0.0, 0.0, 0.0];
-        let (plan, far) = planner.plan_towards(&m, pose, [0.2, 0.0], |_, _| true).unwrap();
+        let (plan, far) = planner.plan_towards(&m, pose, [0.2, 0.0], |_| true).unwrap();
         assert_eq!(far, 0.03, "clamped to push_max far away");
         let speed = plan.predicted[0].hypot(plan.predicted[1]);
         let near = planner.push_length(0.02, &plan);
         assert!((near - 0.5 * 0.02 / speed).abs() < 1e-12, "{near}");
         assert_eq!(planner.push_length(0.0001, &plan), 0.003);
-        assert!(planner.plan_towards(&m, pose, [0.0, 0.0], |_, _| true).is_err());
+        assert!(planner.plan_towards(&m, pose, [0.0, 0.0], |_| true).is_err());
     }
 
     #[test]

@@ -534,7 +534,7 @@ impl TrainReport {
 }
 
 /// A number for JSON: shortest round-trip form, `null` if not finite.
-pub(crate) fn json_num(v: f64) -> String {
+pub fn json_num(v: f64) -> String {
     if v.is_finite() {
         format!("{v}")
     } else {
@@ -543,7 +543,7 @@ pub(crate) fn json_num(v: f64) -> String {
 }
 
 /// A JSON string literal.
-pub(crate) fn json_str(s: &str) -> String {
+pub fn json_str(s: &str) -> String {
     let mut o = String::with_capacity(s.len() + 2);
     o.push('"');
     for c in s.chars() {
