@@ -26,7 +26,7 @@ use crate::set::{finish, RunningSet, SetOptions};
 use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
 use learner::poke_geometry::{PokeGeometry, PokeSetup};
-use learner::{
+use learner::{aim_point, contact_onset_travel, ContactOffset, ContactOffsetConfig, 
     json_num, json_str,
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
     TaskDescription,
@@ -460,7 +460,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
         std::fs::File::create(&pokes_path).map_err(|e| format!("cannot create {}: {e}", pokes_path.display()))?;
     let _ = writeln!(
         pokes_file,
-        "n,t_s,target,tool,x,y,heading,phi,alpha,push_length,pred_vx,pred_vy,pred_omega,vx,vy,omega,flags,plan_us"
+        "n,t_s,target,tool,x,y,heading,phi,alpha,push_length,pred_vx,pred_vy,pred_omega,vx,vy,omega,flags,plan_us,offset_x,offset_y,contact_lag"
     );
     let mut result = TaskResult {
         name: task.name.clone(),
@@ -573,6 +573,9 @@ fn control_loop(
     // The tools' reach at the longest push, for the planner's reachability hook.
     let nominal = with_travel(setups, planner.config().push_max);
     let mut dead: Vec<(f64, f64)> = Vec::new();
+    // The pusher meets the object later or earlier than planned where the
+    // camera calibration cannot absorb the arm's error: learnt from the pokes.
+    let mut offset = ContactOffset::new(ContactOffsetConfig::default());
     let mut dead_at = [f64::NAN; 3];
     while target < task.waypoints.len() {
         keep_alive(set)?;
@@ -633,15 +636,25 @@ fn control_loop(
                 learner::angles::wrap_pi(phi - p).abs() < DEAD_POKE_RADIUS && learner::angles::wrap_pi(alpha - a).abs() < DEAD_POKE_RADIUS
             })
         };
+        // The contact geometry is planned where the pusher will meet the object.
+        let d = offset.offset();
+        let at = [pose[0] + d[0], pose[1] + d[1], pose[2]];
         let reach = |c: &PokeCandidate| {
             !near_dead(c.phi, c.alpha)
-                && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], pose, c.phi, c.alpha, from).is_ok())
+                && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], at, c.phi, c.alpha, from).is_ok())
         };
+        // Follow the segment from the previous waypoint (the start for the first).
+        let seg_from = if target == 0 { [task.start[0], task.start[1]] } else { task.waypoints[target - 1] };
+        let aim = aim_point(seg_from, wp, [pose[0], pose[1]], task.lookahead);
         let (plan, push) =
-            planner.plan_towards_pose(&*model, pose, wp, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
+            planner.plan_towards_pose(&*model, pose, aim, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
         let plan_us = t0.elapsed().as_secs_f64() * 1e6;
-        let sized = with_travel(setups, push);
-        let Some((tool, g)) = pick_tool(&sized, allowed, ctx.tool, pose, plan.phi, plan.alpha, from) else {
+        // The push with the expected contact delay added; if its end leaves
+        // every tool's reach, the push as planned, then the shortest one.
+        let picked = [push + offset.extra_travel(), push, planner.config().push_min]
+            .iter()
+            .find_map(|&travel| pick_tool(&with_travel(setups, travel), allowed, ctx.tool, at, plan.phi, plan.alpha, from));
+        let Some((tool, g)) = picked else {
             return Err(format!(
                 "no allowed tool reaches the planned poke (phi {:.1} deg, alpha {:.1} deg) with the object at [{:.3}, {:.3}]",
                 plan.phi.to_degrees(),
@@ -673,6 +686,20 @@ fn control_loop(
             },
         };
         after_ns = p.poses.latest_t_ns;
+        if flags & quality::VALID != 0 {
+            if response[0].hypot(response[1]) < NO_MOTION {
+                offset.missed(g.direction);
+            } else if let Some(onset) = contact_onset_travel(
+                &p.poses.samples,
+                pose,
+                status.push_start_ns,
+                status.push_end_ns,
+                speed,
+                ContactOffsetConfig::default().onset_threshold,
+            ) {
+                offset.moved(g.direction, onset, g.gap);
+            }
+        }
         if flags & quality::VALID != 0 && response[0].hypot(response[1]) < NO_MOTION {
             if dead.is_empty() {
                 dead_at = pose;
@@ -689,7 +716,7 @@ fn control_loop(
         };
         let _ = writeln!(
             pokes_file,
-            "{},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.4},{:.4},{:.3},{},{:.0}",
+            "{},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.4},{:.4},{:.3},{},{:.0},{:.4},{:.4},{:.4}",
             result.pokes.len() + 1,
             tp.t_s,
             target,
@@ -707,7 +734,10 @@ fn control_loop(
             response[1],
             response[2],
             flags,
-            plan_us
+            plan_us,
+            d[0],
+            d[1],
+            offset.lag()
         );
         let _ = pokes_file.flush();
         println!(

@@ -32,6 +32,7 @@
 
 pub mod angles;
 pub mod baseline;
+pub mod contact_offset;
 pub mod curve;
 pub mod dataset;
 pub mod encoding;
@@ -54,6 +55,7 @@ pub mod search;
 pub mod task;
 
 pub use baseline::{BaselineError, ContactMode, QuasiStaticModel};
+pub use contact_offset::{contact_onset_travel, ContactOffset, ContactOffsetConfig};
 pub use dataset::{
     format_row, parse_row, split_indices, DatasetError, LoadedDataset, PokeDataset, Split, TruncationRepair,
     COLUMNS,
@@ -71,7 +73,7 @@ pub use report::{json_num, json_str};
 pub use response::ResponseModel;
 pub use rng::SplitMix64;
 pub use samples::Samples;
-pub use task::{TaskDescription, TaskError, MAX_WAYPOINTS};
+pub use task::{aim_point, TaskDescription, TaskError, MAX_WAYPOINTS};
 pub use search::{
     search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult, MIN_POKES,
 };

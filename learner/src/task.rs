@@ -13,6 +13,7 @@
 //! start = [0.0, 0.0, 0.0]        # x, y (m), heading (deg): where the object is put
 //! waypoints = [[0.15, 0.15], [0.15, -0.15]]
 //! tolerance = 0.008              # m
+//! # lookahead = 0.05             # m: aim this far ahead on the segment (0: at the waypoint)
 //! # headings = [0.0, 90.0]       # optional, degrees: also turn the object (needs weights[2] > 0)
 //! # heading_tolerance = 10.0     # degrees
 //! max_pokes = 200                # the task fails beyond this many pokes
@@ -56,6 +57,10 @@ pub struct TaskDescription {
     pub headings: Option<Vec<f64>>,
     /// Distance at which a waypoint counts as reached, m.
     pub tolerance: f64,
+    /// The planner aims at the point this far ahead, along the segment to the
+    /// current waypoint, of the object's projection on it (see
+    /// [`aim_point`]), m; 0 aims at the waypoint itself.
+    pub lookahead: f64,
     /// Heading error at which a waypoint with a heading counts as reached, rad.
     pub heading_tolerance: f64,
     /// The task fails after this many pokes.
@@ -122,6 +127,8 @@ struct TaskFile {
     #[serde(default)]
     headings: Option<Vec<f64>>,
     tolerance: f64,
+    #[serde(default = "default_lookahead")]
+    lookahead: f64,
     #[serde(default = "default_heading_tolerance")]
     heading_tolerance: f64,
     #[serde(default = "default_max_pokes")]
@@ -136,6 +143,9 @@ struct TaskFile {
     planner: Option<toml::Value>,
 }
 
+fn default_lookahead() -> f64 {
+    0.05
+}
 fn default_heading_tolerance() -> f64 {
     10.0
 }
@@ -183,6 +193,7 @@ impl TaskDescription {
             waypoints: f.waypoints,
             headings: f.headings.map(|h| h.iter().map(|d| d.to_radians()).collect()),
             tolerance: f.tolerance,
+            lookahead: f.lookahead,
             heading_tolerance: f.heading_tolerance.to_radians(),
             max_pokes: f.max_pokes,
             speed: f.speed,
@@ -233,6 +244,9 @@ impl TaskDescription {
         if !(self.heading_tolerance.is_finite() && self.heading_tolerance > 0.0 && self.heading_tolerance <= core::f64::consts::PI) {
             return Err(field("heading_tolerance", self.heading_tolerance.to_degrees(), "must be in (0, 180] degrees"));
         }
+        if !(self.lookahead.is_finite() && (0.0..=0.5).contains(&self.lookahead)) {
+            return Err(field("lookahead", self.lookahead, "must be in [0, 0.5] m"));
+        }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= 0.5) {
             return Err(field("tolerance", self.tolerance, "must be in (0, 0.5] m"));
         }
@@ -252,6 +266,23 @@ impl TaskDescription {
         v.extend_from_slice(&self.waypoints);
         v
     }
+}
+
+/// Where to aim while following the segment `from` → `to` with the object
+/// at `p`: the point `lookahead` beyond `p`'s projection on the segment,
+/// but not beyond `to` (`to` itself when `lookahead` is 0 or the segment is
+/// degenerate). Aiming ahead on the path, not at its end, steers an object
+/// that drifted sideways back onto the path.
+pub fn aim_point(from: [f64; 2], to: [f64; 2], p: [f64; 2], lookahead: f64) -> [f64; 2] {
+    let d = [to[0] - from[0], to[1] - from[1]];
+    let len = d[0].hypot(d[1]);
+    if !(lookahead > 0.0) || len < 1e-9 {
+        return to;
+    }
+    let u = [d[0] / len, d[1] / len];
+    let s = ((p[0] - from[0]) * u[0] + (p[1] - from[1]) * u[1]).clamp(0.0, len);
+    let s = (s + lookahead).min(len);
+    [from[0] + u[0] * s, from[1] + u[1] * s]
 }
 
 #[cfg(test)]
@@ -311,5 +342,19 @@ push_max = 0.02
         assert!(matches!(e, TaskError::Parse { .. }), "{e}");
         let e = TaskDescription::from_toml_str(&GOOD.replace("push_max", "push_maxx")).unwrap_err();
         assert!(e.to_string().contains("push_maxx"), "{e}");
+    }
+
+    #[test]
+    fn aim_point_leads_along_the_segment_and_stops_at_its_end() {
+        let (a, b) = ([0.0, 0.0], [0.3, 0.0]);
+        let q = aim_point(a, b, [0.1, 0.04], 0.05);
+        assert!((q[0] - 0.15).abs() < 1e-12 && q[1].abs() < 1e-12, "{q:?}");
+        assert_eq!(aim_point(a, b, [0.28, -0.02], 0.05), b);
+        assert_eq!(aim_point(a, b, [0.1, 0.04], 0.0), b);
+        // Behind the start: aim from the start.
+        let q = aim_point(a, b, [-0.1, 0.0], 0.05);
+        assert!((q[0] - 0.05).abs() < 1e-12, "{q:?}");
+        let e = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\nlookahead = -0.1")).unwrap_err();
+        assert!(e.to_string().contains("lookahead"), "{e}");
     }
 }

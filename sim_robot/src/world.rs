@@ -66,6 +66,9 @@ const G_PRISM: Group = Group::GROUP_3;
 const G_PUSHER: Group = Group::GROUP_4;
 /// A pusher counts as touching when its normal impulse in the last step is above this, N s.
 const CONTACT_IMPULSE: f32 = 0.0;
+/// Depth below its resting height at which the object counts as pressed
+/// into the table, m.
+const FLOOR_GUARD_DEPTH: f32 = 0.001;
 /// Where unused pushers wait: this high above the table (plus 0.2 m per index), m.
 const PARK_HEIGHT: f64 = 1.0;
 
@@ -452,6 +455,7 @@ pub struct TableWorld {
     steps: u64,
     resets: u64,
     teleports: u64,
+    floor_guards: u64,
 }
 
 impl TableWorld {
@@ -592,6 +596,7 @@ impl TableWorld {
             steps: 0,
             resets: 0,
             teleports: 0,
+            floor_guards: 0,
         })
     }
 
@@ -669,7 +674,8 @@ impl TableWorld {
     }
 
     /// Advances the simulation by one step (`dt`, 1 ms): support friction,
-    /// then rapier (pusher contacts, weight, integration). This module adds
+    /// then rapier (pusher contacts, weight, integration), then the floor
+    /// guard (an object pressed into the table is put back on it). This module adds
     /// no allocation; rapier's step may allocate while its buffers grow.
     pub fn step(&mut self) {
         let dt = self.params.dt;
@@ -686,6 +692,7 @@ impl TableWorld {
             }
         }
         self.world.step();
+        self.guard_floor();
         // Normal forces for the next step's friction: the load the table
         // carried in this step, in equal shares over the support points (a
         // flat rigid underside that cannot pitch).
@@ -703,6 +710,31 @@ impl TableWorld {
             *n = share;
         }
         self.steps += 1;
+    }
+
+    /// Keeps the object on the table. A kinematic pusher pressing down on the
+    /// top face has unbounded force: it would press the support spheres
+    /// through the table top (a real arm would stall or the object break).
+    /// The object is put back at its resting height, with no downward speed.
+    fn guard_floor(&mut self) {
+        let rest = (self.description.height() * 0.5) as f32;
+        if let Some(b) = self.world.bodies.get_mut(self.object) {
+            let t = b.translation();
+            if t.z < rest - FLOOR_GUARD_DEPTH {
+                let mut p = *b.position();
+                p.translation.z = rest;
+                b.set_position(p, true);
+                let v = b.linvel();
+                b.set_linvel(Vector::new(v.x, v.y, v.z.max(0.0)), true);
+                self.floor_guards += 1;
+            }
+        }
+    }
+
+    /// Steps in which the object had been pressed into the table and was put
+    /// back on it (see [`step`](Self::step)).
+    pub fn floor_guards(&self) -> u64 {
+        self.floor_guards
     }
 
     fn body(&self) -> Option<&RigidBody> {

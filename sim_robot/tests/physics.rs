@@ -484,3 +484,28 @@ fn turning_per_push_distance_does_not_depend_on_speed() {
         }
     }
 }
+
+/// A pusher that descends onto the object's top face (the perceived object
+/// was off by more than the clearance) pressed it through the 2 cm table,
+/// and the camera then failed to render an object below the table.
+#[test]
+fn regression_pusher_descending_onto_the_object_does_not_press_it_through_the_table() {
+    let d = object("square");
+    let mut w = TableWorld::new(&params(), &d, &[PUSHER], [0.0, 0.0, 0.0]).unwrap();
+    let rest = w.object_z();
+    let top = d.height();
+    let mut poses = vec![TableWorld::parked_pusher(0); w.n_pushers()];
+    // From 2 cm above the top face down to 2.5 cm into the object at 5 cm/s,
+    // 2 cm inside the edge, then hold for 0.5 s.
+    let n = 900;
+    for k in 0..n + 500 {
+        let z = top + 0.02 - 0.045 * (k.min(n) as f64 / n as f64);
+        poses[0] = ([0.025, 0.0, z], UP);
+        w.set_pushers(&poses).unwrap();
+        w.step();
+    }
+    let z = w.object_z();
+    println!("object centre z: rest {rest:.4} m, after the press {z:.4} m; floor guards {}", w.floor_guards());
+    assert!(z > rest - 0.002, "object pressed into the table: z {z} m, rest {rest} m");
+    assert!(w.object_pose().iter().all(|v| v.is_finite()));
+}
