@@ -201,6 +201,8 @@ fn robot_part(
                 candidates: 200,
                 speed: 0.05,
                 seed: o.seed.wrapping_add(sets.len() as u64 * 1000),
+                truth: None,
+                accurate_arm: o.accurate_arm,
             };
             let s = explore(&opts)?;
             part.pokes_explored += s.pokes_recorded + s.pokes_before;

@@ -72,6 +72,9 @@ usage: poke explore --pokes N [options]
   --seed S              seed of the poke choice (default: 1)
   --no-kinematic-error  simulation only: the simulated arm matches its nominal model (give a
                         calibration made with `poke calibrate --no-kinematic-error`)
+  --truth FILE          simulation only, diagnosis: write the simulator's ground truth (object
+                        pose, contact) and every tool's true tip to FILE (CSV, 100 Hz); never used
+                        by the campaign
   --domain NAME         iceoryx2 domain (default: explore)
   --data DIR            directory with robots/ objects/ config/
 ";
@@ -103,6 +106,10 @@ pub struct ExploreOptions {
     pub speed: f64,
     /// Seed of the choices.
     pub seed: u64,
+    /// Diagnosis only: ground-truth CSV (sim only, never read by the campaign).
+    pub truth: Option<PathBuf>,
+    /// The simulated arm matches its model (`--no-kinematic-error`).
+    pub accurate_arm: bool,
 }
 
 /// What a campaign did.
@@ -154,7 +161,8 @@ fn parse(argv: Vec<String>) -> Result<ExploreOptions, String> {
         None => Domain::new("explore").unwrap(),
     };
     let mut set = SetOptions::new(domain);
-    if a.flag("--no-kinematic-error") {
+    let accurate_arm = a.flag("--no-kinematic-error");
+    if accurate_arm {
         set.sim_args.push("--no-kinematic-error".into());
     }
     set.robot = a.value("--robot").unwrap_or_else(|| "pa10".into());
@@ -183,8 +191,9 @@ fn parse(argv: Vec<String>) -> Result<ExploreOptions, String> {
     let candidates = a.parsed("--candidates", 200usize, "an integer 1..=100000", |c| (1..=100_000).contains(&c)).map_err(e)?;
     let speed = a.parsed("--speed", 0.05f64, "a speed in m/s in (0, 0.5]", |v: f64| v > 0.0 && v <= 0.5).map_err(e)?;
     let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?;
+    let truth = a.value("--truth").map(PathBuf::from);
     a.finish().map_err(|x| x.to_string())?;
-    Ok(ExploreOptions { set, pokes, out, calibration, calibration_grid, active_after, retrain_every, candidates, speed, seed })
+    Ok(ExploreOptions { set, pokes, out, calibration, calibration_grid, active_after, retrain_every, candidates, speed, seed, truth, accurate_arm })
 }
 
 fn print_summary(s: &ExploreSummary) {
@@ -265,7 +274,23 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
         data_set.display(),
         opts.pokes
     );
+    let truth = match &opts.truth {
+        Some(path) => match crate::truth_log::TruthLog::start(&set.domain, &desc, !opts.accurate_arm, path) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                let report = set.shutdown();
+                let _ = finish(set, report);
+                return Err(e);
+            }
+        },
+        None => None,
+    };
     let result = campaign(&mut set, opts, &desc, &object, &setups, &mut dataset, &mut records, &mut summary, wall);
+    if let Some(t) = truth {
+        if let Err(e) = t.finish() {
+            eprintln!("poke explore: truth log: {e}");
+        }
+    }
     let report = set.shutdown();
     let report = finish(set, report);
     if !report.leftovers.is_empty() {

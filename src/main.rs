@@ -12,6 +12,7 @@ mod supervisor;
 mod task;
 mod task_metrics;
 mod train;
+mod truth_log;
 
 use std::process::ExitCode;
 
