@@ -105,6 +105,16 @@ fn push_log(log: &ArrayQueue<LogRecord>, shared: &Shared, record: LogRecord) {
 const STALE_TICKS: u64 = 10;
 /// Status period, ticks.
 const STATUS_PERIOD: u64 = 10;
+/// Largest vision offset the filter follows, m (longer measurements are clamped to it).
+const VISION_OFFSET_MAX: f64 = 0.03;
+/// A measured offset longer than this is not the active tool's marker, m:
+/// the camera shows the marker of the stick whose tip is lowest, and the
+/// Hoap-3's two sticks (12 cm apart) hold their tips at the same height, so
+/// while the far stick pushes the marker seen may be the near stick's. Such
+/// samples are dropped (no correction) instead of dragging the pusher by
+/// [`VISION_OFFSET_MAX`] (they made far-stick pokes miss the object by 3 cm).
+/// Far above any kinematic error the calibration leaves (~2 cm on the PA-10).
+const VISION_OFFSET_GATE: f64 = 0.06;
 
 struct Goal {
     id: u64,
@@ -316,10 +326,13 @@ pub fn run(
                     vision_tool = active_tool;
                 }
                 let measured = Vector3::new(e.position[0] - nominal.x, e.position[1] - nominal.y, 0.0);
+                if measured.norm() > VISION_OFFSET_GATE {
+                    continue;
+                }
                 vision_offset += (measured - vision_offset) * 0.3;
                 let n = vision_offset.norm();
-                if n > 0.03 {
-                    vision_offset *= 0.03 / n;
+                if n > VISION_OFFSET_MAX {
+                    vision_offset *= VISION_OFFSET_MAX / n;
                 }
                 vision_until_ns = e.stamp.t_ns + 300_000_000;
             }
