@@ -183,7 +183,7 @@ pub(crate) fn keep_alive(set: &mut RunningSet) -> Result<(), String> {
 pub(crate) fn wait_settled(set: &mut RunningSet, p: &mut Ports, after_ns: u64, c: &mut Ctx) -> Result<Option<[f64; 3]>, String> {
     let wall = Instant::now();
     let mut t_start = p.robot_now_ns().max(after_ns);
-    let mut parked = false;
+    let mut parks = 0;
     loop {
         keep_alive(set)?;
         p.poses.poll();
@@ -193,9 +193,14 @@ pub(crate) fn wait_settled(set: &mut RunningSet, p: &mut Ports, after_ns: u64, c
             }
         }
         let now = p.robot_now_ns();
-        if !parked && now > t_start + PARK_AFTER_NS {
-            c.park(set, p, None)?;
-            parked = true;
+        if parks < 2 && now > t_start + PARK_AFTER_NS {
+            let last = p.poses.samples.iter().rev().find(|s| s.valid).map(|s| s.pose);
+            if parks == 0 {
+                c.park(set, p, None)?;
+            } else {
+                c.park_other_side(set, p, last)?;
+            }
+            parks += 1;
             t_start = p.robot_now_ns();
         }
         if now > t_start + SETTLE_TIMEOUT_NS {
@@ -262,12 +267,21 @@ pub(crate) fn reset_object(
 /// Moves the pusher out of the camera's view of the object (the arm between
 /// the camera and the object hides its markers): to the corner of the tool's
 /// reach box on the robot's side (lowest x), on the y side farther from the
-/// object, at the approach height, around the object if it cannot pass over.
-pub(crate) fn park(set: &mut RunningSet, p: &mut Ports, setup: &PokeSetup, tool: usize, pose: Option<[f64; 3]>, travel_speed: f64) -> Result<(), String> {
+/// object (the nearer one if `other_side`: where the first choice still hid
+/// the object), at the approach height, around the object if it cannot pass over.
+pub(crate) fn park(
+    set: &mut RunningSet,
+    p: &mut Ports,
+    setup: &PokeSetup,
+    tool: usize,
+    pose: Option<[f64; 3]>,
+    travel_speed: f64,
+    other_side: bool,
+) -> Result<(), String> {
     let o = pose.map(|q| [q[0], q[1]]).unwrap_or(setup.home());
     let corners = [[setup.reach_min[0], setup.reach_max[1]], [setup.reach_min[0], setup.reach_min[1]]];
     let d = |c: [f64; 2]| (c[0] - o[0]).hypot(c[1] - o[1]);
-    let target = if d(corners[0]) >= d(corners[1]) { corners[0] } else { corners[1] };
+    let target = if (d(corners[0]) >= d(corners[1])) != other_side { corners[0] } else { corners[1] };
     let tip = pusher_position(set, p)?;
     let z = setup.approach_height;
     let vias = match pose {
@@ -331,7 +345,12 @@ pub(crate) struct Ctx<'a> {
 impl Ctx<'_> {
     pub(crate) fn park(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
         self.parks += 1;
-        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed)
+        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, false)
+    }
+    /// Parks at the other corner: the object was still not seen after parking.
+    pub(crate) fn park_other_side(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
+        self.parks += 1;
+        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, true)
     }
 }
 
@@ -378,13 +397,19 @@ pub(crate) fn measure(
     let wall = Instant::now();
     let mut deadline = status.push_end_ns.max(p.robot_now_ns()) + AFTER_TIMEOUT_NS;
     let park_at = p.robot_now_ns() + PARK_AFTER_NS;
-    let mut parked = false;
+    let mut park_at = park_at;
+    let mut parks = 0;
     let mut fresh = true;
     loop {
-        if !parked && p.robot_now_ns() > park_at {
+        if parks < 2 && p.robot_now_ns() > park_at {
             let latest = p.poses.samples.iter().rev().find(|s| s.valid).map(|s| s.pose).unwrap_or(status_pose);
-            c.park(set, p, Some(latest))?;
-            parked = true;
+            if parks == 0 {
+                c.park(set, p, Some(latest))?;
+            } else {
+                c.park_other_side(set, p, Some(latest))?;
+            }
+            parks += 1;
+            park_at = p.robot_now_ns() + PARK_AFTER_NS;
             deadline = p.robot_now_ns() + AFTER_TIMEOUT_NS;
         }
         if fresh {
