@@ -24,6 +24,8 @@ fn bench(robot: &str) {
     r.render(&scenes[0], &mut out).expect("renders");
     let mut ms = Vec::new();
     let mut traced = Vec::new();
+    // Per frame: cull, trace, blur, emit (noise and quantization), ms.
+    let mut parts: [Vec<f64>; 4] = Default::default();
     let mut sum = RenderStats::default();
     for s in &scenes {
         let t0 = std::time::Instant::now();
@@ -31,6 +33,9 @@ fn bench(robot: &str) {
         ms.push(t0.elapsed().as_secs_f64() * 1e3);
         traced.push(info.traced_pixels as f64);
         let st = r.last_stats();
+        for (v, ns) in parts.iter_mut().zip([st.cull_ns, st.trace_ns, st.blur_ns, st.emit_ns]) {
+            v.push(ns as f64 / 1e6);
+        }
         sum.rays += st.rays;
         sum.centre_rays += st.centre_rays;
         sum.element_tests += st.element_tests;
@@ -43,10 +48,12 @@ fn bench(robot: &str) {
     let n = scenes.len() as f64;
     ms.sort_by(f64::total_cmp);
     traced.sort_by(f64::total_cmp);
+    parts.iter_mut().for_each(|v| v.sort_by(f64::total_cmp));
+    let [cull_med, trace_med, blur_med, emit_med] = parts.each_ref().map(|v| percentile(v, 0.5));
     let rays_per_px = sum.rays as f64 / (sum.traced_pixels.max(1) as f64);
     let tests_per_ray = sum.element_tests as f64 / (sum.rays.max(1) as f64);
     println!(
-        "{{\"robot\":\"{robot}\",\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2}}}",
+        "{{\"robot\":\"{robot}\",\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2},\"cull_median_ms\":{:.2},\"trace_median_ms\":{:.2},\"blur_median_ms\":{:.2},\"emit_median_ms\":{:.2}}}",
         scenes.len(),
         percentile(&ms, 0.5),
         percentile(&ms, 0.99),
@@ -59,6 +66,10 @@ fn bench(robot: &str) {
         sum.trace_ns as f64 / n / 1e6,
         sum.blur_ns as f64 / n / 1e6,
         sum.emit_ns as f64 / n / 1e6,
+        cull_med,
+        trace_med,
+        blur_med,
+        emit_med,
     );
     assert!(traced[traced.len() - 1] > 0.0, "the arm is never in view");
 }

@@ -6,6 +6,20 @@
 //! lighting gain, then blurred by the optics filter, then the sensor adds
 //! Gaussian noise and quantizes to 8 bits.
 //!
+//! The sensor noise comes from a table of `width × height × 3` independent
+//! Gaussian samples (σ = `noise_sigma`, drawn once in [`Renderer::new`] from
+//! the seed, rescaled to mean 0 and σ, stored in 16-bit fixed point with a
+//! step of max|sample| / 32767, 3·10⁻⁴ grey levels at σ = 2). Each frame
+//! reads it from a fresh uniformly random offset, cyclically: every pixel
+//! channel of a frame gets a different sample (no repetition within a
+//! frame), and one pixel gets unrelated samples in successive frames. What
+//! repeats is the whole pattern, shifted by a random amount from frame to
+//! frame (the difference of two frames is correlated with itself at that one
+//! shift); the per-pixel distribution and σ are those of independent
+//! Gaussian noise. This costs a load and an add per channel instead of a
+//! random number per 8 channels; the quantization (round to nearest, ties to
+//! even, saturating) is written so that it vectorizes.
+//!
 //! The static part (table and floor) is rendered once (and again when the
 //! table changes). Per frame the image is cut into 16 × 16 pixel tiles; a
 //! conservative test of each dynamic element (object, markers, occluder
@@ -234,7 +248,9 @@ pub struct Renderer {
     /// (traced, blurred) rectangles of this frame, restored to the
     /// background for the next one.
     runs: Vec<(Rect, Rect)>,
-    noise: [f32; 256],
+    /// Sensor noise samples, one per channel of a frame (empty if σ = 0).
+    noise: NoiseTable,
+    /// Draws each frame's offset into `noise`.
     rng: u64,
     frame_index: u64,
     stats: RenderStats,
@@ -291,16 +307,7 @@ impl Renderer {
                 dir_corner.push(dir_of(i as f64 - 0.5, j as f64 - 0.5));
             }
         }
-        let mut noise = [0f32; 256];
-        for (k, n) in noise.iter_mut().enumerate() {
-            *n = (model.noise_sigma * norm_inv((k as f64 + 0.5) / 256.0)) as f32;
-        }
-        // Rescale so the table's standard deviation is exactly sigma.
-        let var: f32 = noise.iter().map(|x| x * x).sum::<f32>() / 256.0;
-        if var > 0.0 {
-            let s = model.noise_sigma as f32 / var.sqrt();
-            noise.iter_mut().for_each(|x| *x *= s);
-        }
+        let noise = noise_table(w * h * 3, model.noise_sigma, model.seed);
         let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
         let mut tile_cones = Vec::with_capacity(tiles_x * tiles_y);
         let unit = |d: &[f32; 3]| {
@@ -332,7 +339,7 @@ impl Renderer {
             .map(|_| Slot { mask: 0, scene: SceneView::default(), global: [0; super::scene::MAX_OCCLUDERS], n_elements: 0 })
             .collect();
         let mut seed = model.seed;
-        let rng = splitmix64(&mut seed) | 1;
+        let rng = splitmix64(&mut seed);
         Renderer {
             gain,
             w,
@@ -720,42 +727,77 @@ impl Renderer {
         self.bg_table = Some(scene.table);
     }
 
-    /// Noise and quantization of `frame` into `out`.
+    /// Noise and quantization of `frame` into `out`: the noise table is
+    /// read cyclically from this frame's random offset.
     fn emit(&mut self, out: &mut [u8]) {
         let n = self.frame_len();
-        let src = &self.frame[..n];
-        let dst = &mut out[..n];
-        let mut rng = self.rng;
-        let noise = &self.noise;
-        let sigma0 = self.model.noise_sigma == 0.0;
-        let next = |rng: &mut u64| {
-            // xorshift64*
-            *rng ^= *rng >> 12;
-            *rng ^= *rng << 25;
-            *rng ^= *rng >> 27;
-            rng.wrapping_mul(0x2545_F491_4F6C_DD1D)
-        };
-        let mut dchunks = dst.chunks_exact_mut(8);
-        let mut schunks = src.chunks_exact(8);
-        for (d, s) in (&mut dchunks).zip(&mut schunks) {
-            let bits = if sigma0 { 0 } else { next(&mut rng) };
-            // `as u8` saturates (and maps NaN to 0): no clamp needed.
-            d[0] = (s[0] + noise[(bits & 0xFF) as usize] + 0.5) as u8;
-            d[1] = (s[1] + noise[((bits >> 8) & 0xFF) as usize] + 0.5) as u8;
-            d[2] = (s[2] + noise[((bits >> 16) & 0xFF) as usize] + 0.5) as u8;
-            d[3] = (s[3] + noise[((bits >> 24) & 0xFF) as usize] + 0.5) as u8;
-            d[4] = (s[4] + noise[((bits >> 32) & 0xFF) as usize] + 0.5) as u8;
-            d[5] = (s[5] + noise[((bits >> 40) & 0xFF) as usize] + 0.5) as u8;
-            d[6] = (s[6] + noise[((bits >> 48) & 0xFF) as usize] + 0.5) as u8;
-            d[7] = (s[7] + noise[(bits >> 56) as usize] + 0.5) as u8;
+        let (src, dst) = (&self.frame[..n], &mut out[..n]);
+        if self.noise.is_empty() {
+            dst.iter_mut().zip(src).for_each(|(d, s)| *d = quantize(*s));
+            return;
         }
-        let bits = next(&mut rng);
-        for (k, (d, s)) in dchunks.into_remainder().iter_mut().zip(schunks.remainder()).enumerate() {
-            let nz = if sigma0 { 0.0 } else { noise[((bits >> (8 * k)) & 0xFF) as usize] };
-            *d = (s + nz + 0.5) as u8;
-        }
-        self.rng = rng;
+        let offset = (splitmix64(&mut self.rng) % n as u64) as usize;
+        let (d0, d1) = dst.split_at_mut(n - offset);
+        let (s0, s1) = src.split_at(n - offset);
+        let (table, step) = (&self.noise.samples, self.noise.step);
+        add_noise_and_quantize(d0, s0, &table[offset..], step);
+        add_noise_and_quantize(d1, s1, &table[..offset], step);
     }
+}
+
+/// `dst = round(src + noise)`, saturated to 0..=255 (a loop the compiler vectorizes).
+#[inline]
+fn add_noise_and_quantize(dst: &mut [u8], src: &[f32], noise: &[i16], step: f32) {
+    for ((d, s), z) in dst.iter_mut().zip(src).zip(noise) {
+        *d = quantize(s + *z as f32 * step);
+    }
+}
+
+/// A grey level: `x` clamped to 0..=255 (NaN to 0) and rounded to the
+/// nearest integer (ties to even). Adding 2^23 to a value in 0..=255 leaves
+/// its rounded integer part in the low mantissa bits: unlike `as u8`, this
+/// vectorizes.
+#[inline(always)]
+fn quantize(x: f32) -> u8 {
+    (x.max(0.0).min(255.0) + 8_388_608.0).to_bits() as u8
+}
+
+/// Gaussian noise samples in fixed point (half the memory of f32, which the
+/// emit loop streams through every frame): sample k is `samples[k] × step`
+/// grey levels; `step` is the largest sample / 32767 (3·10⁻⁴ grey levels at
+/// σ = 2), far below the 8-bit quantization that follows.
+struct NoiseTable {
+    samples: Vec<i16>,
+    step: f32,
+}
+
+impl NoiseTable {
+    fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+}
+
+/// `n` independent Gaussian samples of standard deviation `sigma` (inverse-CDF
+/// of SplitMix64 uniforms), shifted and scaled to mean 0 and standard
+/// deviation `sigma`; empty if `sigma` is 0.
+fn noise_table(n: usize, sigma: f64, seed: u64) -> NoiseTable {
+    if sigma == 0.0 || n == 0 {
+        return NoiseTable { samples: Vec::new(), step: 0.0 };
+    }
+    let mut state = seed ^ 0xD1B5_4A32_D192_ED03;
+    let mut table: Vec<f64> = (0..n)
+        .map(|_| {
+            let unit = ((splitmix64(&mut state) >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+            norm_inv(unit)
+        })
+        .collect();
+    let mean = table.iter().sum::<f64>() / n as f64;
+    let var = table.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
+    let scale = if var > 0.0 { sigma / var.sqrt() } else { 0.0 };
+    table.iter_mut().for_each(|x| *x = (*x - mean) * scale);
+    let max = table.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let step = if max > 0.0 { max / 32767.0 } else { 1.0 };
+    NoiseTable { samples: table.into_iter().map(|x| (x / step).round() as i16).collect(), step: step as f32 }
 }
 
 /// Colour of a pixel from its four corner samples: their mean where they
@@ -831,5 +873,36 @@ fn blur_rect(src: &[f32], dst: &mut [f32], tmp: &mut [f32], w: usize, h: usize, 
         for (((o, u), m), d) in out.iter_mut().zip(up).zip(mid).zip(down) {
             *o = k[0] * u + k[1] * m + k[2] * d;
         }
+    }
+}
+
+#[cfg(test)]
+mod noise_tests {
+    use super::noise_table;
+
+    #[test]
+    fn quantize_rounds_and_saturates() {
+        use super::quantize;
+        for (x, q) in [(-3.0, 0), (-0.4, 0), (0.4, 0), (0.6, 1), (41.49, 41), (41.51, 42), (254.6, 255), (300.0, 255)] {
+            assert_eq!(quantize(x), q, "{x}");
+        }
+        assert_eq!(quantize(f32::NAN), 0);
+    }
+
+    #[test]
+    fn noise_table_is_gaussian_with_sigma() {
+        let table = noise_table(200_000, 2.0, 7);
+        assert!(table.step < 1e-3, "step {}", table.step);
+        let t: Vec<f32> = table.samples.iter().map(|&q| q as f32 * table.step).collect();
+        let n = t.len() as f64;
+        let mean = t.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let std = (t.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!(mean.abs() < 1e-6, "mean {mean}");
+        assert!((std - 2.0).abs() < 1e-4, "std {std}");
+        // P(|z| > 2 sigma) = 4.55 % for a Gaussian.
+        let tail = t.iter().filter(|x| x.abs() > 4.0).count() as f64 / n;
+        assert!((tail - 0.0455).abs() < 0.003, "tail fraction {tail}");
+        assert!(noise_table(1000, 2.0, 8).samples != noise_table(1000, 2.0, 7).samples, "the seed changes the table");
+        assert!(noise_table(1000, 0.0, 7).is_empty());
     }
 }

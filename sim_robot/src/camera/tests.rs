@@ -134,3 +134,41 @@ fn occluder_hides_the_marker_behind_it() {
     });
     assert_eq!(m.visible_fraction(&scene, &disc), 0.0);
 }
+
+#[test]
+fn sensor_noise_has_sigma_and_changes_from_frame_to_frame() {
+    // A static scene rendered twice: the difference of the two frames is the
+    // difference of two independent noise draws (each quantized to 8 bits),
+    // of standard deviation sqrt(2 (sigma² + 1/12)).
+    let m = model();
+    let sigma = m.noise_sigma;
+    assert!(sigma > 1.0, "the config has noise");
+    let mut r = Renderer::new(m);
+    let scene = SceneView::default();
+    let mut a = vec![0u8; r.frame_len()];
+    let mut b = vec![0u8; r.frame_len()];
+    r.render(&scene, &mut a).unwrap();
+    r.render(&scene, &mut b).unwrap();
+    assert!(a != b, "successive frames are identical");
+    let d: Vec<f64> = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| (10..246).contains(*x) && (10..246).contains(*y))
+        .map(|(x, y)| *x as f64 - *y as f64)
+        .collect();
+    assert!(d.len() > a.len() * 9 / 10, "the frame is not saturated");
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    let want = (2.0 * (sigma * sigma + 1.0 / 12.0)).sqrt();
+    assert!(mean.abs() < 0.02, "mean frame difference {mean}");
+    assert!((var.sqrt() - want).abs() < 0.02 * want, "frame difference std {} vs {want}", var.sqrt());
+    // Gaussian shape: kurtosis 3; and no correlation between neighbouring
+    // channels, pixels or rows within a frame.
+    let kurtosis = d.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n / (var * var);
+    assert!((kurtosis - 3.0).abs() < 0.1, "kurtosis {kurtosis}");
+    for lag in [1, 3, 640 * 3] {
+        let c = d.iter().zip(&d[lag..]).map(|(x, y)| (x - mean) * (y - mean)).sum::<f64>() / (n - lag as f64) / var;
+        assert!(c.abs() < 0.01, "correlation {c} at lag {lag}");
+    }
+}
