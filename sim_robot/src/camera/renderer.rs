@@ -644,6 +644,7 @@ impl Renderer {
     }
 
     /// Colour of one ray (linear, gain applied).
+    #[inline]
     fn shade(&self, scene: &SceneView, d: &[f32; 3]) -> ([f32; 3], Surface) {
         let c = &self.model.centre;
         let hit = scene.first_hit_raw([c.x, c.y, c.z], [d[0] as f64, d[1] as f64, d[2] as f64]);

@@ -227,6 +227,7 @@ impl SceneView {
 
     /// [`SceneView::first_solid_hit`] on plain arrays (the renderer's hot path:
     /// scalar code, fast even in unoptimized builds).
+    #[inline]
     pub fn first_solid_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
         let mut best = Hit { t: f64::INFINITY, surface: Surface::Background, normal: [0.0, 0.0, 1.0] };
         let plane = |z: f64| -> Option<f64> {
@@ -287,6 +288,7 @@ impl SceneView {
     }
 
     /// [`SceneView::first_hit`] on plain arrays.
+    #[inline]
     pub fn first_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
         let mut hit = self.first_solid_hit_raw(o, d);
         let disc = |m: &DiscMarker, s: Surface, hit: &mut Hit| {
