@@ -288,6 +288,8 @@ fn run(config: Config) -> Result<(), String> {
                         heartbeat.tick();
                     }
                     Ok(_) => {}
+                    // SIGINT/SIGTERM interrupt the wait: the normal way to stop.
+                    Err(_) if process::termination_requested() => break,
                     Err(e) => return Err(format!("waiting for joint commands failed: {e:?}")),
                 }
             }
