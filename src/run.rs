@@ -2,7 +2,7 @@
 
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use poke_contract::client::{ControllerClient, StepGate};
+use poke_contract::client::{ClientError, ControllerClient, StepGate};
 use poke_contract::process::{self, Args};
 use poke_contract::*;
 use poke_description::RobotDescription;
@@ -238,7 +238,15 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
                 ..PusherGoal::default()
             };
             goal.points[0] = [to.x, to.y, to.z];
-            client.send_goal(&goal, Duration::from_secs(5)).map_err(|e| e.to_string())?;
+            match client.send_goal(&goal, Duration::from_secs(5)) {
+                Ok(_) => {}
+                // A stop signal during the wait for the reply: stop as above.
+                Err(ClientError::Terminated) => {
+                    println!("poke: interrupted; stopping the set");
+                    break;
+                }
+                Err(e) => return Err(e.to_string()),
+            }
             active_goal = Some(goal.goal_id);
         }
         client.poll_status(|s| {
