@@ -245,7 +245,11 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
                     println!("poke: interrupted; stopping the set");
                     break;
                 }
-                Err(e) => return Err(e.to_string()),
+                // A dead child explains a missing reply best: name it.
+                Err(e) => {
+                    set.check()?;
+                    return Err(e.to_string());
+                }
             }
             active_goal = Some(goal.goal_id);
         }
