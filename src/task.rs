@@ -72,6 +72,8 @@ const DEAD_POKE_MOTION_RAD: f64 = 0.05;
 
 /// Pokes in a row that make no progress and end with the object unseen before the task gives up.
 const MAX_UNSEEN_IN_A_ROW: usize = 4;
+/// Plans in a row that no allowed tool reaches (each followed by parking) before the task fails.
+const MAX_UNREACHABLE_IN_A_ROW: usize = 3;
 
 /// Settings of a task run.
 pub struct TaskOptions {
@@ -567,11 +569,14 @@ fn control_loop(
     let mut after_ns = 0u64;
     let mut target = 0usize;
     let mut unseen = 0usize;
+    let mut unreachable = 0usize;
     let mut since_retrain = 0usize;
     // Pokes that left the object where it was, at the pose they were planned
     // for: the planner avoids their neighbourhood until the object moves.
-    // The tools' reach at the longest push, for the planner's reachability hook.
-    let nominal = with_travel(setups, planner.config().push_max);
+    // The tools' reach at the shortest push, for the planner's reachability
+    // hook: a poke counts as reachable if some push of it is (the push is cut
+    // to what the tool reaches below).
+    let nominal = with_travel(setups, planner.config().push_min);
     let mut dead: Vec<(f64, f64)> = Vec::new();
     // The pusher meets the object later or earlier than planned where the
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
@@ -650,19 +655,34 @@ fn control_loop(
             planner.plan_towards_pose(&*model, pose, aim, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
         let plan_us = t0.elapsed().as_secs_f64() * 1e6;
         // The push with the expected contact delay added; if its end leaves
-        // every tool's reach, the push as planned, then the shortest one.
-        let picked = [push + offset.extra_travel(), push, planner.config().push_min]
+        // every tool's reach, the push as planned, then shorter ones down to
+        // the shortest.
+        let push_min = planner.config().push_min;
+        let picked = [push + offset.extra_travel(), push, 0.75 * push, 0.5 * push, 0.25 * push, push_min]
             .iter()
+            .filter(|&&travel| travel >= push_min)
             .find_map(|&travel| pick_tool(&with_travel(setups, travel), allowed, ctx.tool, at, plan.phi, plan.alpha, from));
         let Some((tool, g)) = picked else {
-            return Err(format!(
-                "no allowed tool reaches the planned poke (phi {:.1} deg, alpha {:.1} deg) with the object at [{:.3}, {:.3}]",
-                plan.phi.to_degrees(),
-                plan.alpha.to_degrees(),
-                pose[0],
-                pose[1]
-            ));
+            // Nothing reachable from here: the way around the object depends
+            // on where the pusher stands. Park with the other tool and plan
+            // again; give up after a few tries.
+            unreachable += 1;
+            if unreachable > MAX_UNREACHABLE_IN_A_ROW {
+                return Err(format!(
+                    "no allowed tool reaches the planned poke (phi {:.1} deg, alpha {:.1} deg) with the object at [{:.3}, {:.3}]",
+                    plan.phi.to_degrees(),
+                    plan.alpha.to_degrees(),
+                    pose[0],
+                    pose[1]
+                ));
+            }
+            ctx.tool = allowed[unreachable % allowed.len()];
+            println!("  no tool reaches a poke from here: parking {} and planning again", desc.tools[ctx.tool].name);
+            ctx.park(set, &mut p, Some(pose))?;
+            after_ns = 0;
+            continue;
         };
+        unreachable = 0;
         if tool != ctx.tool {
             println!("  tool {} -> {} ({})", desc.tools[ctx.tool].name, desc.tools[tool].name, "the planned poke is out of the current tool's reach");
             ctx.park(set, &mut p, Some(pose))?;
