@@ -573,10 +573,11 @@ fn control_loop(
     let mut since_retrain = 0usize;
     // Pokes that left the object where it was, at the pose they were planned
     // for: the planner avoids their neighbourhood until the object moves.
-    // The tools' reach at the shortest push, for the planner's reachability
-    // hook: a poke counts as reachable if some push of it is (the push is cut
-    // to what the tool reaches below).
-    let nominal = with_travel(setups, planner.config().push_min);
+    // The tools' reach for the planner's reachability hook: at the longest
+    // push first; if no poke is reachable so, at the shortest (the push is
+    // then cut to what the tool reaches, below).
+    let longest = with_travel(setups, planner.config().push_max);
+    let shortest = with_travel(setups, planner.config().push_min);
     let mut dead: Vec<(f64, f64)> = Vec::new();
     // The pusher meets the object later or earlier than planned where the
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
@@ -644,15 +645,21 @@ fn control_loop(
         // The contact geometry is planned where the pusher will meet the object.
         let d = offset.offset();
         let at = [pose[0] + d[0], pose[1] + d[1], pose[2]];
-        let reach = |c: &PokeCandidate| {
+        let reach_with = |sized: &[PokeSetup], c: &PokeCandidate| {
             !near_dead(c.phi, c.alpha)
-                && allowed.iter().any(|&t| PokeGeometry::plan(&nominal[t], at, c.phi, c.alpha, from).is_ok())
+                && allowed.iter().any(|&t| PokeGeometry::plan(&sized[t], at, c.phi, c.alpha, from).is_ok())
         };
         // Follow the segment from the previous waypoint (the start for the first).
         let seg_from = if target == 0 { [task.start[0], task.start[1]] } else { task.waypoints[target - 1] };
         let aim = aim_point(seg_from, wp, [pose[0], pose[1]], task.lookahead);
-        let (plan, push) =
-            planner.plan_towards_pose(&*model, pose, aim, want_heading, reach).map_err(|e| format!("planning: {e}"))?;
+        let (mut plan, mut push) = planner
+            .plan_towards_pose(&*model, pose, aim, want_heading, |c| reach_with(&longest, c))
+            .map_err(|e| format!("planning: {e}"))?;
+        if !plan.reachable {
+            (plan, push) = planner
+                .plan_towards_pose(&*model, pose, aim, want_heading, |c| reach_with(&shortest, c))
+                .map_err(|e| format!("planning: {e}"))?;
+        }
         let plan_us = t0.elapsed().as_secs_f64() * 1e6;
         // The push with the expected contact delay added; if its end leaves
         // every tool's reach, the push as planned, then shorter ones down to
