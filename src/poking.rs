@@ -105,6 +105,9 @@ pub(crate) struct PoseStream {
     pub(crate) settled: Option<[f64; 3]>,
     pub(crate) latest_t_ns: u64,
     pub(crate) first_t_ns: Option<u64>,
+    /// Where the object was last seen (or put by a reset): parking routes
+    /// around it when no newer pose is at hand.
+    pub(crate) last_known: Option<[f64; 3]>,
 }
 
 impl PoseStream {
@@ -119,6 +122,9 @@ impl PoseStream {
             self.latest_t_ns = s.t_ns;
             self.first_t_ns.get_or_insert(s.t_ns);
             self.settled = self.settle.push(s);
+            if s.valid {
+                self.last_known = Some(s.pose);
+            }
             self.samples.push(s);
             any = true;
         }
@@ -155,7 +161,7 @@ pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Po
         reset,
         controller: ControllerClient::new(node).map_err(s)?,
         gate: StepGate::new(node).map_err(s)?,
-        poses: PoseStream { sub, samples: Vec::new(), settle, settled: None, latest_t_ns: 0, first_t_ns: None },
+        poses: PoseStream { sub, samples: Vec::new(), settle, settled: None, latest_t_ns: 0, first_t_ns: None, last_known: None },
     })
 }
 
@@ -261,6 +267,7 @@ pub(crate) fn reset_object(
     }
     p.poses.settle.clear();
     p.poses.settled = None;
+    p.poses.last_known = Some(pose);
     Ok(reply.tick * 1_000_000)
 }
 
@@ -345,11 +352,13 @@ pub(crate) struct Ctx<'a> {
 impl Ctx<'_> {
     pub(crate) fn park(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
         self.parks += 1;
+        let pose = pose.or(p.poses.last_known);
         park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, false)
     }
     /// Parks at the other corner: the object was still not seen after parking.
     pub(crate) fn park_other_side(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
         self.parks += 1;
+        let pose = pose.or(p.poses.last_known);
         park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, true)
     }
 }
