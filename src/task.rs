@@ -671,8 +671,8 @@ fn control_loop(
             .find_map(|&travel| pick_tool(&with_travel(setups, travel), allowed, ctx.tool, at, plan.phi, plan.alpha, from));
         let Some((tool, g)) = picked else {
             // Nothing reachable from here: the way around the object depends
-            // on where the pusher stands. Park with the other tool and plan
-            // again; give up after a few tries.
+            // on where the pusher stands. Park (alternately at the two
+            // corners) and plan again; give up after a few tries.
             unreachable += 1;
             if unreachable > MAX_UNREACHABLE_IN_A_ROW {
                 return Err(format!(
@@ -683,9 +683,12 @@ fn control_loop(
                     pose[1]
                 ));
             }
-            ctx.tool = allowed[unreachable % allowed.len()];
-            println!("  no tool reaches a poke from here: parking {} and planning again", desc.tools[ctx.tool].name);
-            ctx.park(set, &mut p, Some(pose))?;
+            println!("  no tool reaches a poke from here: parking and planning again");
+            if unreachable % 2 == 1 {
+                ctx.park(set, &mut p, Some(pose))?;
+            } else {
+                ctx.park_other_side(set, &mut p, Some(pose))?;
+            }
             after_ns = 0;
             continue;
         };
