@@ -103,7 +103,13 @@ struct Part {
     model: Option<PokeModel>,
     task: Option<TaskResult>,
     error: Option<String>,
+    /// What went wrong without stopping the part (a campaign that ended early).
+    notes: Vec<String>,
 }
+
+/// A campaign that stopped early with at least this many pokes on disk: the
+/// demo trains on them and goes on.
+const MIN_POKES_TO_GO_ON: usize = 30;
 
 fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> Result<SetOptions, String> {
     let (domain, data) = (&o.domain, &o.data);
@@ -175,7 +181,8 @@ fn robot_part(
     campaigns: &[(&str, usize, usize)],
     dir: &Path,
 ) -> Part {
-    let mut part = Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None };
+    let mut part =
+        Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None, notes: Vec::new() };
     let r = (|| -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         st.begin(&format!(
@@ -204,9 +211,28 @@ fn robot_part(
                 truth: None,
                 accurate_arm: o.accurate_arm,
             };
-            let s = explore(&opts)?;
-            part.pokes_explored += s.pokes_recorded + s.pokes_before;
-            sets.push(s.data_set);
+            match explore(&opts) {
+                Ok(s) => {
+                    part.pokes_explored += s.pokes_recorded + s.pokes_before;
+                    sets.push(s.data_set);
+                }
+                // A campaign that stopped early: go on with the pokes it
+                // recorded (every row is on disk before the next poke), if
+                // there are enough to train on, and say so.
+                Err(e) if e != "interrupted" => {
+                    let file = cdir.join(format!("pokes_{object}.csv"));
+                    let n = std::fs::read_to_string(&file).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0);
+                    if n < MIN_POKES_TO_GO_ON {
+                        return Err(e);
+                    }
+                    let note = format!("{robot} exploration ({name}) stopped after {n} of {pokes} pokes ({e}); trained on those");
+                    println!("== poke demo: {note}");
+                    part.notes.push(note);
+                    part.pokes_explored += n;
+                    sets.push(file);
+                }
+                Err(e) => return Err(e),
+            }
             st.end();
         }
         st.begin(&format!("{robot}: train the networks of {object}"));
@@ -287,8 +313,9 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
         .chain(hoap3.map(|h| ("hoap3", h)))
         .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json_str(e))))
         .collect();
+    let notes: Vec<String> = std::iter::once(pa10).chain(hoap3).flat_map(|p| p.notes.iter().map(|n| json_str(n))).collect();
     format!(
-        "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}}}\n",
+        "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}, \"notes\": [{}]}}\n",
         pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
         pa10.calibration_points,
         json_num(pa10.calibration_rms_m),
@@ -296,7 +323,8 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
         json_num(wall_s),
         o.pokes,
         hoap3.map_or(0, |h| h.pokes_explored),
-        errors.join(", ")
+        errors.join(", "),
+        notes.join(", ")
     )
 }
 
@@ -337,6 +365,9 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
     for (n, p) in std::iter::once(("PA-10", pa10)).chain(hoap3.map(|h| ("Hoap-3", h))) {
         if let Some(e) = &p.error {
             s += &format!("\n**{n} part stopped:** {e}\n");
+        }
+        for note in &p.notes {
+            s += &format!("\n**{n}:** {note}\n");
         }
         if let Some(t) = &p.task {
             if let Some(fl) = &t.failure {
