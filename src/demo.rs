@@ -221,7 +221,7 @@ fn robot_part(
                 // there are enough to train on, and say so.
                 Err(e) if e != "interrupted" => {
                     let file = cdir.join(format!("pokes_{object}.csv"));
-                    let n = std::fs::read_to_string(&file).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0);
+                    let n = PokeDataset::load(&file).map_or(0, |rows| rows.len());
                     if n < MIN_POKES_TO_GO_ON {
                         return Err(e);
                     }

@@ -200,12 +200,7 @@ pub(crate) fn wait_settled(set: &mut RunningSet, p: &mut Ports, after_ns: u64, c
         }
         let now = p.robot_now_ns();
         if parks < 2 && now > t_start + PARK_AFTER_NS {
-            let last = p.poses.samples.iter().rev().find(|s| s.valid).map(|s| s.pose);
-            if parks == 0 {
-                c.park(set, p, None)?;
-            } else {
-                c.park_other_side(set, p, last)?;
-            }
+            c.park_attempt(set, p, None, parks)?;
             parks += 1;
             t_start = p.robot_now_ns();
         }
@@ -350,16 +345,16 @@ pub(crate) struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
+    /// Parks the current tool around `pose` (else the object's last known pose).
     pub(crate) fn park(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
-        self.parks += 1;
-        let pose = pose.or(p.poses.last_known);
-        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, false)
+        self.park_attempt(set, p, pose, 0)
     }
-    /// Parks at the other corner: the object was still not seen after parking.
-    pub(crate) fn park_other_side(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
+    /// Attempt `attempt` (0, 1, ...) at parking out of view: the odd ones
+    /// take the other corner, where the previous one still hid the object.
+    pub(crate) fn park_attempt(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>, attempt: usize) -> Result<(), String> {
         self.parks += 1;
         let pose = pose.or(p.poses.last_known);
-        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, true)
+        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, attempt % 2 == 1)
     }
 }
 
@@ -405,18 +400,13 @@ pub(crate) fn measure(
 ) -> Result<Result<PokeMeasurement, MeasureError>, String> {
     let wall = Instant::now();
     let mut deadline = status.push_end_ns.max(p.robot_now_ns()) + AFTER_TIMEOUT_NS;
-    let park_at = p.robot_now_ns() + PARK_AFTER_NS;
-    let mut park_at = park_at;
+    let mut park_at = p.robot_now_ns() + PARK_AFTER_NS;
     let mut parks = 0;
     let mut fresh = true;
     loop {
         if parks < 2 && p.robot_now_ns() > park_at {
             let latest = p.poses.samples.iter().rev().find(|s| s.valid).map(|s| s.pose).unwrap_or(status_pose);
-            if parks == 0 {
-                c.park(set, p, Some(latest))?;
-            } else {
-                c.park_other_side(set, p, Some(latest))?;
-            }
+            c.park_attempt(set, p, Some(latest), parks)?;
             parks += 1;
             park_at = p.robot_now_ns() + PARK_AFTER_NS;
             deadline = p.robot_now_ns() + AFTER_TIMEOUT_NS;

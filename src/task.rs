@@ -26,8 +26,8 @@ use crate::set::{finish, RunningSet, SetOptions};
 use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
 use learner::poke_geometry::{PokeGeometry, PokeSetup};
-use learner::{aim_point, contact_onset_travel, ContactOffset, ContactOffsetConfig, 
-    json_num, json_str,
+use learner::{
+    aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig,
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
     TaskDescription,
 };
@@ -684,11 +684,7 @@ fn control_loop(
                 ));
             }
             println!("  no tool reaches a poke from here: parking and planning again");
-            if unreachable % 2 == 1 {
-                ctx.park(set, &mut p, Some(pose))?;
-            } else {
-                ctx.park_other_side(set, &mut p, Some(pose))?;
-            }
+            ctx.park_attempt(set, &mut p, Some(pose), unreachable - 1)?;
             after_ns = 0;
             continue;
         };
@@ -719,15 +715,8 @@ fn control_loop(
         if flags & quality::VALID != 0 {
             if response[0].hypot(response[1]) < NO_MOTION {
                 offset.missed(g.direction);
-            } else if let Some(onset) = contact_onset_travel(
-                &p.poses.samples,
-                pose,
-                status.push_start_ns,
-                status.push_end_ns,
-                speed,
-                ContactOffsetConfig::default().onset_threshold,
-            ) {
-                offset.moved(g.direction, onset, g.gap);
+            } else {
+                offset.observe(g.direction, g.gap, &p.poses.samples, pose, status.push_start_ns, status.push_end_ns, speed);
             }
         }
         if flags & quality::VALID != 0 && response[0].hypot(response[1]) < NO_MOTION {

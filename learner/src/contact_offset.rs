@@ -134,6 +134,27 @@ impl ContactOffset {
         self.update(u, y);
     }
 
+    /// A poke along `u` (unit) with gap `gap` moved the object: measures where
+    /// its motion started in the perceived `samples` ([`contact_onset_travel`],
+    /// from the pose `before`, during the push from `push_start_ns` to
+    /// `push_end_ns` at `speed`) and updates the estimate ([`Self::moved`]).
+    /// No measurement if the samples do not show the start.
+    #[allow(clippy::too_many_arguments)]
+    pub fn observe(
+        &mut self,
+        u: [f64; 2],
+        gap: f64,
+        samples: &[PoseSample],
+        before: [f64; 3],
+        push_start_ns: u64,
+        push_end_ns: u64,
+        speed: f64,
+    ) {
+        if let Some(onset) = contact_onset_travel(samples, before, push_start_ns, push_end_ns, speed, self.config.onset_threshold) {
+            self.moved(u, onset, gap);
+        }
+    }
+
     /// A poke along `u` (unit), predicted to move the object, left it still.
     pub fn missed(&mut self, u: [f64; 2]) {
         let n = u[0].hypot(u[1]);
