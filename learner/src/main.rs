@@ -85,34 +85,24 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     let _ = (a.flag("--lockstep"), a.flag("--realtime"));
     a.finish().map_err(|e| e.to_string())?;
     let object_path = process::data_file(&data, "objects", &object_arg);
-    let observe = match observe_csv {
-        None => None,
+    // The object's name (as recorded in the data set): the description's
+    // when it is loaded (for --observe), else the argument.
+    let (object, observe) = match observe_csv {
+        None => (object_arg, None),
         Some(csv) => {
             let object = ObjectDescription::load(&object_path).map_err(|e| e.to_string())?;
-            let stick_radius = match stick {
-                Some(s) => match s.parse::<f64>() {
-                    Ok(r) if r.is_finite() && r > 0.0 && r <= 0.05 => r,
-                    _ => return Err(format!("--stick-radius {s:?}: allowed a number in (0, 0.05] m")),
-                },
+            let (stick_radius, origin) = match stick {
+                Some(s) => (s.parse::<f64>().unwrap_or(f64::NAN), format!("--stick-radius {s:?}")),
                 None => {
                     let r = stick_radius_from(&perception_config)?;
-                    if !(r.is_finite() && r > 0.0 && r <= 0.05) {
-                        return Err(format!(
-                            "{}: demonstrator.stick_radius = {r}: must be in (0, 0.05] m",
-                            perception_config.display()
-                        ));
-                    }
-                    r
+                    (r, format!("{}: demonstrator.stick_radius = {r}", perception_config.display()))
                 }
             };
-            Some(Observe { csv, vertices: object.vertices().to_vec(), stick_radius })
+            if !(stick_radius.is_finite() && stick_radius > 0.0 && stick_radius <= 0.05) {
+                return Err(format!("{origin}: must be a number in (0, 0.05] m"));
+            }
+            (object.name().to_string(), Some(Observe { csv, vertices: object.vertices().to_vec(), stick_radius }))
         }
-    };
-    // The object's name (as recorded in the data set): the description's
-    // when it is loaded, else the argument.
-    let object = match &observe {
-        Some(_) => ObjectDescription::load(&object_path).map_err(|e| e.to_string())?.name().to_string(),
-        None => object_arg,
     };
     Ok(Config { domain, object, observe })
 }
