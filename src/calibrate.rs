@@ -212,6 +212,11 @@ fn run_points(
     let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
     let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
     let tool = &desc.tools[0];
+    // Calibrated with tool 0: its marker's colour class is the one tracked.
+    let label = tracker.class_label(&tool.marker_class).ok_or_else(|| {
+        format!("robot {} tool[0].marker_class = {:?}: no colour class of that name in the perception config", desc.name, tool.marker_class)
+    })?;
+    tracker.set_pusher_label(label);
     let z0 = desc.control.pushing_height;
     let heights = [z0, (z0 + 0.04).min(tool.reach_max[2])];
     let (lo, hi) = (Vector3::from(tool.reach_min), Vector3::from(tool.reach_max));
@@ -267,7 +272,7 @@ fn run_points(
                             q[k] = js.position[k];
                         }
                         let marker = chain.marker_position(&q);
-                        tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: crate::PUSHER_MARKER_RADIUS, height: marker.z }));
+                        tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: tool.marker_radius, height: marker.z }));
                         if let Ok(dir) = std::env::var("POKE_DUMP_FRAMES") {
                             dump_ppm(&dir, samples.len() + rejected, &h, frame.payload());
                         }

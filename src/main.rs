@@ -16,8 +16,6 @@ mod truth_log;
 
 use std::process::ExitCode;
 
-/// Radius of the pusher marker disc, m (the simulator draws it this size).
-pub const PUSHER_MARKER_RADIUS: f64 = 0.008;
 
 const USAGE: &str = "\
 poke: learning primitive actions through object exploration (Omrčen, Ude, Kos), on a simulated Hoap-3

@@ -486,6 +486,12 @@ pub struct PusherEstimate {
     pub valid: u32,
     /// 1 if the pusher marker was seen in the frame.
     pub marker_found: u32,
+    /// The tool (index in the robot description's `[[tool]]` list) this
+    /// estimate describes: the controller's active tool at the frame's
+    /// exposure (`ControllerStatus::tool`), whose marker colour was tracked.
+    pub tool: u32,
+    /// Padding.
+    pub reserved: u32,
     /// Pusher tip position in `world`, m.
     pub position: [f64; 3],
     /// Standard deviation of `position`, m.

@@ -174,6 +174,15 @@ pub struct Tool {
     pub length: f64,
     /// Height of the pusher's colour marker above the tip, along the axis, m.
     pub marker_height: f64,
+    /// Radius of the marker disc, m (default 0.008).
+    pub marker_radius: f64,
+    /// Colour of the marker disc, RGB (default green `[40, 200, 60]`): what
+    /// the simulator draws.
+    pub marker_rgb: [u8; 3],
+    /// Perception's colour class for this marker (a `[[class]]` name in
+    /// `config/perception.toml`; default `pusher`). Tools mounted together
+    /// need distinct classes, or the camera cannot tell their markers apart.
+    pub marker_class: String,
     /// Lower corner of the box (in `world`) where this tool's tip is
     /// reachable with a vertical cylinder axis, m.
     pub reach_min: [f64; 3],
@@ -334,8 +343,26 @@ struct RawTool {
     radius: f64,
     length: f64,
     marker_height: f64,
+    #[serde(default = "default_marker_radius")]
+    marker_radius: f64,
+    #[serde(default = "default_marker_rgb")]
+    marker_rgb: [u8; 3],
+    #[serde(default = "default_marker_class")]
+    marker_class: String,
     reach_min: [f64; 3],
     reach_max: [f64; 3],
+}
+
+fn default_marker_radius() -> f64 {
+    0.008
+}
+
+fn default_marker_rgb() -> [u8; 3] {
+    [40, 200, 60]
+}
+
+fn default_marker_class() -> String {
+    "pusher".to_string()
 }
 
 #[derive(Deserialize)]
@@ -581,6 +608,9 @@ impl RobotDescription {
                 radius: c.positive(&f("radius"), t.radius)?,
                 length: c.positive(&f("length"), t.length)?,
                 marker_height: c.non_negative(&f("marker_height"), t.marker_height)?,
+                marker_radius: c.within(&f("marker_radius"), t.marker_radius, 0.002, 0.05, " m")?,
+                marker_rgb: t.marker_rgb,
+                marker_class: c.name(&f("marker_class"), &t.marker_class)?,
                 reach_min: t.reach_min,
                 reach_max: t.reach_max,
             });

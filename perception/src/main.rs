@@ -82,6 +82,37 @@ pub fn object_markers(object: &ObjectDescription) -> ObjectMarkers {
     ObjectMarkers { a: a.position, b: b.position, radius: a.radius, height: object.height() }
 }
 
+/// The controller's active tool over recent robot time (from
+/// `ControllerStatus`), to pair each frame with the tool in use at its
+/// exposure time.
+struct ToolHistory {
+    /// (robot time, tool index), oldest first.
+    changes: heapless::Deque<(u64, usize), 16>,
+}
+
+impl ToolHistory {
+    fn push(&mut self, t_ns: u64, tool: usize) {
+        if self.changes.back().is_some_and(|&(_, t)| t == tool) {
+            return;
+        }
+        if self.changes.is_full() {
+            self.changes.pop_front();
+        }
+        let _ = self.changes.push_back((t_ns, tool));
+    }
+    /// The tool in use at `t_ns`: the last change at or before it (the
+    /// oldest known one for earlier times); `None` before any status.
+    fn at(&self, t_ns: u64) -> Option<usize> {
+        let mut tool = self.changes.front()?.1;
+        for &(t, k) in self.changes.iter() {
+            if t <= t_ns {
+                tool = k;
+            }
+        }
+        Some(tool)
+    }
+}
+
 /// Recent joint states, to pair each frame with the arm at its exposure time.
 struct StateHistory {
     states: heapless::Deque<JointState, 128>,
@@ -116,7 +147,21 @@ fn run(config: Config) -> Result<(), String> {
         None => None,
     };
     let mut velocity = VelocityFilter::new(&config.perception.velocity);
-    let marker_radius = 0.008;
+    // Each tool's marker colour class (the robot description names it).
+    let tool_labels: Vec<u8> = config
+        .robot
+        .tools
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            tracker.class_label(&t.marker_class).ok_or_else(|| {
+                format!(
+                    "robot {} tool[{i}].marker_class = {:?}: no colour class of that name in the perception config ([[class]] name = {:?})",
+                    config.robot.name, t.marker_class, t.marker_class
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
 
     let frames = camera_image(&node)
         .map_err(|e| e.to_string())?
@@ -134,6 +179,11 @@ fn run(config: Config) -> Result<(), String> {
         .buffer_size(4)
         .create()
         .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
+    let statuses = controller_status(&node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to {CONTROLLER_STATUS}: {e:?}"))?;
     let pose_pub = object_pose(&node)
         .map_err(|e| e.to_string())?
         .publisher_builder()
@@ -164,6 +214,7 @@ fn run(config: Config) -> Result<(), String> {
     eprintln!("perception: ready ({status}), domain {}", config.domain);
 
     let mut history = StateHistory { states: heapless::Deque::new() };
+    let mut tools = ToolHistory { changes: heapless::Deque::new() };
     let mut c = [0u64; 7]; // heartbeat counters, CONTRACT.md order
     let mut seq = 0u64;
     let mut times = poke_contract::time::LatencyHistogram::default();
@@ -175,28 +226,39 @@ fn run(config: Config) -> Result<(), String> {
         while let Ok(Some(s)) = states.receive() {
             history.push(*s.payload());
         }
+        while let Ok(Some(s)) = statuses.receive() {
+            tools.push(s.stamp.t_ns, (s.tool as usize).min(chains.len() - 1));
+        }
         let mut got_frame = false;
         while let Ok(Some(frame)) = frames.receive() {
             got_frame = true;
             let t0 = poke_contract::time::monotonic_ns();
             let h = *frame.user_header();
-            // The arm at the frame's exposure time: the pusher marker's
+            // The arm and the controller's active tool at the frame's
+            // exposure time: the tool's marker colour is the one tracked, its
             // height sets the expected marker size and the vision weight.
+            // Before the controller has said which tool is active: the tool
+            // whose tip is lowest.
             let kin = history.at(h.stamp.t_ns).map(|js| {
                 let mut q = JointVector::zeros();
                 for i in 0..(js.n_joints as usize).min(MAX_JOINTS) {
                     q[i] = js.position[i];
                 }
-                let chain = chains
-                    .iter()
-                    .min_by(|a, b| a.tip(&q).position.z.total_cmp(&b.tip(&q).position.z))
-                    .unwrap();
-                let tip: Vector3<f64> = chain.tip(&q).position;
-                let m: Vector3<f64> = chain.marker_position(&q);
-                ([tip.x, tip.y, tip.z], [m.x, m.y, m.z])
+                let tool = tools.at(h.stamp.t_ns).unwrap_or_else(|| {
+                    (0..chains.len())
+                        .min_by(|&a, &b| chains[a].tip(&q).position.z.total_cmp(&chains[b].tip(&q).position.z))
+                        .unwrap_or(0)
+                });
+                let tip: Vector3<f64> = chains[tool].tip(&q).position;
+                let m: Vector3<f64> = chains[tool].marker_position(&q);
+                (tool, [tip.x, tip.y, tip.z], [m.x, m.y, m.z])
             });
-            if let Some((_, m)) = kin {
-                tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: marker_radius, height: m[2] }));
+            if let Some((tool, _, m)) = kin {
+                tracker.set_pusher_label(tool_labels[tool]);
+                tracker.set_pusher_marker_geometry(Some(MarkerGeometry {
+                    radius: config.robot.tools[tool].marker_radius,
+                    height: m[2],
+                }));
             }
             let obs = match tracker.process(&h, frame.payload()) {
                 Ok(o) => o,
@@ -242,7 +304,7 @@ fn run(config: Config) -> Result<(), String> {
                 c[3] += 1;
             }
             let _ = pose_pub.send_copy(estimate);
-            if let Some((tip, marker)) = kin {
+            if let Some((tool, tip, marker)) = kin {
                 let (position, weight, found) = match (&config.calibration, &blend) {
                     (Some(cal), Some(b)) => {
                         let fix = b.estimate(&obs.pusher, cal, tip, marker);
@@ -254,6 +316,8 @@ fn run(config: Config) -> Result<(), String> {
                     stamp,
                     valid: 1,
                     marker_found: obs.pusher.is_found() as u32,
+                    tool: tool as u32,
+                    reserved: 0,
                     position,
                     position_std: if found { [0.0005, 0.0005, 0.005] } else { [0.005; 3] },
                     vision_weight: weight,
@@ -268,6 +332,8 @@ fn run(config: Config) -> Result<(), String> {
                     stamp,
                     valid: 0,
                     marker_found: seen.is_found() as u32,
+                    tool: 0,
+                    reserved: 0,
                     position: [0.0; 3],
                     position_std: [0.001, 0.001, 0.0],
                     vision_weight: 1.0,

@@ -186,8 +186,12 @@ pub struct Tracker {
     height: u32,
     label_a: u8,
     label_b: u8,
+    /// The active tool's pusher marker class (default: `pusher`).
     label_pusher: u8,
     label_occluder: Option<u8>,
+    /// Every marker class (all classes but the occluder): a blob touching
+    /// another marker's blob may be partly hidden by it.
+    marker_labels: heapless::Vec<u8, 32>,
     /// The demonstrator's marker class and geometry, if configured.
     demonstrator: Option<(u8, MarkerGeometry)>,
     calibration: Option<Calibration>,
@@ -212,11 +216,14 @@ impl Tracker {
             )),
             None => None,
         };
+        let label_occluder = seg.label_of("occluder");
+        let marker_labels = (1..=classes.len().min(32) as u8).filter(|l| Some(*l) != label_occluder).collect();
         Ok(Tracker {
             label_a: label("object_a")?,
             label_b: label("object_b")?,
             label_pusher: label("pusher")?,
-            label_occluder: seg.label_of("occluder"),
+            label_occluder,
+            marker_labels,
             demonstrator,
             seg,
             cfg: cfg.tracker,
@@ -241,6 +248,18 @@ impl Tracker {
     /// Sets the object markers' radius and plane height (the object's top).
     pub fn set_object_marker_geometry(&mut self, geometry: Option<MarkerGeometry>) {
         self.object_geometry = geometry;
+    }
+
+    /// The segmenter label of colour class `name`, if the configuration has it.
+    pub fn class_label(&self, name: &str) -> Option<u8> {
+        self.seg.label_of(name)
+    }
+
+    /// Chooses the colour class (a [`Tracker::class_label`]) of the pusher
+    /// marker to track: the active tool's. Markers of other classes (the
+    /// other tools') are never taken for it.
+    pub fn set_pusher_label(&mut self, label: u8) {
+        self.label_pusher = label;
     }
 
     /// Sets the pusher marker's radius and current height (from kinematics).
@@ -339,9 +358,7 @@ impl Tracker {
         // hidden: its centroid is then biased.
         let near = |l: u8| self.seg.blob_near_label(index, l, cfg.occluder_min_area_px, cfg.occluder_margin_px);
         let occluded = (occluder_check && self.label_occluder.is_some_and(near))
-            || [self.label_a, self.label_b, self.label_pusher, self.demonstrator.map_or(0, |d| d.0)]
-                .iter()
-                .any(|&l| l != 0 && l != label && near(l));
+            || self.marker_labels.iter().any(|&l| l != label && near(l));
         if occluded {
             confidence *= 0.5;
         }

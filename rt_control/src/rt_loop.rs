@@ -107,14 +107,6 @@ const STALE_TICKS: u64 = 10;
 const STATUS_PERIOD: u64 = 10;
 /// Largest vision offset the filter follows, m (longer measurements are clamped to it).
 const VISION_OFFSET_MAX: f64 = 0.03;
-/// A measured offset longer than this is not the active tool's marker, m:
-/// the camera shows the marker of the stick whose tip is lowest, and the
-/// Hoap-3's two sticks (12 cm apart) hold their tips at the same height, so
-/// while the far stick pushes the marker seen may be the near stick's. Such
-/// samples are dropped (no correction) instead of dragging the pusher by
-/// [`VISION_OFFSET_MAX`] (they made far-stick pokes miss the object by 3 cm).
-/// Far above any kinematic error the calibration leaves (~2 cm on the PA-10).
-const VISION_OFFSET_GATE: f64 = 0.06;
 
 struct Goal {
     id: u64,
@@ -308,7 +300,8 @@ pub fn run(
         tip_ring[(state.tick as usize) % RING] = (state.stamp.t_ns, active_tool, chains[active_tool].tip(&q).position);
         while let Ok(Some(sample)) = pusher_sub.receive() {
             let e = *sample.payload();
-            if e.valid != 1 || e.marker_found != 1 || e.vision_weight < 0.5 {
+            // Only estimates of the active tool's marker correct it.
+            if e.valid != 1 || e.marker_found != 1 || e.vision_weight < 0.5 || e.tool as usize != active_tool {
                 continue;
             }
             let mut best: Option<(u64, usize, Vector3<f64>)> = None;
@@ -326,9 +319,6 @@ pub fn run(
                     vision_tool = active_tool;
                 }
                 let measured = Vector3::new(e.position[0] - nominal.x, e.position[1] - nominal.y, 0.0);
-                if measured.norm() > VISION_OFFSET_GATE {
-                    continue;
-                }
                 vision_offset += (measured - vision_offset) * 0.3;
                 let n = vision_offset.norm();
                 if n > VISION_OFFSET_MAX {

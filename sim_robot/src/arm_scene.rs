@@ -7,13 +7,9 @@
 use crate::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView, MAX_OCCLUDERS, OCCLUDER_GREY};
 use crate::camera::CameraModel;
 use nalgebra::Vector3;
-use poke_description::ObjectDescription;
+use poke_description::{ObjectDescription, Tool};
 use rt_control::{JointVector, KinematicChain};
 
-/// Colour of the pusher marker (green); perception's thresholds look for it.
-pub const PUSHER_MARKER_RGB: [u8; 3] = [40, 200, 60];
-/// Radius of the pusher marker disc, m.
-pub const PUSHER_MARKER_RADIUS: f64 = 0.008;
 /// Radius of the arm links as occluders, m.
 pub const ARM_RADIUS: f64 = 0.018;
 /// Radius of the stick as an occluder, m.
@@ -52,6 +48,8 @@ pub struct ArmSceneInput<'a> {
     pub object_z: f64,
     /// The true arm, one chain per tool (the first one's links are drawn).
     pub chains: &'a [KinematicChain],
+    /// The tools, in the order of `chains` (each one's marker size and colour).
+    pub tools: &'a [Tool],
     /// True joint positions.
     pub q: &'a JointVector,
     /// The demonstrator's stick, while it is on the table.
@@ -85,16 +83,12 @@ pub fn build_scene(scene: &mut SceneView, model: &CameraModel, input: &ArmSceneI
         let p = ObjectDescription::to_world(pose, m.position);
         let _ = scene.object_markers.push(DiscMarker { centre: [p[0], p[1], top + 1e-4], radius: m.radius, rgb: m.colour });
     }
-    // The pusher marker of the tool nearest the table (the one in use).
-    scene.pusher_marker = None;
-    let mut lowest = f64::INFINITY;
-    for chain in input.chains {
-        let tip = chain.tip(q).position;
-        if tip.z < lowest {
-            lowest = tip.z;
-            let m = chain.marker_position(q);
-            scene.pusher_marker = Some(DiscMarker { centre: [m.x, m.y, m.z], radius: PUSHER_MARKER_RADIUS, rgb: PUSHER_MARKER_RGB });
-        }
+    // Every tool's pusher marker, in its own colour: the camera sees all
+    // sticks on the hand, in use or not.
+    scene.pusher_markers.clear();
+    for (chain, tool) in input.chains.iter().zip(input.tools) {
+        let m = chain.marker_position(q);
+        let _ = scene.pusher_markers.push(DiscMarker { centre: [m.x, m.y, m.z], radius: tool.marker_radius, rgb: tool.marker_rgb });
     }
     // The arm and the sticks, which can hide markers from the camera.
     scene.occluders.clear();

@@ -46,6 +46,7 @@ impl Camera {
         table_size: [f64; 2],
         object: &ObjectDescription,
         chains: &[KinematicChain],
+        tools: &[poke_description::Tool],
         demonstrator: Option<DemonstratorView>,
         out: &mut [u8],
     ) -> Result<(u32, u32, u32), String> {
@@ -55,6 +56,7 @@ impl Camera {
             object_pose: snap.object_pose,
             object_z: snap.object_z,
             chains,
+            tools,
             q: &snap.q,
             demonstrator: match (demonstrator, snap.demonstrator) {
                 (Some(d), Some(xy)) => Some(DemonstratorView { xy, ..d }),
@@ -98,6 +100,8 @@ pub struct CameraThread {
     pub table_size: [f64; 2],
     pub object: ObjectDescription,
     pub chains: Vec<KinematicChain>,
+    /// The tools, in the order of `chains`.
+    pub tools: Vec<poke_description::Tool>,
     /// The demonstrator's stick and marker (its position comes with each snapshot).
     pub demonstrator: Option<DemonstratorView>,
 }
@@ -144,6 +148,7 @@ impl CameraThread {
                 self.table_size,
                 &self.object,
                 &self.chains,
+                &self.tools,
                 self.demonstrator,
                 sample.payload_mut(),
             );

@@ -323,6 +323,7 @@ impl Hardware {
             table_size: self.table_size,
             object: self.object.clone(),
             chains: self.true_chains.clone(),
+            tools: self.desc.tools.clone(),
             demonstrator: self.demonstrator.as_ref().map(|d| d.view),
         })
     }

@@ -124,7 +124,7 @@ fn pusher_marker_over_an_object_marker_flags_both() {
     add_square(&mut scene, &square(), pose);
     // Pusher marker hovering just above marker B, slightly offset.
     let b = to_world(pose, square().markers.b);
-    scene.pusher_marker = Some(DiscMarker { centre: [b[0] - 0.012, b[1], 0.05], radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
+    let _ = scene.pusher_markers.push(DiscMarker { centre: [b[0] - 0.012, b[1], 0.05], radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
     let visible = camera().visible_fraction(&scene, &scene.object_markers[1]);
     let (obs, res) = rig.run(&scene);
     eprintln!("pusher over B: visible {visible:.2}, B {:?} pusher {:?}", obs.object_b.status, obs.pusher.status);
@@ -205,5 +205,29 @@ fn grey_fringe_of_a_blue_marker_on_a_yellow_top_is_not_an_occluder() {
         let (obs, res) = rig.run(&scene);
         assert_ne!(obs.object_b.status, MarkerStatus::Occluded, "pose {pose:?}");
         assert!(res.is_ok(), "pose {pose:?}: {res:?}");
+    }
+}
+
+#[test]
+fn two_tools_on_the_hand_the_active_tools_colour_is_tracked() {
+    // Two sticks 12 cm apart (the Hoap-3's near and far tools), green and
+    // magenta markers at the same height: the tracker must report the
+    // marker of the class it was told to track, and never the other one.
+    let mut rig = rig();
+    let mut scene = SceneView::default();
+    let near = [0.0, -0.05, 0.045];
+    let far = [0.12, -0.05, 0.045];
+    let _ = scene.pusher_markers.push(DiscMarker { centre: near, radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
+    let _ = scene.pusher_markers.push(DiscMarker { centre: far, radius: PUSHER_MARKER_RADIUS, rgb: [200, 40, 200] });
+    rig.tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: PUSHER_MARKER_RADIUS, height: 0.045 }));
+    for (class, want) in [("pusher", near), ("pusher_far", far), ("pusher", near)] {
+        let label = rig.tracker.class_label(class).unwrap();
+        rig.tracker.set_pusher_label(label);
+        let (obs, _) = rig.run(&scene);
+        assert!(obs.pusher.is_valid(), "{class}: {:?}", obs.pusher);
+        assert_eq!(obs.pusher.candidates, 1, "{class}: the other tool's marker is not a candidate");
+        let xy = rig.cal.image_to_plane(obs.pusher.centroid, 0.045).unwrap();
+        let e = (xy[0] - want[0]).hypot(xy[1] - want[1]);
+        assert!(e < 1e-3, "{class}: tracked marker {:.1} mm from the active tool's", e * 1e3);
     }
 }

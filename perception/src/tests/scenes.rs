@@ -79,7 +79,7 @@ pub fn add_square(scene: &mut SceneView, sq: &Square, pose: [f64; 3]) {
 /// Adds the pusher (tip at `tip`) with its marker and the stick towards the robot.
 pub fn add_pusher(scene: &mut SceneView, tip: [f64; 3]) -> [f64; 3] {
     let marker = [tip[0], tip[1], tip[2] + PUSHER_LENGTH];
-    scene.pusher_marker = Some(DiscMarker { centre: marker, radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
+    let _ = scene.pusher_markers.push(DiscMarker { centre: marker, radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
     let _ = scene.occluders.push(Capsule {
         a: [tip[0], tip[1], tip[2] + PUSHER_RADIUS],
         b: [tip[0], tip[1], marker[2] - PUSHER_RADIUS],

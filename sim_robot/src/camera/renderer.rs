@@ -129,9 +129,10 @@ const TILE: usize = 16;
 /// Distinct per-tile element sets (sub-scenes) one frame can use; tiles
 /// beyond that are traced against the whole scene.
 const MAX_SLOTS: usize = 32;
-/// Dynamic elements one scene can have: the object, the pusher marker, the
-/// demonstrator's marker and the occluders.
-const MAX_ELEMENTS: usize = 3 + super::scene::MAX_OCCLUDERS;
+/// Dynamic elements one scene can have: the object, the pusher markers, the
+/// demonstrator's marker and the occluders (at most 32: element masks are u32).
+const MAX_ELEMENTS: usize = 2 + super::scene::MAX_PUSHER_MARKERS + super::scene::MAX_OCCLUDERS;
+const _: () = assert!(MAX_ELEMENTS <= 32);
 /// Slack of the tile culling tests, m (covers rounding of the f32 ray directions).
 const CULL_MARGIN: f64 = 2e-4;
 
@@ -518,7 +519,7 @@ impl Renderer {
         sub.table = scene.table;
         sub.object = None;
         sub.object_markers.clear();
-        sub.pusher_marker = None;
+        sub.pusher_markers.clear();
         sub.demonstrator_marker = None;
         sub.occluders.clear();
         for (k, (e, _)) in elems.iter().enumerate() {
@@ -655,7 +656,7 @@ impl Renderer {
             Surface::ObjectTop => rgb_f(scene.object.as_ref().map_or([0; 3], |o| o.top_rgb), g),
             Surface::ObjectSide => rgb_f(scene.object.as_ref().map_or([0; 3], |o| o.side_rgb), g),
             Surface::ObjectMarker(i) => rgb_f(scene.object_markers[i as usize].rgb, g),
-            Surface::PusherMarker => rgb_f(scene.pusher_marker.map_or([0; 3], |p| p.rgb), g),
+            Surface::PusherMarker(i) => rgb_f(scene.pusher_markers[i as usize].rgb, g),
             Surface::DemonstratorMarker => rgb_f(scene.demonstrator_marker.map_or([0; 3], |p| p.rgb), g),
             Surface::Occluder(i) => {
                 // Lambert shading with a light from above, plus ambient.
@@ -704,7 +705,7 @@ impl Renderer {
             let elements = scene.occluders.len()
                 + usize::from(scene.object.is_some())
                 + scene.object_markers.len()
-                + usize::from(scene.pusher_marker.is_some())
+                + scene.pusher_markers.len()
                 + usize::from(scene.demonstrator_marker.is_some());
             self.stats.rays += rays;
             self.stats.centre_rays += centre_rays;

@@ -12,6 +12,8 @@ pub const MAX_DISCS: usize = 4;
 /// Largest number of occluders (arm links, stick, pusher body, the
 /// demonstrator's stick).
 pub const MAX_OCCLUDERS: usize = 10;
+/// Pusher markers one scene can hold (one per tool mounted on the hand).
+pub const MAX_PUSHER_MARKERS: usize = 4;
 /// The colour occluders are drawn with by convention (perception's
 /// `occluder` colour class expects a neutral grey).
 pub const OCCLUDER_GREY: [u8; 3] = [128, 128, 132];
@@ -86,8 +88,9 @@ pub struct SceneView {
     pub object: Option<ObjectView>,
     /// The object's colour markers (on its top face).
     pub object_markers: heapless::Vec<DiscMarker, MAX_DISCS>,
-    /// The marker on top of the pusher (green `[40, 200, 60]` by convention).
-    pub pusher_marker: Option<DiscMarker>,
+    /// The markers on top of the pushers, one per tool on the hand (each
+    /// tool's colour from the robot description; green `[40, 200, 60]` by default).
+    pub pusher_markers: heapless::Vec<DiscMarker, MAX_PUSHER_MARKERS>,
     /// The marker on top of the demonstrator's stick (someone else's pusher;
     /// in the simulator the scripted external pusher), if it is on the table.
     pub demonstrator_marker: Option<DiscMarker>,
@@ -108,8 +111,8 @@ pub enum Surface {
     ObjectSide,
     /// Object marker `i` of [`SceneView::object_markers`].
     ObjectMarker(u8),
-    /// The pusher marker.
-    PusherMarker,
+    /// Pusher marker `i` of [`SceneView::pusher_markers`].
+    PusherMarker(u8),
     /// The demonstrator's stick marker.
     DemonstratorMarker,
     /// Occluder `i` of [`SceneView::occluders`].
@@ -203,9 +206,9 @@ impl SceneView {
             finite3("object_markers.centre", i, &d.centre)?;
             radius("object_markers.radius", i, d.radius)?;
         }
-        if let Some(d) = &self.pusher_marker {
-            finite3("pusher_marker.centre", 0, &d.centre)?;
-            radius("pusher_marker.radius", 0, d.radius)?;
+        for (i, d) in self.pusher_markers.iter().enumerate() {
+            finite3("pusher_markers.centre", i, &d.centre)?;
+            radius("pusher_markers.radius", i, d.radius)?;
         }
         if let Some(d) = &self.demonstrator_marker {
             finite3("demonstrator_marker.centre", 0, &d.centre)?;
@@ -306,8 +309,8 @@ impl SceneView {
         for (i, m) in self.object_markers.iter().enumerate() {
             disc(m, Surface::ObjectMarker(i as u8), &mut hit);
         }
-        if let Some(m) = &self.pusher_marker {
-            disc(m, Surface::PusherMarker, &mut hit);
+        for (i, m) in self.pusher_markers.iter().enumerate() {
+            disc(m, Surface::PusherMarker(i as u8), &mut hit);
         }
         if let Some(m) = &self.demonstrator_marker {
             disc(m, Surface::DemonstratorMarker, &mut hit);
@@ -348,10 +351,10 @@ impl SceneView {
             }
             f(lo, hi, Element::ObjectMarkers);
         }
-        if let Some(d) = &self.pusher_marker {
+        for (i, d) in self.pusher_markers.iter().enumerate() {
             let c = Vector3::from(d.centre);
             let r = Vector3::new(d.radius, d.radius, 0.0);
-            f(c - r, c + r, Element::PusherMarker);
+            f(c - r, c + r, Element::PusherMarker(i as u8));
         }
         if let Some(d) = &self.demonstrator_marker {
             let c = Vector3::from(d.centre);
@@ -374,7 +377,11 @@ impl SceneView {
                 self.object_markers = from.object_markers.clone();
             }
             Element::ObjectMarkers => self.object_markers = from.object_markers.clone(),
-            Element::PusherMarker => self.pusher_marker = from.pusher_marker,
+            Element::PusherMarker(i) => {
+                if let Some(m) = from.pusher_markers.get(i as usize) {
+                    let _ = self.pusher_markers.push(*m);
+                }
+            }
             Element::DemonstratorMarker => self.demonstrator_marker = from.demonstrator_marker,
             Element::Occluder(i) => {
                 if let Some(c) = from.occluders.get(i as usize) {
@@ -392,8 +399,8 @@ pub enum Element {
     Object,
     /// The object markers when there is no object polygon.
     ObjectMarkers,
-    /// The pusher marker.
-    PusherMarker,
+    /// Pusher marker `i`.
+    PusherMarker(u8),
     /// The demonstrator's stick marker.
     DemonstratorMarker,
     /// Occluder `i`.

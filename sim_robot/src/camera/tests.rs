@@ -79,7 +79,7 @@ fn rendered_disc_lands_where_the_model_projects_it() {
     let mut r = Renderer::new(m.clone());
     let mut scene = SceneView::default();
     let centre = [0.1, 0.05, 0.02];
-    scene.pusher_marker = Some(DiscMarker { centre, radius: 0.01, rgb: [40, 200, 60] });
+    let _ = scene.pusher_markers.push(DiscMarker { centre, radius: 0.01, rgb: [40, 200, 60] });
     let mut out = vec![0u8; r.frame_len()];
     let info = r.render(&scene, &mut out).unwrap();
     assert_eq!((info.width, info.height, info.stride), (640, 480, 1920));
@@ -122,7 +122,7 @@ fn occluder_hides_the_marker_behind_it() {
     let m = model();
     let mut scene = SceneView::default();
     let disc = DiscMarker { centre: [0.1, 0.0, 0.03], radius: 0.01, rgb: [200, 40, 40] };
-    scene.pusher_marker = Some(disc);
+    let _ = scene.pusher_markers.push(disc);
     assert_eq!(m.visible_fraction(&scene, &disc), 1.0);
     // A thick bar between the camera and the disc.
     let mid = (m.centre + nalgebra::Vector3::from(disc.centre)) / 2.0;

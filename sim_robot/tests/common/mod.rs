@@ -80,6 +80,7 @@ pub fn arm_scenes(robot: &str, model: &CameraModel, n_targets: usize) -> Vec<Sce
                     object_pose,
                     object_z,
                     chains: &chains,
+                    tools: &desc.tools,
                     q: &q,
                     demonstrator: None,
                 };
