@@ -301,12 +301,23 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
     Ok(summary)
 }
 
-/// One [`PokeSetup`] per tool of the robot.
+/// Where each tool's tip is now (x, y): where its approach starts.
+pub(crate) fn tool_froms(ctx: &Ctx, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<[f64; 2]>, String> {
+    let active = ctx.tip(set, p, ctx.tool)?;
+    Ok(ctx.tips(set, p)?.into_iter().map(|t| t.map_or([active[0], active[1]], |t| [t[0], t[1]])).collect())
+}
+
+/// One [`PokeSetup`] per tool of the robot. On a hand with several tools,
+/// each setup carries the maps of the other tools' tips that hang low enough
+/// to touch the object (below its top at the pushing height), so routes keep
+/// them clear of it too.
 pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -> Result<Vec<PokeSetup>, String> {
-    desc.tools
-        .iter()
-        .map(|t| {
-            PokeSetup::new(
+    /// Grid points per axis of a companion tip map (~1.2 cm apart on the Hoap-3).
+    const MAP_POINTS: usize = 9;
+    (0..desc.tools.len())
+        .map(|i| {
+            let t = &desc.tools[i];
+            let setup = PokeSetup::new(
                 object.vertices(),
                 object.height(),
                 t.radius,
@@ -315,7 +326,17 @@ pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -
                 desc.control.pushing_height,
                 PokeGeometryConfig::default(),
             )
-            .map_err(|e| format!("tool {}: {e}", t.name))
+            .map_err(|e| format!("tool {}: {e}", t.name))?;
+            let mut companions = Vec::new();
+            for other in (0..desc.tools.len()).filter(|&o| o != i) {
+                let map = rt_control::companion_tip_map(desc, i, other, [MAP_POINTS; 2])
+                    .map_err(|e| format!("tool {} with tool {}: {e}", t.name, desc.tools[other].name))?;
+                let lowest = map.offsets.iter().map(|o| o[2]).fold(f64::INFINITY, f64::min);
+                if setup.approach_height + lowest < object.height() + setup.config.path_clearance {
+                    companions.push(map);
+                }
+            }
+            Ok(if std::env::var("POKE_NO_COMPANIONS").is_ok() { setup } else { setup.with_companions(companions) })
         })
         .collect()
 }
@@ -327,10 +348,11 @@ struct Candidate {
 }
 
 /// Plans `(phi, alpha)` with the first tool that reaches it.
-fn plan(setups: &[PokeSetup], pose: [f64; 3], phi: f64, alpha: f64, from: [f64; 2]) -> Result<(usize, PokeGeometry), GeometryError> {
+/// `from[t]`: where tool `t`'s tip is now (its approach starts there).
+fn plan(setups: &[PokeSetup], pose: [f64; 3], phi: f64, alpha: f64, from: &[[f64; 2]]) -> Result<(usize, PokeGeometry), GeometryError> {
     let mut last = None;
     for (i, s) in setups.iter().enumerate() {
-        match PokeGeometry::plan(s, pose, phi, alpha, from) {
+        match PokeGeometry::plan(s, pose, phi, alpha, from[i]) {
             Ok(g) => return Ok((i, g)),
             Err(e) => last = Some(e),
         }
@@ -352,7 +374,7 @@ fn draw(rng: &mut SplitMix64) -> (f64, f64) {
 fn choose(
     setups: &[PokeSetup],
     pose: [f64; 3],
-    from: [f64; 2],
+    from: &[[f64; 2]],
     model: Option<&PokeModel>,
     n: usize,
     rng: &mut SplitMix64,
@@ -423,7 +445,7 @@ fn campaign(
     let mut resets_in_a_row = 0usize;
     let mut refused_in_a_row = 0usize;
     let mut after_ns = 0u64;
-    let mut ctx = Ctx { setups, tool: 0, travel_speed: desc.control.travel_speed, parks: 0 };
+    let mut ctx = Ctx::new(desc, setups, 0)?;
     while records.len() < opts.pokes {
         keep_alive(set)?;
         // 1. A settled pose in the pokeable region.
@@ -467,8 +489,8 @@ fn campaign(
             }
             model_at = n;
         }
-        let tip = pusher_position(set, &mut p)?;
-        let Some(c) = choose(setups, pose, [tip[0], tip[1]], model.as_ref(), opts.candidates, &mut rng) else {
+        let from = tool_froms(&ctx, set, &mut p)?;
+        let Some(c) = choose(setups, pose, &from, model.as_ref(), opts.candidates, &mut rng) else {
             // Nothing reachable from here: put the object back.
             ctx.park(set, &mut p, Some(pose))?;
             next_id += 1;

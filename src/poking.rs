@@ -17,7 +17,8 @@ use learner::{quality, SplitMix64};
 use poke_contract::client::{ControllerClient, StepGate};
 use poke_contract::process;
 use poke_contract::*;
-use poke_description::ObjectDescription;
+use poke_description::{ObjectDescription, Park, RobotDescription};
+use rt_control::{JointVector, KinematicChain, MAX_JOINTS};
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
@@ -266,11 +267,11 @@ pub(crate) fn reset_object(
     Ok(reply.tick * 1_000_000)
 }
 
-/// Moves the pusher out of the camera's view of the object (the arm between
-/// the camera and the object hides its markers): to the corner of the tool's
-/// reach box on the robot's side (lowest x), on the y side farther from the
-/// object (the nearer one if `other_side`: where the first choice still hid
-/// the object), at the approach height, around the object if it cannot pass over.
+/// Moves tool `tool`'s tip from `from` out of the camera's view of the
+/// object, at the approach height: to the first of `targets` where no other
+/// tip of the hand stands on the object and a route around it exists (the
+/// first one, straight, if none qualifies). `pose`: the object, if known.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn park(
     set: &mut RunningSet,
     p: &mut Ports,
@@ -278,17 +279,21 @@ pub(crate) fn park(
     tool: usize,
     pose: Option<[f64; 3]>,
     travel_speed: f64,
-    other_side: bool,
+    targets: &[[f64; 2]],
+    from: [f64; 3],
 ) -> Result<(), String> {
-    let o = pose.map(|q| [q[0], q[1]]).unwrap_or(setup.home());
-    let corners = [[setup.reach_min[0], setup.reach_max[1]], [setup.reach_min[0], setup.reach_min[1]]];
-    let d = |c: [f64; 2]| (c[0] - o[0]).hypot(c[1] - o[1]);
-    let target = if (d(corners[0]) >= d(corners[1])) != other_side { corners[0] } else { corners[1] };
-    let tip = pusher_position(set, p)?;
     let z = setup.approach_height;
-    let vias = match pose {
-        Some(q) => setup.route(q, [tip[0], tip[1]], target).unwrap_or_default(),
-        None => Vec::new(),
+    let (target, vias) = match pose {
+        Some(q) => {
+            let poly = setup.polygon_world(q);
+            let need = setup.pusher_radius + setup.config.path_clearance;
+            targets
+                .iter()
+                .filter(|c| setup.companion_clearance(**c, **c, &poly).is_none_or(|(dc, _)| dc >= need))
+                .find_map(|c| setup.route(q, [from[0], from[1]], *c).ok().map(|v| (*c, v)))
+                .unwrap_or((targets[0], Vec::new()))
+        }
+        None => (targets[0], Vec::new()),
     };
     let mut goal = PusherGoal {
         goal_id: p.controller.new_goal_id(),
@@ -298,10 +303,10 @@ pub(crate) fn park(
         axis: [0.0, 0.0, 1.0],
         ..PusherGoal::default()
     };
-    if (tip[0] - target[0]).hypot(tip[1] - target[1]) < 0.01 && tip[2] >= z - 0.005 {
+    if (from[0] - target[0]).hypot(from[1] - target[1]) < 0.01 && from[2] >= z - 0.005 {
         return Ok(()); // already parked
     }
-    let mut pts = vec![[tip[0], tip[1], tip[2].max(z)]];
+    let mut pts = vec![[from[0], from[1], from[2].max(z)]];
     pts.extend(vias.iter().map(|v| [v[0], v[1], z]));
     pts.push([target[0], target[1], z]);
     for (k, q) in pts.iter().enumerate() {
@@ -336,25 +341,81 @@ pub(crate) fn park(
     }
 }
 
-/// What parking needs: the tool in use and the travel speed.
+/// The tool in use, every tool's kinematics, and where to park.
 pub(crate) struct Ctx<'a> {
     pub(crate) setups: &'a [PokeSetup],
     pub(crate) tool: usize,
     pub(crate) travel_speed: f64,
     pub(crate) parks: usize,
+    /// Nominal kinematics of each tool (index = tool).
+    chains: Vec<KinematicChain>,
+    /// The robot description's park poses, if it has them.
+    park: Option<Park>,
 }
 
-impl Ctx<'_> {
-    /// Parks the current tool around `pose` (else the object's last known pose).
+impl<'a> Ctx<'a> {
+    /// A context for `desc` with `tool` in use.
+    pub(crate) fn new(desc: &RobotDescription, setups: &'a [PokeSetup], tool: usize) -> Result<Ctx<'a>, String> {
+        let chains = (0..desc.tools.len())
+            .map(|t| KinematicChain::nominal(desc, t).map_err(|e| format!("tool {}: {e}", desc.tools[t].name)))
+            .collect::<Result<_, _>>()?;
+        Ok(Ctx { setups, tool, travel_speed: desc.control.travel_speed, parks: 0, chains, park: desc.park.clone() })
+    }
+
+    /// Where each tool's tip is now (nominal kinematics of the latest joint
+    /// state); before any joint state, the tool in use's from the controller
+    /// status and the others unknown.
+    pub(crate) fn tips(&self, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<Option<[f64; 3]>>, String> {
+        if let Some(js) = p.gate.latest_state() {
+            let mut q = JointVector::zeros();
+            for i in 0..(js.n_joints as usize).min(MAX_JOINTS) {
+                q[i] = js.position[i];
+            }
+            return Ok(self.chains.iter().map(|c| Some(c.tip(&q).position.into())).collect());
+        }
+        let mut out = vec![None; self.chains.len()];
+        out[self.tool] = Some(pusher_position(set, p)?);
+        Ok(out)
+    }
+
+    /// Where tool `tool`'s tip is now (the tool in use's if it is unknown).
+    pub(crate) fn tip(&self, set: &mut RunningSet, p: &mut Ports, tool: usize) -> Result<[f64; 3], String> {
+        match self.tips(set, p)?.get(tool).copied().flatten() {
+            Some(t) => Ok(t),
+            None => pusher_position(set, p),
+        }
+    }
+
+    /// Parks around `pose` (else the object's last known pose).
     pub(crate) fn park(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>) -> Result<(), String> {
         self.park_attempt(set, p, pose, 0)
     }
-    /// Attempt `attempt` (0, 1, ...) at parking out of view: the odd ones
-    /// take the other corner, where the previous one still hid the object.
+
+    /// Attempt `attempt` (0, 1, ...) at parking out of the camera's view:
+    /// with the robot's park poses, the park tool at its points in turn;
+    /// without, the tool in use at the robot-side corners of its reach box
+    /// (the one farther from the object first, the other on odd attempts).
     pub(crate) fn park_attempt(&mut self, set: &mut RunningSet, p: &mut Ports, pose: Option<[f64; 3]>, attempt: usize) -> Result<(), String> {
         self.parks += 1;
         let pose = pose.or(p.poses.last_known);
-        park(set, p, &self.setups[self.tool], self.tool, pose, self.travel_speed, attempt % 2 == 1)
+        let (tool, targets) = match &self.park {
+            Some(park) => {
+                let n = park.points.len();
+                (park.tool, (0..n).map(|k| park.points[(k + attempt) % n]).collect::<Vec<_>>())
+            }
+            None => {
+                let setup = &self.setups[self.tool];
+                let o = pose.map(|q| [q[0], q[1]]).unwrap_or(setup.home());
+                let corners = [[setup.reach_min[0], setup.reach_max[1]], [setup.reach_min[0], setup.reach_min[1]]];
+                let d = |c: [f64; 2]| (c[0] - o[0]).hypot(c[1] - o[1]);
+                let first = usize::from((d(corners[0]) >= d(corners[1])) == (attempt % 2 == 1));
+                (self.tool, vec![corners[first], corners[1 - first]])
+            }
+        };
+        let from = self.tip(set, p, tool)?;
+        park(set, p, &self.setups[tool], tool, pose, self.travel_speed, &targets, from)?;
+        self.tool = tool;
+        Ok(())
     }
 }
 

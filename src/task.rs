@@ -382,14 +382,14 @@ fn pick_tool(
     pose: [f64; 3],
     phi: f64,
     alpha: f64,
-    from: [f64; 2],
+    from: &[[f64; 2]],
 ) -> Option<(usize, PokeGeometry)> {
     let order = std::iter::once(current).chain(allowed.iter().copied().filter(|&t| t != current));
     for t in order {
         if !allowed.contains(&t) {
             continue;
         }
-        if let Ok(g) = PokeGeometry::plan(&setups[t], pose, phi, alpha, from) {
+        if let Ok(g) = PokeGeometry::plan(&setups[t], pose, phi, alpha, from[t]) {
             return Some((t, g));
         }
     }
@@ -565,7 +565,7 @@ fn control_loop(
     let speed = task.speed.min(desc.control.max_tip_speed);
     let id_base = (std::process::id() as u64) << 32 | 0x8000_0000;
     let mut next_id = 0u64;
-    let mut ctx = Ctx { setups, tool: allowed[0], travel_speed: desc.control.travel_speed, parks: 0 };
+    let mut ctx = Ctx::new(&desc, setups, allowed[0])?;
     let mut after_ns = 0u64;
     let mut target = 0usize;
     let mut unseen = 0usize;
@@ -628,8 +628,7 @@ fn control_loop(
         if result.pokes.len() >= task.max_pokes {
             return Err(format!("max_pokes = {} reached before waypoint {}", task.max_pokes, target + 1));
         }
-        let tip = pusher_position(set, &mut p)?;
-        let from = [tip[0], tip[1]];
+        let from = crate::explore::tool_froms(&ctx, set, &mut p)?;
         // Plan with the reachability of the allowed tools at a nominal push length.
         let t0 = Instant::now();
         let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION
@@ -647,7 +646,7 @@ fn control_loop(
         let at = [pose[0] + d[0], pose[1] + d[1], pose[2]];
         let reach_with = |sized: &[PokeSetup], c: &PokeCandidate| {
             !near_dead(c.phi, c.alpha)
-                && allowed.iter().any(|&t| PokeGeometry::plan(&sized[t], at, c.phi, c.alpha, from).is_ok())
+                && allowed.iter().any(|&t| PokeGeometry::plan(&sized[t], at, c.phi, c.alpha, from[t]).is_ok())
         };
         // Follow the segment from the previous waypoint (the start for the first).
         let seg_from = if target == 0 { [task.start[0], task.start[1]] } else { task.waypoints[target - 1] };
@@ -668,7 +667,7 @@ fn control_loop(
         let picked = [push + offset.extra_travel(), push, 0.75 * push, 0.5 * push, 0.25 * push, push_min]
             .iter()
             .filter(|&&travel| travel >= push_min)
-            .find_map(|&travel| pick_tool(&with_travel(setups, travel), allowed, ctx.tool, at, plan.phi, plan.alpha, from));
+            .find_map(|&travel| pick_tool(&with_travel(setups, travel), allowed, ctx.tool, at, plan.phi, plan.alpha, &from));
         let Some((tool, g)) = picked else {
             // Nothing reachable from here: the way around the object depends
             // on where the pusher stands. Park (alternately at the two
@@ -690,8 +689,9 @@ fn control_loop(
         };
         unreachable = 0;
         if tool != ctx.tool {
+            // The new tool's approach starts where its tip is and is routed
+            // around the object with every tip of the hand kept clear of it.
             println!("  tool {} -> {} ({})", desc.tools[ctx.tool].name, desc.tools[tool].name, "the planned poke is out of the current tool's reach");
-            ctx.park(set, &mut p, Some(pose))?;
             ctx.tool = tool;
         }
         next_id += 1;

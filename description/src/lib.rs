@@ -5,6 +5,8 @@
 
 pub mod object;
 pub mod robot;
+pub mod tip_map;
 
 pub use object::*;
 pub use robot::*;
+pub use tip_map::*;

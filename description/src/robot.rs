@@ -277,6 +277,24 @@ pub struct RobotDescription {
     pub sim_error: SimError,
     /// Controller parameters.
     pub control: Control,
+    /// Where the arm waits out of the camera's view of the object; `None`:
+    /// at a corner of the active tool's reach box on the robot's side.
+    pub park: Option<Park>,
+}
+
+/// Where the arm waits while the camera looks at the object (after the
+/// object was put back, or when the arm hides it): the tip of one tool at
+/// one of a few points, at the approach height. A property of the robot and
+/// its camera: from there the camera sees the whole pokeable region and no
+/// tip of the hand stands on it (the Hoap-3's park is checked so by
+/// sim_robot's `park_view` test).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Park {
+    /// Index of the tool that parks.
+    pub tool: usize,
+    /// Tip positions (x, y), m, `world`, inside that tool's reach box; tried
+    /// in turn when the object is still hidden.
+    pub points: Vec<[f64; 2]>,
 }
 
 // ---------------------------------------------------------------------------
@@ -293,6 +311,14 @@ struct RawRobot {
     servo: RawServo,
     sim_error: RawSimError,
     control: RawControl,
+    park: Option<RawPark>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPark {
+    tool: String,
+    points: Vec<[f64; 2]>,
 }
 
 #[derive(Deserialize)]
@@ -710,6 +736,35 @@ impl RobotDescription {
             ready,
         };
 
+        let park = match &raw.park {
+            None => None,
+            Some(rp) => {
+                let Some(tool) = tools.iter().position(|t| t.name == rp.tool) else {
+                    return Err(c.invalid(
+                        "park.tool",
+                        format!("{:?}", rp.tool),
+                        format!("must name a [[tool]] ({})", tools.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")),
+                    ));
+                };
+                if rp.points.is_empty() {
+                    return Err(c.invalid("park.points.len()", 0, "must be >= 1"));
+                }
+                let t = &tools[tool];
+                for (i, p) in rp.points.iter().enumerate() {
+                    if !(0..2).all(|k| p[k].is_finite() && p[k] >= t.reach_min[k] && p[k] <= t.reach_max[k]) {
+                        return Err(c.invalid(
+                            &format!("park.points[{i}]"),
+                            format!("{p:?}"),
+                            format!(
+                                "must lie in tool {}'s reach box x {}..={}, y {}..={} m",
+                                t.name, t.reach_min[0], t.reach_max[0], t.reach_min[1], t.reach_max[1]
+                            ),
+                        ));
+                    }
+                }
+                Some(Park { tool, points: rp.points.clone() })
+            }
+        };
         Ok(RobotDescription {
             origin: origin.to_string(),
             name,
@@ -721,6 +776,7 @@ impl RobotDescription {
             servo,
             sim_error,
             control,
+            park,
         })
     }
 
@@ -917,5 +973,19 @@ ready_deg = [10.0, 20.0]
         let e = RobotDescription::load(Path::new("/nonexistent/robot.toml")).unwrap_err();
         assert!(matches!(e, DescriptionError::Io { .. }));
         assert!(e.to_string().starts_with("/nonexistent/robot.toml: cannot read"));
+    }
+
+    #[test]
+    fn park_names_a_tool_and_points_in_its_box() {
+        let with = |park: &str| format!("{}\n{park}\n", text());
+        let d = RobotDescription::from_toml_str(&with("[park]\ntool = \"t\"\npoints = [[-0.05, 0.05]]"), "test.toml").unwrap();
+        assert_eq!(d.park, Some(Park { tool: 0, points: vec![[-0.05, 0.05]] }));
+        assert!(RobotDescription::from_toml_str(&text(), "test.toml").unwrap().park.is_none());
+        let msg = err_of(&with("[park]\ntool = \"hammer\"\npoints = [[0.0, 0.0]]")).to_string();
+        assert_eq!(msg, "test.toml: park.tool = \"hammer\": must name a [[tool]] (t)");
+        let msg = err_of(&with("[park]\ntool = \"t\"\npoints = [[0.0, 0.5]]")).to_string();
+        assert_eq!(msg, "test.toml: park.points[0] = [0.0, 0.5]: must lie in tool t's reach box x -0.1..=0.1, y -0.1..=0.1 m");
+        let msg = err_of(&with("[park]\ntool = \"t\"\npoints = []")).to_string();
+        assert_eq!(msg, "test.toml: park.points.len() = 0: must be >= 1");
     }
 }

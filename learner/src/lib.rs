@@ -39,6 +39,7 @@ pub mod encoding;
 pub mod evaluation;
 pub mod figures;
 pub mod footprint;
+pub mod grid_route;
 pub mod lm;
 pub mod measure;
 pub mod mlp;
@@ -63,6 +64,7 @@ pub use dataset::{
 pub use encoding::{EncodedInput, Encoding};
 pub use evaluation::{evaluate, ResponseErrors};
 pub use footprint::{boundary_point, BoundaryPoint, Footprint, FootprintError};
+pub use grid_route::grid_route;
 pub use lm::{fit_with_restarts, train_lm, LmConfig, LmReport};
 pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
 pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};

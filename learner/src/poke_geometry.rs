@@ -31,8 +31,20 @@
 //! the arm cannot lift the pusher over a 3 cm object), the approach is routed
 //! around the object through up to four planar via points on a circle of
 //! radius `circumradius + r + via_margin` around the object's centre.
+//!
+//! Tools mounted together (the Hoap-3's two sticks) move together: the setup
+//! can carry [`TipMap`]s of the other tools' tips (`PokeSetup::companions`),
+//! and then every route keeps those tips clear of the object as well (by
+//! `path_clearance`, taking the other pushers as wide as this one), and a
+//! poke whose push or descent would put another tip on the object is
+//! refused ([`GeometryError::Companion`]). Where the arcs around the object
+//! sweep another tip over it, the route is searched on a grid of the reach
+//! box instead ([`crate::grid_route`]), between the radial projections of the
+//! two ends on the via circle.
 
 use crate::footprint::{boundary_point, Footprint, FootprintError};
+use crate::grid_route::grid_route;
+use poke_description::TipMap;
 use core::f64::consts::PI;
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -41,6 +53,10 @@ use serde::{Deserialize, Serialize};
 pub const MAX_PUSH_LENGTH: f64 = 0.15;
 /// Most via points a poke request carries (CONTRACT.md: `n_via` 0..=4).
 pub const MAX_VIA: usize = 4;
+/// Step along a path at which the other tools' tips are checked, m.
+const COMPANION_STEP: f64 = 0.005;
+/// Grid spacing of the route search with other tools' tips, m.
+const ROUTE_CELL: f64 = 0.005;
 
 /// Lengths of the poke geometry, m (a TOML table; every key optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -176,6 +192,17 @@ pub enum GeometryError {
         /// Via points the shortest route around needs.
         needed: usize,
     },
+    /// Another tool's tip (on the same hand) would come too close to the object.
+    Companion {
+        /// Where: `start` (the descent), `push`, or `route`.
+        point: &'static str,
+        /// Index of that tool.
+        tool: usize,
+        /// Its least distance from the object's footprint, m.
+        clearance: f64,
+        /// The distance it needs, m.
+        need: f64,
+    },
 }
 
 impl fmt::Display for GeometryError {
@@ -199,6 +226,12 @@ impl fmt::Display for GeometryError {
             GeometryError::NoRoute { needed } => write!(
                 f,
                 "route around the object: {needed} via points needed inside the reach box: allowed at most {MAX_VIA}"
+            ),
+            GeometryError::Companion { point, tool, clearance, need } => write!(
+                f,
+                "{point}: the tip of tool {tool} (on the same hand) passes {:.1} mm from the object: must be >= {:.1} mm",
+                clearance * 1e3,
+                need * 1e3
             ),
         }
     }
@@ -229,6 +262,9 @@ pub struct PokeSetup {
     pub lift_over: bool,
     /// The lengths of the geometry.
     pub config: PokeGeometryConfig,
+    /// The other tools' tips while this tool works (empty for a robot with
+    /// one tool, or when they pass over the object): kept clear of it too.
+    pub companions: Vec<TipMap>,
 }
 
 impl PokeSetup {
@@ -280,7 +316,40 @@ impl PokeSetup {
             approach_height,
             lift_over,
             config,
+            companions: Vec::new(),
         })
+    }
+
+    /// The setup with the other tools' tip maps (see the module docs).
+    pub fn with_companions(mut self, companions: Vec<TipMap>) -> Self {
+        self.companions = companions;
+        self
+    }
+
+    /// The least distance of the other tools' tips from the footprint `poly`
+    /// while this tool's tip moves straight from `a` to `b`, with the tool
+    /// it is; `None` without companions.
+    pub fn companion_clearance(&self, a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]]) -> Option<(f64, usize)> {
+        let steps = ((dist(a, b) / COMPANION_STEP).ceil() as usize).max(1);
+        let mut worst: Option<(f64, usize)> = None;
+        for m in &self.companions {
+            let mut prev = m.companion_xy(a);
+            let mut d = segment_polygon_distance(prev, prev, poly);
+            for k in 1..=steps {
+                let c = m.companion_xy(add(a, [b[0] - a[0], b[1] - a[1]], k as f64 / steps as f64));
+                d = d.min(segment_polygon_distance(prev, c, poly));
+                prev = c;
+            }
+            if worst.is_none_or(|w| d < w.0) {
+                worst = Some((d, m.tool));
+            }
+        }
+        worst
+    }
+
+    /// The companions pass `a` → `b` at least `need` from `poly`.
+    fn companions_clear(&self, a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]], need: f64) -> bool {
+        self.companion_clearance(a, b, poly).is_none_or(|(d, _)| d >= need)
     }
 
     /// The footprint polygon in `world` for an object at `pose = [x, y, heading]`.
@@ -500,6 +569,19 @@ impl PokeGeometry {
         if !setup.in_reach(end) {
             return Err(setup.unreachable("end", end));
         }
+        if !setup.companions.is_empty() {
+            // The other tips must stay clear where this one descends and
+            // along the push (beside the object as it was).
+            let poly = setup.polygon_world(pose);
+            let need = setup.pusher_radius + cfg.min_clearance;
+            for (point, a, b) in [("start", start, start), ("push", start, end)] {
+                if let Some((clearance, tool)) = setup.companion_clearance(a, b, &poly) {
+                    if clearance < need {
+                        return Err(GeometryError::Companion { point, tool, clearance, need });
+                    }
+                }
+            }
+        }
         let via = if setup.lift_over { Vec::new() } else { route_around(setup, pose, from, start)? };
         Ok(PokeGeometry {
             phi,
@@ -530,7 +612,8 @@ fn route_around(setup: &PokeSetup, pose: [f64; 3], from: [f64; 2], start: [f64; 
     let poly = setup.polygon_world(pose);
     let need = setup.pusher_radius + cfg.path_clearance;
     let clears = |a: [f64; 2], b: [f64; 2]| segment_polygon_distance(a, b, &poly) >= need;
-    if clears(from, start) {
+    let others_clear = |a: [f64; 2], b: [f64; 2]| setup.companions_clear(a, b, &poly, need);
+    if clears(from, start) && others_clear(from, start) {
         return Ok(Vec::new());
     }
     let c = [pose[0], pose[1]];
@@ -560,13 +643,64 @@ fn route_around(setup: &PokeSetup, pose: [f64; 3], from: [f64; 2], start: [f64; 
             pts.pop();
         }
         fewest = fewest.min(pts.len());
-        if pts.len() <= MAX_VIA && pts.iter().all(|p| setup.in_reach(*p)) {
+        // The arcs keep this tip clear by construction; the other tips are checked.
+        let legs_clear = || {
+            let mut way = vec![from];
+            way.extend(pts.iter().copied());
+            way.push(start);
+            way.windows(2).all(|w| others_clear(w[0], w[1]))
+        };
+        if pts.len() <= MAX_VIA && pts.iter().all(|p| setup.in_reach(*p)) && legs_clear() {
             if best.as_ref().is_none_or(|b| pts.len() < b.len()) {
                 best = Some(pts);
             }
         }
     }
+    if best.is_none() && !setup.companions.is_empty() {
+        best = route_on_grid(setup, &poly, c, radius, from, start, need);
+    }
     best.ok_or(GeometryError::NoRoute { needed: fewest })
+}
+
+/// The route around the object when the arcs sweep another tool's tip over
+/// it: radially out from `from` to the via circle, a grid search through the
+/// reach box where every tip clears the object, radially in to `start`.
+fn route_on_grid(
+    setup: &PokeSetup,
+    poly: &[[f64; 2]],
+    centre: [f64; 2],
+    radius: f64,
+    from: [f64; 2],
+    start: [f64; 2],
+    need: f64,
+) -> Option<Vec<[f64; 2]>> {
+    let radial = |p: [f64; 2]| {
+        let t = (p[1] - centre[1]).atan2(p[0] - centre[0]);
+        let d = dist(p, centre);
+        if d >= radius {
+            p
+        } else {
+            [centre[0] + radius * t.cos(), centre[1] + radius * t.sin()]
+        }
+    };
+    let (a, b) = (radial(from), radial(start));
+    let others = |p: [f64; 2], q: [f64; 2]| setup.companions_clear(p, q, poly, need);
+    if !(setup.in_reach(a) && setup.in_reach(b) && others(from, a) && others(b, start)) {
+        return None;
+    }
+    let free = |p: [f64; 2]| {
+        segment_polygon_distance(p, p, poly) >= need + 1e-4 && setup.companions_clear(p, p, poly, need + 1e-4)
+    };
+    let ok = |p: [f64; 2], q: [f64; 2]| segment_polygon_distance(p, q, poly) >= need && others(p, q);
+    let (lo, hi) = ([setup.reach_min[0], setup.reach_min[1]], [setup.reach_max[0], setup.reach_max[1]]);
+    let path = grid_route(lo, hi, ROUTE_CELL, a, b, free, ok)?;
+    let mut via: Vec<[f64; 2]> = Vec::new();
+    for p in std::iter::once(a).chain(path.into_iter()).chain(std::iter::once(b)) {
+        if via.last().is_none_or(|l| dist(*l, p) > 1e-6) && dist(p, from) > 1e-6 && dist(p, start) > 1e-6 {
+            via.push(p);
+        }
+    }
+    (via.len() <= MAX_VIA).then_some(via)
 }
 
 #[cfg(test)]
@@ -585,6 +719,53 @@ mod tests {
             PokeGeometryConfig::default(),
         )
         .unwrap()
+    }
+
+    /// A second tool's tip 15 cm ahead (+x) of this one, at the same height.
+    fn with_companion_ahead(setup: PokeSetup, dx: f64) -> PokeSetup {
+        let (min, max) = ([setup.reach_min[0], setup.reach_min[1]], [setup.reach_max[0], setup.reach_max[1]]);
+        let map = TipMap::new(1, min, max, [2, 2], vec![[dx, 0.0, 0.0]; 4]).unwrap();
+        setup.with_companions(vec![map])
+    }
+
+    #[test]
+    fn route_keeps_the_other_tools_tip_clear_of_the_object_too() {
+        let setup = with_companion_ahead(square_setup(0.2, 0.03), 0.15);
+        assert!(!setup.lift_over);
+        let pose = [0.0, 0.0, 0.0];
+        let (from, to) = ([-0.2, 0.1], [-0.2, -0.1]);
+        // The straight way is clear for this tip (x = -0.2) but sweeps the
+        // companion (x = -0.05) through the object's edge.
+        let need = setup.pusher_radius + setup.config.path_clearance;
+        assert!(outside_distance(pose, 0.045, [-0.05, 0.0]) < need);
+        let via = setup.route(pose, from, to).unwrap();
+        assert!(!via.is_empty() && via.len() <= MAX_VIA, "{via:?}");
+        let mut way = vec![from];
+        way.extend(via.iter().copied());
+        way.push(to);
+        for w in way.windows(2) {
+            for k in 0..=200 {
+                let t = k as f64 / 200.0;
+                let p = [w[0][0] + (w[1][0] - w[0][0]) * t, w[0][1] + (w[1][1] - w[0][1]) * t];
+                let c = [p[0] + 0.15, p[1]];
+                assert!(outside_distance(pose, 0.045, p) >= need - 1e-6, "this tip at {p:?} on {way:?}");
+                assert!(outside_distance(pose, 0.045, c) >= need - 1e-3, "companion at {c:?} on {way:?}");
+            }
+        }
+        // Without the companion the straight way is taken.
+        assert!(square_setup(0.2, 0.03).route(pose, from, to).unwrap().is_empty());
+    }
+
+    #[test]
+    fn poke_that_would_put_the_other_tip_on_the_object_is_refused() {
+        // The companion 6 cm ahead: pushing the object's -x side inwards
+        // (phi = pi, alpha = 0) puts it over the object.
+        let setup = with_companion_ahead(square_setup(0.2, 0.03), 0.06);
+        let e = PokeGeometry::plan(&setup, [0.0, 0.0, 0.0], PI, 0.0, [-0.15, 0.0]).unwrap_err();
+        assert!(matches!(e, GeometryError::Companion { point: "start", tool: 1, .. }), "{e}");
+        assert!(e.to_string().starts_with("start: the tip of tool 1 (on the same hand) passes 0.0 mm from the object"), "{e}");
+        // From the +x side the companion is 6 cm beyond the pusher, away from the object.
+        assert!(PokeGeometry::plan(&setup, [0.0, 0.0, 0.0], 0.0, 0.0, [0.15, 0.0]).is_ok());
     }
 
     /// Signed distance of `p` from the square of half size `h` at `pose`

@@ -13,6 +13,7 @@
 
 #![warn(missing_docs)]
 
+pub mod companion_tip_map;
 pub mod goal_validation;
 pub mod kinematic_chain;
 pub mod poke_executor;
@@ -25,6 +26,7 @@ mod closed_loop_tests;
 #[cfg(test)]
 mod test_support;
 
+pub use companion_tip_map::{companion_tip_map, CompanionMapError};
 pub use goal_validation::{validate_goal, GoalError};
 pub use kinematic_chain::{
     ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,

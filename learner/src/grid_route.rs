@@ -1,0 +1,189 @@
+//! [`grid_route`]: a shortest planar path through a box between obstacles
+//! given as predicates (the configuration space of a tool set: the active
+//! tip's position is free if no tip of the hand touches the object there).
+//!
+//! Dijkstra on an 8-connected grid of the box, then shortened: from each
+//! kept point the farthest later point reachable in a straight, checked
+//! segment is taken next. Pure and allocation-bounded by the grid size.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Most grid points along one axis.
+const MAX_CELLS: usize = 200;
+
+#[derive(PartialEq)]
+struct Open(f64, usize);
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.0.total_cmp(&self.0).then(self.1.cmp(&other.1))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Points from `from` to `to` (both included) inside the box `min`..`max`
+/// such that every segment between successive points passes `segment_ok`;
+/// the search runs on grid points `cell` apart that are `free`. `None` if
+/// there is no such path (or `from`/`to` are outside the box, or the last
+/// leg from the grid to `to` or the first from `from` fails).
+pub fn grid_route(
+    min: [f64; 2],
+    max: [f64; 2],
+    cell: f64,
+    from: [f64; 2],
+    to: [f64; 2],
+    free: impl Fn([f64; 2]) -> bool,
+    segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool,
+) -> Option<Vec<[f64; 2]>> {
+    if !(cell > 0.0) || (0..2).any(|k| !(min[k] < max[k])) {
+        return None;
+    }
+    let inside = |p: [f64; 2]| (0..2).all(|k| p[k] >= min[k] - 1e-9 && p[k] <= max[k] + 1e-9);
+    if !inside(from) || !inside(to) {
+        return None;
+    }
+    if segment_ok(from, to) {
+        return Some(vec![from, to]);
+    }
+    let n = [0, 1].map(|k| (((max[k] - min[k]) / cell).ceil() as usize + 1).min(MAX_CELLS));
+    let at = |i: usize| -> [f64; 2] {
+        let (ix, iy) = (i % n[0], i / n[0]);
+        [
+            min[0] + (max[0] - min[0]) * ix as f64 / (n[0] - 1).max(1) as f64,
+            min[1] + (max[1] - min[1]) * iy as f64 / (n[1] - 1).max(1) as f64,
+        ]
+    };
+    let total = n[0] * n[1];
+    let open: Vec<bool> = (0..total).map(|i| free(at(i))).collect();
+    let d2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+    // Entry and exit: the nearest free grid points joined by a checked leg.
+    let by_distance = |p: [f64; 2]| {
+        let mut v: Vec<usize> = (0..total).filter(|&i| open[i]).collect();
+        v.sort_by(|&a, &b| d2(at(a), p).total_cmp(&d2(at(b), p)));
+        v.truncate(8);
+        v
+    };
+    let starts: Vec<usize> = by_distance(from).into_iter().filter(|&i| segment_ok(from, at(i))).collect();
+    let goals: Vec<usize> = by_distance(to).into_iter().filter(|&i| segment_ok(at(i), to)).collect();
+    if starts.is_empty() || goals.is_empty() {
+        return None;
+    }
+    let mut cost = vec![f64::INFINITY; total];
+    let mut parent = vec![usize::MAX; total];
+    let mut heap = BinaryHeap::new();
+    for &s in &starts {
+        cost[s] = d2(from, at(s)).sqrt();
+        heap.push(Open(cost[s], s));
+    }
+    let mut reached = None;
+    while let Some(Open(c, i)) = heap.pop() {
+        if c > cost[i] {
+            continue;
+        }
+        if goals.contains(&i) {
+            reached = Some(i);
+            break;
+        }
+        let (ix, iy) = ((i % n[0]) as i64, (i / n[0]) as i64);
+        for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)] {
+            let (jx, jy) = (ix + dx, iy + dy);
+            if jx < 0 || jy < 0 || jx >= n[0] as i64 || jy >= n[1] as i64 {
+                continue;
+            }
+            let j = jy as usize * n[0] + jx as usize;
+            if !open[j] {
+                continue;
+            }
+            let nc = c + d2(at(i), at(j)).sqrt();
+            if nc < cost[j] {
+                cost[j] = nc;
+                parent[j] = i;
+                heap.push(Open(nc, j));
+            }
+        }
+    }
+    let mut i = reached?;
+    let mut cells = vec![at(i)];
+    while parent[i] != usize::MAX {
+        i = parent[i];
+        cells.push(at(i));
+    }
+    cells.reverse();
+    let mut path = vec![from];
+    path.extend(cells);
+    path.push(to);
+    Some(shorten(&path, &segment_ok))
+}
+
+/// Keeps, from each kept point, the farthest later point of `path` that a
+/// checked straight segment reaches (the next one always qualifies: grid
+/// legs are checked by the caller's `free` points only, so they are checked
+/// here too and kept as they are if they fail).
+fn shorten(path: &[[f64; 2]], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
+    let mut out = vec![path[0]];
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let mut next = i + 1;
+        for j in (i + 2..path.len()).rev() {
+            if segment_ok(path[i], path[j]) {
+                next = j;
+                break;
+            }
+        }
+        out.push(path[next]);
+        i = next;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg_clear_of_disc(c: [f64; 2], r: f64) -> impl Fn([f64; 2], [f64; 2]) -> bool {
+        move |a, b| {
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let l2 = e[0] * e[0] + e[1] * e[1];
+            let t = if l2 > 0.0 { (((c[0] - a[0]) * e[0] + (c[1] - a[1]) * e[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let p = [a[0] + e[0] * t, a[1] + e[1] * t];
+            (p[0] - c[0]).hypot(p[1] - c[1]) >= r
+        }
+    }
+
+    #[test]
+    fn goes_around_a_disc_in_few_points_and_every_leg_clears() {
+        let (c, r) = ([0.0, 0.0], 0.03);
+        let ok = seg_clear_of_disc(c, r);
+        let free = |p: [f64; 2]| (p[0] - c[0]).hypot(p[1] - c[1]) >= r + 0.002;
+        let path = grid_route([-0.1, -0.1], [0.1, 0.1], 0.005, [-0.08, 0.0], [0.08, 0.01], free, &ok).unwrap();
+        assert_eq!(path.first(), Some(&[-0.08, 0.0]));
+        assert_eq!(path.last(), Some(&[0.08, 0.01]));
+        assert!(path.len() <= 5, "{path:?}");
+        for w in path.windows(2) {
+            assert!(ok(w[0], w[1]), "leg {w:?} crosses the disc");
+        }
+        // Near the shortest way around: 2 tangents + an arc, ~0.2 m.
+        let len: f64 = path.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum();
+        assert!(len < 0.2, "path length {len}");
+    }
+
+    #[test]
+    fn straight_when_clear_and_none_when_walled_off() {
+        let ok = |_: [f64; 2], _: [f64; 2]| true;
+        assert_eq!(grid_route([0.0; 2], [1.0; 2], 0.1, [0.1, 0.1], [0.9, 0.9], |_| true, ok).unwrap().len(), 2);
+        // A wall at x = 0.5 over the whole box.
+        let wall_ok = |a: [f64; 2], b: [f64; 2]| (a[0] < 0.45) == (b[0] < 0.45) && a[0].max(b[0]) < 0.45 || a[0].min(b[0]) > 0.55;
+        let free = |p: [f64; 2]| !(0.45..=0.55).contains(&p[0]);
+        assert!(grid_route([0.0; 2], [1.0; 2], 0.02, [0.1, 0.1], [0.9, 0.9], free, wall_ok).is_none());
+        // Outside the box.
+        assert!(grid_route([0.0; 2], [1.0; 2], 0.1, [-0.1, 0.1], [0.9, 0.9], |_| true, ok).is_none());
+    }
+}
