@@ -14,11 +14,14 @@
 use crate::run::CommandError;
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use perception::{Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Tracker};
+use iceoryx2::port::subscriber::Subscriber;
+use perception::{
+    Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Registration, Tracker,
+};
 use poke_contract::client::ControllerClient;
 use poke_contract::process::{self, Args};
 use poke_contract::*;
-use poke_description::RobotDescription;
+use poke_description::{RobotDescription, TableDescription};
 use rt_control::{JointVector, KinematicChain};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -56,6 +59,12 @@ pub struct CalibrateResult {
     pub kinematic_rms_m: f64,
     /// Points the fitted mapping cannot invert (outside its valid image region).
     pub unmapped: usize,
+    /// Evaluation: the mapped markers taken through the registration into
+    /// the table frame, against the true markers, RMS m (`None` without a
+    /// registration).
+    pub registered_rms_m: Option<f64>,
+    /// Why there is no registration, if there is none.
+    pub registration_note: Option<String>,
     pub wall_s: f64,
 }
 
@@ -112,6 +121,20 @@ pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
         r.kinematic_rms_m * 1e3,
         r.unmapped
     );
+    match (&c.registration, &r.registration_note) {
+        (Some(g), _) => println!(
+            "  registration to the table frame from {} reference marks: residual {:.2} mm RMS ({:.2} mm max); shift [{:.1}, {:.1}] mm, rotation {:.2} deg{}",
+            g.n_marks,
+            g.rms_m * 1e3,
+            g.max_m * 1e3,
+            g.matrix[0][2] * 1e3,
+            g.matrix[1][2] * 1e3,
+            g.rotation().to_degrees(),
+            r.registered_rms_m.map_or(String::new(), |e| format!("; evaluation: registered marker vs true {:.2} mm RMS", e * 1e3))
+        ),
+        (None, Some(note)) => println!("  {note}"),
+        (None, None) => {}
+    }
     println!("  saved to {} ({:.1} s wall)", opts.out.display(), r.wall_s);
 }
 
@@ -140,7 +163,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     let result = run_points(&mut set, &desc, &pconfig, opts);
     let report = set.shutdown();
     let _ = finish(set, report);
-    let (samples, truth_pairs, rejected_frames) = result?;
+    let (samples, truth_pairs, rejected_frames, mark_pixels) = result?;
     // The fit with the default distortion terms; if that mapping cannot map
     // every used point back to the table (a degenerate distortion fit, seen
     // with the Hoap-3's 2.5 cm height span), fewer terms, down to none.
@@ -166,13 +189,23 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
             Err(e) => last_error = format!("distortion {terms:?}: {e}"),
         }
     }
-    let fit = fit.ok_or_else(|| format!("calibration fit failed: {last_error}"))?;
+    let mut fit = fit.ok_or_else(|| format!("calibration fit failed: {last_error}"))?;
+    // The registration to the table's frame, from its reference marks.
+    let table_path = data.join("config/table.toml");
+    let mut registration_note = None;
+    match TableDescription::load(&table_path) {
+        Ok(table) => match register(&fit.calibration, &mark_pixels, &table) {
+            Ok(r) => fit.calibration.registration = Some(r),
+            Err(e) => registration_note = Some(format!("no registration to the table: {e}")),
+        },
+        Err(e) => registration_note = Some(format!("no registration to the table: {e}")),
+    }
     if let Some(parent) = opts.out.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
     fit.calibration.save(&opts.out).map_err(|e| e.to_string())?;
     // Evaluation only: mapped centroids against the true marker positions.
-    let (mut sq, mut max, mut ksq, mut unmapped) = (0.0, 0.0f64, 0.0, 0usize);
+    let (mut sq, mut max, mut ksq, mut unmapped, mut rsq) = (0.0, 0.0f64, 0.0, 0usize, 0.0);
     for (image, truth, nominal) in &truth_pairs {
         let Ok(mapped) = fit.calibration.image_to_plane(*image, truth[2]) else {
             unmapped += 1;
@@ -182,6 +215,10 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
         sq += d * d;
         max = max.max(d);
         ksq += (nominal[0] - truth[0]).powi(2) + (nominal[1] - truth[1]).powi(2);
+        if let Some(g) = &fit.calibration.registration {
+            let t = g.to_table(mapped);
+            rsq += (t[0] - truth[0]).powi(2) + (t[1] - truth[1]).powi(2);
+        }
     }
     let n = (truth_pairs.len() - unmapped).max(1) as f64;
     Ok(CalibrateResult {
@@ -192,11 +229,60 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
         truth_max_m: max,
         unmapped,
         kinematic_rms_m: (ksq / n).sqrt(),
+        registered_rms_m: fit.calibration.registration.map(|_| (rsq / n).sqrt()),
+        registration_note,
         wall_s: wall.elapsed().as_secs_f64(),
     })
 }
 
-type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize);
+/// Calibration samples, evaluation triples (image, true marker, nominal
+/// marker), refused frames, and the table marks' image centroids seen with
+/// the arm at its ready pose.
+type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize, Vec<[f64; 2]>);
+
+/// The image centroids of the table's reference marks in the first frame:
+/// whole blobs of the marks' colour class, off the image border.
+fn table_mark_pixels(set: &mut RunningSet, frames: &Subscriber<Ipc, [u8], FrameHeader>, tracker: &mut Tracker, label: u8, cfg: &PerceptionConfig) -> Result<Vec<[f64; 2]>, String> {
+    let start = Instant::now();
+    loop {
+        set.check()?;
+        if let Ok(Some(frame)) = frames.receive() {
+            let h = *frame.user_header();
+            if tracker.process(&h, frame.payload()).is_ok() {
+                return Ok(tracker
+                    .segmenter()
+                    .blobs()
+                    .iter()
+                    .filter(|b| b.label == label && b.area >= cfg.tracker.min_area_px && b.fill >= cfg.tracker.min_fill && !b.touches_border)
+                    .map(|b| b.centroid)
+                    .collect());
+            }
+        }
+        if start.elapsed() > Duration::from_secs(20) {
+            return Err("no camera frame to look for the table's marks in".into());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The registration robot frame -> table frame: each mark seen is mapped to
+/// the table plane (z = 0) through `cal` and paired with the nearest known
+/// mark within 5 cm.
+fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription) -> Result<Registration, String> {
+    let mut pairs = Vec::new();
+    for px in pixels {
+        let Ok(p) = cal.image_to_plane(*px, 0.0) else { continue };
+        let nearest = table.marks.iter().min_by(|a, b| {
+            (a[0] - p[0]).hypot(a[1] - p[1]).total_cmp(&(b[0] - p[0]).hypot(b[1] - p[1]))
+        });
+        if let Some(m) = nearest.filter(|m| (m[0] - p[0]).hypot(m[1] - p[1]) < 0.05) {
+            if !pairs.iter().any(|(_, t): &([f64; 2], [f64; 2])| t == m) {
+                pairs.push((p, *m));
+            }
+        }
+    }
+    Registration::fit(&pairs).map_err(|e| format!("{e} (of {} marks in {})", table.marks.len(), table.origin))
+}
 
 fn run_points(
     set: &mut RunningSet,
@@ -212,6 +298,11 @@ fn run_points(
     let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
     let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
     let tool = &desc.tools[0];
+    let table = TableDescription::load(process::data_root(opts.set.data.clone()).join("config/table.toml")).ok();
+    let mark_pixels = match table.as_ref().and_then(|t| tracker.class_label(&t.marker_class)) {
+        Some(l) => table_mark_pixels(set, &frames, &mut tracker, l, pconfig)?,
+        None => Vec::new(),
+    };
     // Calibrated with tool 0: its marker's colour class is the one tracked.
     let label = tracker.class_label(&tool.marker_class).ok_or_else(|| {
         format!("robot {} tool[0].marker_class = {:?}: no colour class of that name in the perception config", desc.name, tool.marker_class)
@@ -314,7 +405,7 @@ fn run_points(
             }
         }
     }
-    Ok((samples, pairs, rejected))
+    Ok((samples, pairs, rejected, mark_pixels))
 }
 
 /// Debugging aid: writes a frame as a binary PPM (`POKE_DUMP_FRAMES=DIR`).

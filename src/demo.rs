@@ -260,6 +260,7 @@ fn robot_part(
             retrain_every: 10,
             data_set: Some(all),
             seed: o.seed,
+            registration: true,
             set: set_for(o, &format!("{robot}_task"), robot, object)?,
         };
         let r = run_task(&topts)?;

@@ -56,6 +56,8 @@ usage: poke task --task NAME|FILE --model FILE [options]
   --data-set FILE      exploration data the online update trains on with the task's pokes
   --no-kinematic-error simulation only: the simulated arm matches its nominal model (give a
                        calibration made with `poke calibrate --no-kinematic-error`)
+  --no-registration    take the task's table-frame waypoints as robot-frame ones (ignore the
+                       calibration's [registration] to the table's reference marks)
   --seed S             seed of the planner's and the online update's randomness (default: 1)
   --domain NAME        iceoryx2 domain (default: task)
   --data DIR           directory with robots/ objects/ config/ tasks/
@@ -93,6 +95,8 @@ pub struct TaskOptions {
     pub data_set: Option<PathBuf>,
     /// Seed.
     pub seed: u64,
+    /// Use the calibration's registration to the table frame (if it has one).
+    pub registration: bool,
     /// Domain, data directory (robot and object are the task's).
     pub set: SetOptions,
 }
@@ -225,7 +229,7 @@ pub fn load_task(name: &str, data: Option<String>) -> Result<TaskDescription, St
 }
 
 fn parse(argv: Vec<String>) -> Result<TaskOptions, String> {
-    let mut a = Args::parse(argv, &["--online-update", "--no-kinematic-error"]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--online-update", "--no-kinematic-error", "--no-registration"]).map_err(|e| e.to_string())?;
     let e = |x: process::ArgError| x.to_string();
     let data = a.value("--data");
     let task = match a.value("--task") {
@@ -253,6 +257,7 @@ fn parse(argv: Vec<String>) -> Result<TaskOptions, String> {
         retrain_every,
         data_set: a.value("--data-set").map(PathBuf::from),
         seed,
+        registration: !a.flag("--no-registration"),
         set,
         task,
     };
@@ -396,6 +401,24 @@ fn pick_tool(
     None
 }
 
+/// The task with its start, waypoints and headings (given in the table's
+/// frame) taken into the robot's frame through the inverse registration.
+fn in_robot_frame(task: &TaskDescription, r: &perception::Registration) -> Result<TaskDescription, String> {
+    let to_robot = |p: [f64; 2]| r.to_robot(p).ok_or_else(|| "the calibration's registration is singular".to_string());
+    let mut t = task.clone();
+    let s = to_robot([task.start[0], task.start[1]])?;
+    t.start = [s[0], s[1], task.start[2] - r.rotation()];
+    for w in t.waypoints.iter_mut() {
+        *w = to_robot(*w)?;
+    }
+    if let Some(h) = t.headings.as_mut() {
+        for x in h.iter_mut() {
+            *x -= r.rotation();
+        }
+    }
+    Ok(t)
+}
+
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
@@ -445,6 +468,25 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     let planner = Planner::new(&footprint, task.planner.clone()).map_err(|e| format!("task {}: {e}", task.name))?;
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
     let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
+    // The waypoints are in the table's frame; perception reports the robot's.
+    let registration = match opts.registration {
+        true => perception::Calibration::load(&calibration).map_err(|e| format!("{}: {e}", calibration.display()))?.registration,
+        false => None,
+    };
+    let robot_task = match &registration {
+        Some(r) => {
+            let t = in_robot_frame(task, r)?;
+            println!(
+                "poke task {}: waypoints in the robot's frame through the calibration's registration to the table ({} marks, residual {:.1} mm RMS): {}",
+                task.name,
+                r.n_marks,
+                r.rms_m * 1e3,
+                t.waypoints.iter().map(|w| format!("[{:.3}, {:.3}]", w[0], w[1])).collect::<Vec<_>>().join(", ")
+            );
+            t
+        }
+        None => task.clone(),
+    };
     let mut training: Vec<PokeRecord> = match &opts.data_set {
         Some(p) if opts.online_update => PokeDataset::load(p).map_err(|e| format!("--data-set {}: {e}", p.display()))?,
         _ => Vec::new(),
@@ -498,6 +540,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     let outcome = control_loop(
         &mut set,
         opts,
+        &robot_task,
         &desc,
         &setups,
         &allowed,
@@ -548,6 +591,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
 fn control_loop(
     set: &mut RunningSet,
     opts: &TaskOptions,
+    task: &TaskDescription,
     desc: &poke_description::RobotDescription,
     setups: &[PokeSetup],
     allowed: &[usize],
@@ -559,7 +603,6 @@ fn control_loop(
     result: &mut TaskResult,
     wall: Instant,
 ) -> Result<(), String> {
-    let task = &opts.task;
     let mcfg = MeasureConfig::default();
     let mut p = open_ports(set, &mcfg)?;
     let speed = task.speed.min(desc.control.max_tip_speed);
@@ -601,12 +644,14 @@ fn control_loop(
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
         let dheading = want_heading.map_or(0.0, |h| learner::angles::wrap_pi(h - pose[2]));
         if dist <= task.tolerance && dheading.abs() <= task.heading_tolerance {
+            // Evaluation: the true pose against the waypoint in the table's frame.
             let gt = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
-            let true_err = (gt[0] - wp[0]).hypot(gt[1] - wp[1]);
+            let table_wp = opts.task.waypoints[target];
+            let true_err = (gt[0] - table_wp[0]).hypot(gt[1] - table_wp[1]);
             if let Ok(mut m) = truth.metrics.lock() {
                 m.reached(target, gt);
             }
-            if let Some(h) = want_heading {
+            if let Some(h) = opts.task.headings.as_ref().map(|h| h[target]) {
                 result.heading_errors.push(learner::angles::wrap_pi(h - gt[2]).abs());
             }
             result.waypoints_reached += 1;

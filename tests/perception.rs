@@ -78,8 +78,9 @@ fn perception_reports_bad_frames_and_a_silent_camera_and_carries_on() {
 
 /// Calibrates, then places the object at poses over the reachable region
 /// (sim-only reset) and compares perception's poses with the truth.
-/// Returns (position RMS m, heading RMS rad, n).
-fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize) {
+/// Returns (position RMS m, heading RMS rad, n, invalid, position RMS m of
+/// the poses taken into the table frame by the calibration's registration).
+fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize, Option<f64>) {
     let domain = unique_domain(if kinematic_error { "acc_err" } else { "acc_noerr" });
     let cal = log_dir(&domain).join("calibration.toml");
     let mut cal_args = vec![
@@ -98,6 +99,8 @@ fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize) {
     assert!(out.status.success(), "calibrate failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     println!("{}", String::from_utf8_lossy(&out.stdout).lines().filter(|l| l.contains("residuals") || l.contains("evaluation")).collect::<Vec<_>>().join("\n"));
 
+    let registration = perception::Calibration::load(&cal).unwrap().registration;
+    let mut sq_reg = 0.0;
     let mut sim_args = vec!["--lockstep", "--robot", "pa10"];
     if !kinematic_error {
         sim_args.push("--no-kinematic-error");
@@ -169,17 +172,22 @@ fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize) {
             dh = (dh + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
             sq_pos += d * d;
             sq_head += dh * dh;
+            if let Some(r) = &registration {
+                let q = r.to_table([p.pose[0], p.pose[1]]);
+                sq_reg += (q[0] - t.object_pose[0]).powi(2) + (q[1] - t.object_pose[1]).powi(2);
+            }
             count += 1;
         }
     }
-    ((sq_pos / count.max(1) as f64).sqrt(), (sq_head / count.max(1) as f64).sqrt(), count, invalid)
+    let n = count.max(1) as f64;
+    ((sq_pos / n).sqrt(), (sq_head / n).sqrt(), count, invalid, registration.map(|_| (sq_reg / n).sqrt()))
 }
 
 #[test]
 fn object_pose_accuracy_after_calibration_against_ground_truth() {
     // Vision itself: the simulator's arm equals the nominal model, so the
     // robot-driven calibration maps to true table coordinates.
-    let (pos, head, n, invalid) = pose_accuracy(false);
+    let (pos, head, n, invalid, _) = pose_accuracy(false);
     println!(
         "{{\"test\":\"pose_accuracy\",\"kinematic_error\":false,\"poses\":{n},\"invalid\":{invalid},\"position_rms_mm\":{:.3},\"heading_rms_deg\":{:.3}}}",
         pos * 1e3,
@@ -188,13 +196,17 @@ fn object_pose_accuracy_after_calibration_against_ground_truth() {
     // With the deliberate kinematic error the calibration maps to the robot's
     // nominal frame (paper Sec. III): poses are consistent with what the
     // robot commands, and differ from the truth by the uncorrected part of
-    // the arm's error. Measured and printed, not asserted.
-    let (pos_e, head_e, n_e, invalid_e) = pose_accuracy(true);
+    // the arm's error. The registration to the table's reference marks
+    // (config/table.toml) takes them into the table's frame.
+    let (pos_e, head_e, n_e, invalid_e, reg_e) = pose_accuracy(true);
+    let reg_e = reg_e.expect("the calibration with the kinematic error has a registration to the table");
     println!(
-        "{{\"test\":\"pose_accuracy\",\"kinematic_error\":true,\"poses\":{n_e},\"invalid\":{invalid_e},\"position_rms_mm\":{:.3},\"heading_rms_deg\":{:.3}}}",
+        "{{\"test\":\"pose_accuracy\",\"kinematic_error\":true,\"poses\":{n_e},\"invalid\":{invalid_e},\"position_rms_mm\":{:.3},\"registered_position_rms_mm\":{:.3},\"heading_rms_deg\":{:.3}}}",
         pos_e * 1e3,
+        reg_e * 1e3,
         head_e.to_degrees()
     );
+    assert!(reg_e < 0.5 * pos_e, "registration: {reg_e} m RMS vs {pos_e} m in the robot's frame");
     assert_eq!(invalid, 0, "object poses refused with the object in plain view");
     assert!(pos <= 1e-3, "object position error {pos} m RMS > 1 mm");
     assert!(head <= 0.5f64.to_radians(), "heading error {} deg RMS > 0.5", head.to_degrees());

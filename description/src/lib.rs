@@ -5,8 +5,10 @@
 
 pub mod object;
 pub mod robot;
+pub mod table;
 pub mod tip_map;
 
 pub use object::*;
 pub use robot::*;
+pub use table::*;
 pub use tip_map::*;

@@ -158,6 +158,9 @@ pub struct Calibration {
     pub n_points: usize,
     /// Samples rejected as outliers.
     pub n_rejected: usize,
+    /// This (robot) frame → the table's frame, from the table's reference
+    /// marks; `None` if the calibration run saw none.
+    pub registration: Option<crate::registration::Registration>,
 }
 
 /// Everything [`Calibration::fit`] found out.
@@ -373,6 +376,19 @@ struct CalibrationFile {
     n_rejected: usize,
     distortion: DistortionFile,
     residuals: ResidualsFile,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    registration: Option<RegistrationFile>,
+}
+
+/// `[registration]`: robot frame -> table frame, `table = A robot + b`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RegistrationFile {
+    /// Rows [a11, a12, b1], [a21, a22, b2].
+    matrix: [[f64; 3]; 2],
+    n_marks: usize,
+    rms_m: f64,
+    max_m: f64,
 }
 
 /// Normalized DLT camera resection: world (3-D) → image, ≥ 6 points.
@@ -484,6 +500,7 @@ impl Calibration {
             residuals: Residuals::default(),
             n_points: samples.len(),
             n_rejected: 0,
+            registration: None,
         };
         let all: Vec<usize> = (0..samples.len()).collect();
         let dlt = base.residuals_of(samples, &all);
@@ -709,6 +726,12 @@ impl Calibration {
                 rms_m: self.residuals.rms_m,
                 max_m: self.residuals.max_m,
             },
+            registration: self.registration.map(|r| RegistrationFile {
+                matrix: r.matrix,
+                n_marks: r.n_marks,
+                rms_m: r.rms_m,
+                max_m: r.max_m,
+            }),
         };
         let body = toml::to_string(&file).unwrap_or_default();
         format!(
@@ -782,6 +805,7 @@ impl Calibration {
             residuals: Residuals { rms_px: r.rms_px, max_px: r.max_px, rms_m: r.rms_m, max_m: r.max_m },
             n_points: f.n_points,
             n_rejected: f.n_rejected,
+            registration: None,
         };
         let range = cal.valid_heights();
         val(
@@ -790,6 +814,24 @@ impl Calibration {
             f.reference_height >= range[0] && f.reference_height <= range[1],
             "inside the calibrated height range",
         )?;
+        let mut cal = cal;
+        if let Some(r) = &f.registration {
+            for row in &r.matrix {
+                for &v in row {
+                    val("registration.matrix", v, true, "finite")?;
+                }
+            }
+            let det = r.matrix[0][0] * r.matrix[1][1] - r.matrix[0][1] * r.matrix[1][0];
+            val("registration.matrix", det, det > 0.5 && det < 2.0, "a map close to a rigid motion (determinant in 0.5..2)")?;
+            val("registration.rms_m", r.rms_m, r.rms_m >= 0.0, ">= 0 and finite")?;
+            val("registration.max_m", r.max_m, r.max_m >= 0.0, ">= 0 and finite")?;
+            cal.registration = Some(crate::registration::Registration {
+                matrix: r.matrix,
+                n_marks: r.n_marks,
+                rms_m: r.rms_m,
+                max_m: r.max_m,
+            });
+        }
         if cal.homography_at(cal.reference_height).is_err() {
             return Err(CalibrationLoadError::Value {
                 field: "matrix",

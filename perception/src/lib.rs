@@ -24,6 +24,7 @@ pub mod distortion;
 pub mod homography;
 pub mod lm;
 pub mod pose;
+pub mod registration;
 pub mod segmenter;
 pub mod tracker;
 pub mod velocity;
@@ -37,6 +38,7 @@ pub use config::{ColourClass, ConfigError, DemonstratorConfig, PerceptionConfig,
 pub use distortion::LensDistortion;
 pub use homography::{FitError, Homography};
 pub use lm::{LmOptions, LmReport};
+pub use registration::{Registration, RegistrationError};
 pub use pose::{Marker, MarkersError, ObjectMarkers, ObjectPose, ObjectPoseEstimator, PoseError};
 pub use segmenter::{Blob, Run, SegmentError, Segmenter};
 pub use tracker::{FrameError, MarkerGeometry, MarkerObservation, MarkerStatus, Observation, Tracker};

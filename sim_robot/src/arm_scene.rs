@@ -50,6 +50,8 @@ pub struct ArmSceneInput<'a> {
     pub chains: &'a [KinematicChain],
     /// The tools, in the order of `chains` (each one's marker size and colour).
     pub tools: &'a [Tool],
+    /// The table's reference marks.
+    pub table_marks: crate::camera::TableMarks,
     /// True joint positions.
     pub q: &'a JointVector,
     /// The demonstrator's stick, while it is on the table.
@@ -67,6 +69,7 @@ pub fn build_scene(scene: &mut SceneView, model: &CameraModel, input: &ArmSceneI
         x: [-table_size[0] * 0.5, table_size[0] * 0.5],
         y: [-table_size[1] * 0.5, table_size[1] * 0.5],
         rgb: TableView::default().rgb,
+        marks: input.table_marks,
     };
     let mut view = match scene.object.take() {
         Some(v) => v,

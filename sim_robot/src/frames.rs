@@ -47,6 +47,7 @@ impl Camera {
         object: &ObjectDescription,
         chains: &[KinematicChain],
         tools: &[poke_description::Tool],
+        table_marks: sim_robot::camera::TableMarks,
         demonstrator: Option<DemonstratorView>,
         out: &mut [u8],
     ) -> Result<(u32, u32, u32), String> {
@@ -57,6 +58,7 @@ impl Camera {
             object_z: snap.object_z,
             chains,
             tools,
+            table_marks,
             q: &snap.q,
             demonstrator: match (demonstrator, snap.demonstrator) {
                 (Some(d), Some(xy)) => Some(DemonstratorView { xy, ..d }),
@@ -102,6 +104,8 @@ pub struct CameraThread {
     pub chains: Vec<KinematicChain>,
     /// The tools, in the order of `chains`.
     pub tools: Vec<poke_description::Tool>,
+    /// The table's reference marks.
+    pub table_marks: sim_robot::camera::TableMarks,
     /// The demonstrator's stick and marker (its position comes with each snapshot).
     pub demonstrator: Option<DemonstratorView>,
 }
@@ -149,6 +153,7 @@ impl CameraThread {
                 &self.object,
                 &self.chains,
                 &self.tools,
+                self.table_marks,
                 self.demonstrator,
                 sample.payload_mut(),
             );

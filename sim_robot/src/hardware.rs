@@ -19,6 +19,8 @@ pub struct HardwareConfig {
     pub object: PathBuf,
     pub sim: PathBuf,
     pub camera: Option<PathBuf>,
+    /// The table's reference marks (config/table.toml).
+    pub table: PathBuf,
     pub kinematic_error: bool,
     pub seed: u64,
     pub lockstep: bool,
@@ -74,6 +76,7 @@ pub struct Hardware {
     camera: Option<crate::Camera>,
     frame_period_ticks: u64,
     table_size: [f64; 2],
+    table_marks: sim_robot::camera::TableMarks,
     demonstrator: Option<Demonstrator>,
 }
 
@@ -151,6 +154,16 @@ impl Hardware {
             None => None,
         };
         let frame_period_ticks = camera.as_ref().map(|c| c.period_ticks()).unwrap_or(0);
+        let table = poke_description::TableDescription::load(&config.table).map_err(|e| e.to_string())?;
+        let mut table_marks = sim_robot::camera::TableMarks {
+            n: table.marks.len().min(sim_robot::camera::MAX_TABLE_MARKS),
+            radius: table.marker_radius,
+            rgb: table.marker_rgb,
+            ..Default::default()
+        };
+        for (slot, m) in table_marks.xy.iter_mut().zip(&table.marks) {
+            *slot = *m;
+        }
         let timeout_ticks = desc.servo.command_timeout_ticks as u64;
         let mut hw = Hardware {
             desc,
@@ -168,6 +181,7 @@ impl Hardware {
             camera,
             frame_period_ticks,
             table_size,
+            table_marks,
             demonstrator,
         };
         hw.place_pushers()?;
@@ -324,6 +338,7 @@ impl Hardware {
             object: self.object.clone(),
             chains: self.true_chains.clone(),
             tools: self.desc.tools.clone(),
+            table_marks: self.table_marks,
             demonstrator: self.demonstrator.as_ref().map(|d| d.view),
         })
     }

@@ -28,6 +28,7 @@ usage: sim_robot [--lockstep | --realtime] [options]
   --object NAME|FILE   object description: objects/NAME.toml or a path (default: square)
   --sim-config FILE    simulator settings (default: config/sim.toml)
   --camera-config FILE camera settings (default: config/camera.toml)
+  --table FILE         the table's reference marks the camera sees (default: config/table.toml)
   --no-camera          do not render camera frames
   --no-kinematic-error use the nominal arm (turns off the deliberate model error)
   --seed N             seed of the camera noise and lighting (default: 1)
@@ -70,6 +71,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
     let sim = a.value("--sim-config").map(Into::into).unwrap_or_else(|| data.join("config/sim.toml"));
     let camera =
         a.value("--camera-config").map(Into::into).unwrap_or_else(|| data.join("config/camera.toml"));
+    let table = a.value("--table").map(Into::into).unwrap_or_else(|| data.join("config/table.toml"));
     let no_camera = a.flag("--no-camera");
     let park = a.flag("--park");
     if park && realtime {
@@ -98,6 +100,7 @@ fn parse(argv: Vec<String>) -> Result<Config, String> {
             object,
             sim,
             camera: if no_camera { None } else { Some(camera) },
+            table,
             kinematic_error,
             seed,
             lockstep: !realtime,

@@ -60,6 +60,7 @@ fn in_view(desc: &RobotDescription, object: &ObjectDescription, q: &JointVector,
                         object_z: object.height() * 0.5,
                         chains: &chains,
                         tools: &desc.tools,
+                        table_marks: Default::default(),
                         q,
                         demonstrator: None,
                     };

@@ -306,6 +306,7 @@ fn colour_classes_follow_the_hsv_boxes() {
         assert_eq!(s.classify(g(super::scenes::BLUE)), l("object_b"));
         assert_eq!(s.classify(g(super::scenes::GREEN)), l("pusher"));
         assert_eq!(s.classify(g([200, 40, 200])), l("pusher_far"), "the Hoap-3 far stick's magenta");
+        assert_eq!(s.classify(g([40, 190, 210])), l("table_mark"), "the table's cyan reference marks");
         assert_eq!(s.classify(g([128, 128, 132])), l("occluder"));
         assert_eq!(s.classify(g(super::scenes::OBJECT_TOP)), 0);
         assert_eq!(s.classify(g([150, 140, 120])), 0, "table");
@@ -317,7 +318,7 @@ fn colour_classes_follow_the_hsv_boxes() {
 fn perception_config_parses_and_names_bad_fields() {
     let text = super::scenes::PERCEPTION_TOML;
     let cfg = PerceptionConfig::from_toml_str(text).unwrap();
-    assert_eq!(cfg.classes.len(), 5);
+    assert_eq!(cfg.classes.len(), 6);
     let e = PerceptionConfig::from_toml_str(&text.replace("min_fill = 0.85", "min_fill = 1.5")).unwrap_err();
     assert_eq!(e.to_string(), "perception config tracker.min_fill = 1.5: must be in [0, 1)");
     let e = PerceptionConfig::from_toml_str(&text.replace("hue = [95.0, 160.0]", "hue = [95.0, 400.0]")).unwrap_err();

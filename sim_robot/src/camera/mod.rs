@@ -27,8 +27,8 @@ pub mod scene;
 pub use geometry::{capsule_raw, point_in_polygon, ray_capsule, Ray};
 pub use renderer::{FrameInfo, RenderError, RenderStats, Renderer};
 pub use scene::{
-    Capsule, DiscMarker, Element, Hit, ObjectView, SceneError, SceneView, Surface, TableView, MAX_DISCS,
-    MAX_OCCLUDERS, MAX_POLYGON_VERTICES, OCCLUDER_GREY,
+    Capsule, DiscMarker, Element, Hit, ObjectView, SceneError, SceneView, Surface, TableMarks, TableView, MAX_DISCS,
+    MAX_OCCLUDERS, MAX_POLYGON_VERTICES, MAX_TABLE_MARKS, OCCLUDER_GREY,
 };
 
 use core::fmt;

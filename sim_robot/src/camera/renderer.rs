@@ -653,6 +653,7 @@ impl Renderer {
         let colour = match hit.surface {
             Surface::Background => rgb_f(self.model.background_rgb, g),
             Surface::Table => rgb_f(scene.table.rgb, g),
+            Surface::TableMark => rgb_f(scene.table.marks.rgb, g),
             Surface::ObjectTop => rgb_f(scene.object.as_ref().map_or([0; 3], |o| o.top_rgb), g),
             Surface::ObjectSide => rgb_f(scene.object.as_ref().map_or([0; 3], |o| o.side_rgb), g),
             Surface::ObjectMarker(i) => rgb_f(scene.object_markers[i as usize].rgb, g),

@@ -27,11 +27,39 @@ pub struct TableView {
     pub y: [f64; 2],
     /// Table colour, RGB.
     pub rgb: [u8; 3],
+    /// Reference marks on the table top (drawn with the table: static).
+    pub marks: TableMarks,
+}
+
+/// Most reference marks on the table.
+pub const MAX_TABLE_MARKS: usize = 8;
+
+/// The table's reference marks: `n` discs of one radius and colour on the
+/// table top (z = 0).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TableMarks {
+    /// Marks in use (the first `n` of `xy`).
+    pub n: usize,
+    /// Disc centres, `world` x, y, m.
+    pub xy: [[f64; 2]; MAX_TABLE_MARKS],
+    /// Disc radius, m.
+    pub radius: f64,
+    /// Disc colour, RGB.
+    pub rgb: [u8; 3],
+}
+
+impl TableMarks {
+    /// True if the table-top point (x, y) lies on a mark.
+    #[inline]
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        let r2 = self.radius * self.radius;
+        self.xy[..self.n.min(MAX_TABLE_MARKS)].iter().any(|c| (x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) <= r2)
+    }
 }
 
 impl Default for TableView {
     fn default() -> Self {
-        TableView { x: [-0.4, 0.5], y: [-0.5, 0.5], rgb: [150, 140, 120] }
+        TableView { x: [-0.4, 0.5], y: [-0.5, 0.5], rgb: [150, 140, 120], marks: TableMarks::default() }
     }
 }
 
@@ -105,6 +133,8 @@ pub enum Surface {
     Background,
     /// The table top.
     Table,
+    /// A reference mark on the table top.
+    TableMark,
     /// The object's top face.
     ObjectTop,
     /// A side face of the object.
@@ -247,7 +277,7 @@ impl SceneView {
             let tb = &self.table;
             if x >= tb.x[0] && x <= tb.x[1] && y >= tb.y[0] && y <= tb.y[1] {
                 best.t = t;
-                best.surface = Surface::Table;
+                best.surface = if tb.marks.contains(x, y) { Surface::TableMark } else { Surface::Table };
             }
         }
         if let Some(ob) = &self.object {

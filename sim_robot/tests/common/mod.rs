@@ -81,6 +81,7 @@ pub fn arm_scenes(robot: &str, model: &CameraModel, n_targets: usize) -> Vec<Sce
                     object_z,
                     chains: &chains,
                     tools: &desc.tools,
+                    table_marks: Default::default(),
                     q: &q,
                     demonstrator: None,
                 };
