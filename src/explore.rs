@@ -336,7 +336,7 @@ pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -
                     companions.push(map);
                 }
             }
-            Ok(if std::env::var("POKE_NO_COMPANIONS").is_ok() { setup } else { setup.with_companions(companions) })
+            Ok(setup.with_companions(companions))
         })
         .collect()
 }

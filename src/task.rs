@@ -114,8 +114,11 @@ pub struct TaskPoke {
     pub plan: PokePlan,
     /// Commanded travel after contact, m.
     pub push_length: f64,
-    /// Planning time, µs.
+    /// Planning time, µs of this thread's CPU time (the computation's cost;
+    /// on 2 shared cores the wall time also holds waits for a CPU).
     pub plan_us: f64,
+    /// Planning wall time, µs.
+    pub plan_wall_us: f64,
 }
 
 /// What a task run did.
@@ -166,16 +169,18 @@ impl TaskResult {
     /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
     pub fn to_json(&self) -> String {
         let f = json_num;
-        let median_plan = {
-            let mut v: Vec<f64> = self.pokes.iter().map(|p| p.plan_us).collect();
+        let median = |of: fn(&TaskPoke) -> f64| {
+            let mut v: Vec<f64> = self.pokes.iter().map(of).collect();
             v.sort_by(|a, b| a.total_cmp(b));
             if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
         };
+        let median_plan = median(|p| p.plan_us);
+        let median_plan_wall = median(|p| p.plan_wall_us);
         let n_tools = self.pokes.iter().map(|p| p.tool + 1).max().unwrap_or(0);
         let tools: Vec<String> =
             (0..n_tools).map(|t| self.pokes.iter().filter(|p| p.tool == t).count().to_string()).collect();
         format!(
-            "{{\"name\": {}, \"robot\": {}, \"object\": {}, \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            "{{\"name\": {}, \"robot\": {}, \"object\": {}, \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"plan_wall_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
             json_str(&self.name),
             json_str(&self.robot),
             json_str(&self.object),
@@ -191,6 +196,7 @@ impl TaskResult {
             tools.join(", "),
             self.retrainings,
             f(median_plan),
+            f(median_plan_wall),
             f(self.sim_s),
             f(self.wall_s),
             self.failure.as_deref().map_or("null".into(), json_str)
@@ -675,7 +681,7 @@ fn control_loop(
         }
         let from = crate::explore::tool_froms(&ctx, set, &mut p)?;
         // Plan with the reachability of the allowed tools at a nominal push length.
-        let t0 = Instant::now();
+        let (t0, cpu0) = (Instant::now(), poke_contract::time::thread_cpu_ns());
         let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION
             || (learner::angles::wrap_pi(pose[2] - dead_at[2])).abs() > DEAD_POKE_MOTION_RAD;
         if moved {
@@ -704,7 +710,8 @@ fn control_loop(
                 .plan_towards_pose(&*model, pose, aim, want_heading, |c| reach_with(&shortest, c))
                 .map_err(|e| format!("planning: {e}"))?;
         }
-        let plan_us = t0.elapsed().as_secs_f64() * 1e6;
+        let plan_us = (poke_contract::time::thread_cpu_ns() - cpu0) as f64 * 1e-3;
+        let plan_wall_us = t0.elapsed().as_secs_f64() * 1e6;
         // The push with the expected contact delay added; if its end leaves
         // every tool's reach, the push as planned, then shorter ones down to
         // the shortest.
@@ -777,6 +784,7 @@ fn control_loop(
             plan,
             push_length: g.travel_after_contact,
             plan_us,
+            plan_wall_us,
         };
         let _ = writeln!(
             pokes_file,
@@ -805,7 +813,7 @@ fn control_loop(
         );
         let _ = pokes_file.flush();
         println!(
-            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us)",
+            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us CPU)",
             result.pokes.len() + 1,
             target + 1,
             pose[0],

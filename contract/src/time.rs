@@ -12,6 +12,16 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// CPU time this thread has used, ns (`CLOCK_THREAD_CPUTIME_ID`): the
+/// cost of a computation without the waits for a CPU that wall time holds
+/// on a loaded machine.
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec into valid memory.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
 /// A fixed-period clock on `CLOCK_MONOTONIC` that sleeps to absolute
 /// deadlines with `clock_nanosleep(TIMER_ABSTIME)`: the period does not drift
 /// with the loop body's run time, and no allocation or lock is involved.

@@ -2,9 +2,9 @@
 //! given as predicates (the configuration space of a tool set: the active
 //! tip's position is free if no tip of the hand touches the object there).
 //!
-//! Dijkstra on an 8-connected grid of the box, then shortened: from each
-//! kept point the farthest later point reachable in a straight, checked
-//! segment is taken next. Pure and allocation-bounded by the grid size.
+//! Dijkstra on an 8-connected grid of the box, then shortened by string
+//! pulling (from each kept point, as far along the path as a straight,
+//! checked segment reaches). Pure and allocation-bounded by the grid size.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -123,20 +123,17 @@ pub fn grid_route(
     Some(shorten(&path, &segment_ok))
 }
 
-/// Keeps, from each kept point, the farthest later point of `path` that a
-/// checked straight segment reaches (the next one always qualifies: grid
-/// legs are checked by the caller's `free` points only, so they are checked
-/// here too and kept as they are if they fail).
+/// String pulling: from each kept point, the path is followed as long as a
+/// checked straight segment from that point reaches the next one; the last
+/// point so reached is kept. Linear in the path's length (a grid leg that
+/// fails the check is kept as it is).
 fn shorten(path: &[[f64; 2]], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
     let mut out = vec![path[0]];
     let mut i = 0;
     while i + 1 < path.len() {
         let mut next = i + 1;
-        for j in (i + 2..path.len()).rev() {
-            if segment_ok(path[i], path[j]) {
-                next = j;
-                break;
-            }
+        while next + 1 < path.len() && segment_ok(path[i], path[next + 1]) {
+            next += 1;
         }
         out.push(path[next]);
         i = next;

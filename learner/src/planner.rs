@@ -75,6 +75,12 @@ pub struct PlannerConfig {
     pub push_min: f64,
     /// Longest push, m.
     pub push_max: f64,
+    /// The largest `|(vx, vy)|` a push can give (normalized by the pusher's
+    /// speed: about 1, an object pushed does not outrun the pusher). No push
+    /// is longer than `distance / max_response`, so even a poke whose
+    /// predicted motion was far too weak does not carry the object past the
+    /// waypoint.
+    pub max_response: f64,
 }
 
 impl Default for PlannerConfig {
@@ -93,6 +99,7 @@ impl Default for PlannerConfig {
             push_gain: 0.5,
             push_min: 0.003,
             push_max: 0.03,
+            max_response: 1.0,
         }
     }
 }
@@ -167,6 +174,9 @@ impl PlannerConfig {
         }
         if !(self.push_max.is_finite() && self.push_max >= self.push_min) {
             return err(format!("planner.push_max = {} m: must be finite and >= push_min", self.push_max));
+        }
+        if !(self.max_response.is_finite() && self.max_response >= self.min_response) {
+            return err(format!("planner.max_response = {}: must be finite and >= min_response", self.max_response));
         }
         Ok(())
     }
@@ -517,11 +527,14 @@ impl Planner {
 
     /// The push length rule: the object moves about `|(vx, vy)_pred|` per metre
     /// of push, so a push of `push_gain * distance / |(vx, vy)_pred|` covers the
-    /// fraction `push_gain` of the remaining `distance`; clamped to
-    /// `[push_min, push_max]` (it shrinks as the object nears the waypoint).
+    /// fraction `push_gain` of the remaining `distance`; at most
+    /// `distance / max_response` (the strongest response a push can give
+    /// stops at the waypoint); clamped to `[push_min, push_max]` (it shrinks
+    /// as the object nears the waypoint).
     pub fn push_length(&self, distance: f64, plan: &PokePlan) -> f64 {
         let ratio = plan.predicted[0].hypot(plan.predicted[1]).max(self.cfg.min_response);
-        let l = self.cfg.push_gain * distance.max(0.0) / ratio;
+        let d = distance.max(0.0);
+        let l = (self.cfg.push_gain * d / ratio).min(d / self.cfg.max_response);
         if l.is_finite() {
             l.clamp(self.cfg.push_min, self.cfg.push_max)
         } else {
@@ -703,7 +716,11 @@ mod tests {
         assert_eq!(far, 0.03, "clamped to push_max far away");
         let speed = plan.predicted[0].hypot(plan.predicted[1]);
         let near = planner.push_length(0.02, &plan);
-        assert!((near - 0.5 * 0.02 / speed).abs() < 1e-12, "{near}");
+        assert!((near - (0.5 * 0.02 / speed).min(0.02)).abs() < 1e-12, "{near}");
+        // A weak predicted motion asks for a long push; it is cut so that
+        // the strongest response (max_response) stops at the waypoint.
+        let weak = PokePlan { predicted: [0.05, 0.0, 0.0], ..plan.clone() };
+        assert_eq!(planner.push_length(0.02, &weak), 0.02, "0.5 * 0.02 / 0.05 = 0.2 m, cut to 0.02 / 1.0");
         assert_eq!(planner.push_length(0.0001, &plan), 0.003);
         assert!(planner.plan_towards(&m, pose, [0.0, 0.0], |_| true).is_err());
     }

@@ -53,8 +53,9 @@ use serde::{Deserialize, Serialize};
 pub const MAX_PUSH_LENGTH: f64 = 0.15;
 /// Most via points a poke request carries (CONTRACT.md: `n_via` 0..=4).
 pub const MAX_VIA: usize = 4;
-/// Step along a path at which the other tools' tips are checked, m.
-const COMPANION_STEP: f64 = 0.005;
+/// Step along a path at which the other tools' tips are checked, m (their
+/// offset from this tip changes by ~1 mm per cm: straight between samples).
+const COMPANION_STEP: f64 = 0.02;
 /// Grid spacing of the route search with other tools' tips, m.
 const ROUTE_CELL: f64 = 0.005;
 
@@ -330,18 +331,38 @@ impl PokeSetup {
     /// while this tool's tip moves straight from `a` to `b`, with the tool
     /// it is; `None` without companions.
     pub fn companion_clearance(&self, a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]]) -> Option<(f64, usize)> {
+        self.companion_clearance_below(a, b, poly, f64::INFINITY)
+    }
+
+    /// [`PokeSetup::companion_clearance`], exact only below `enough`: a
+    /// companion path that clears the object's circumcircle by `enough`
+    /// counts as that far without the polygon test, and the first path
+    /// found closer than `enough` is returned at once.
+    fn companion_clearance_below(&self, a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]], enough: f64) -> Option<(f64, usize)> {
+        let n = poly.len().max(1) as f64;
+        let centre = poly.iter().fold([0.0; 2], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n]);
+        let radius = poly.iter().map(|p| dist(*p, centre)).fold(0.0, f64::max);
         let steps = ((dist(a, b) / COMPANION_STEP).ceil() as usize).max(1);
         let mut worst: Option<(f64, usize)> = None;
         for m in &self.companions {
             let mut prev = m.companion_xy(a);
-            let mut d = segment_polygon_distance(prev, prev, poly);
-            for k in 1..=steps {
-                let c = m.companion_xy(add(a, [b[0] - a[0], b[1] - a[1]], k as f64 / steps as f64));
-                d = d.min(segment_polygon_distance(prev, c, poly));
+            let mut d = f64::INFINITY;
+            for k in 0..=steps {
+                let c = if k == 0 { prev } else { m.companion_xy(add(a, [b[0] - a[0], b[1] - a[1]], k as f64 / steps as f64)) };
+                // Far from the circumcircle: clear without the polygon test.
+                let dc = point_segment_distance(centre, prev, c) - radius;
+                let dk = if dc >= enough { dc } else { segment_polygon_distance(prev, c, poly) };
+                d = d.min(dk);
                 prev = c;
+                if d < enough && enough.is_finite() {
+                    break;
+                }
             }
             if worst.is_none_or(|w| d < w.0) {
                 worst = Some((d, m.tool));
+            }
+            if d < enough && enough.is_finite() {
+                break;
             }
         }
         worst
@@ -349,7 +370,7 @@ impl PokeSetup {
 
     /// The companions pass `a` → `b` at least `need` from `poly`.
     fn companions_clear(&self, a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]], need: f64) -> bool {
-        self.companion_clearance(a, b, poly).is_none_or(|(d, _)| d >= need)
+        self.companion_clearance_below(a, b, poly, need).is_none_or(|(d, _)| d >= need)
     }
 
     /// The footprint polygon in `world` for an object at `pose = [x, y, heading]`.
