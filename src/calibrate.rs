@@ -194,7 +194,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     let table_path = data.join("config/table.toml");
     let mut registration_note = None;
     match TableDescription::load(&table_path) {
-        Ok(table) => match register(&fit.calibration, &mark_pixels, &table) {
+        Ok(table) => match register(&fit.calibration, &mark_pixels, &table, &samples) {
             Ok(r) => fit.calibration.registration = Some(r),
             Err(e) => registration_note = Some(format!("no registration to the table: {e}")),
         },
@@ -265,13 +265,38 @@ fn table_mark_pixels(set: &mut RunningSet, frames: &Subscriber<Ipc, [u8], FrameH
     }
 }
 
+/// Marks farther than this from the calibrated region (the samples' box on
+/// the table) are not used for the registration, m: there the mapping is an
+/// extrapolation of the camera model. (The Hoap-3 calibrates over 10 x 16 cm;
+/// its marks, 20-40 cm away, gave a registration 8.7 mm RMS off the sim's
+/// truth where the calibration alone was 4.7 mm off.)
+const MAX_MARK_DISTANCE: f64 = 0.08;
+
 /// The registration robot frame -> table frame: each mark seen is mapped to
 /// the table plane (z = 0) through `cal` and paired with the nearest known
-/// mark within 5 cm.
-fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription) -> Result<Registration, String> {
+/// mark within 5 cm; marks more than [`MAX_MARK_DISTANCE`] from the region
+/// the `samples` cover are left out.
+fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, samples: &[CalibrationSample]) -> Result<Registration, String> {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for s in samples {
+        for k in 0..2 {
+            lo[k] = lo[k].min(s.world[k]);
+            hi[k] = hi[k].max(s.world[k]);
+        }
+    }
+    let outside = |p: [f64; 2]| {
+        let d = [0, 1].map(|k| (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0));
+        d[0].hypot(d[1])
+    };
     let mut pairs = Vec::new();
+    let mut far = 0;
     for px in pixels {
         let Ok(p) = cal.image_to_plane(*px, 0.0) else { continue };
+        if outside(p) > MAX_MARK_DISTANCE {
+            far += 1;
+            continue;
+        }
         let nearest = table.marks.iter().min_by(|a, b| {
             (a[0] - p[0]).hypot(a[1] - p[1]).total_cmp(&(b[0] - p[0]).hypot(b[1] - p[1]))
         });
@@ -281,7 +306,14 @@ fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription) ->
             }
         }
     }
-    Registration::fit(&pairs).map_err(|e| format!("{e} (of {} marks in {})", table.marks.len(), table.origin))
+    Registration::fit(&pairs).map_err(|e| {
+        format!(
+            "{e} (of {} marks in {}; {far} seen more than {:.0} cm from the calibrated region)",
+            table.marks.len(),
+            table.origin,
+            MAX_MARK_DISTANCE * 100.0
+        )
+    })
 }
 
 fn run_points(

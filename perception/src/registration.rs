@@ -46,7 +46,7 @@ pub enum RegistrationError {
 impl fmt::Display for RegistrationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            RegistrationError::TooFewMarks { n } => write!(f, "registration: {n} table marks seen: must be >= 3"),
+            RegistrationError::TooFewMarks { n } => write!(f, "registration: {n} table marks to fit: must be >= 3"),
             RegistrationError::NotFinite { index } => write!(f, "registration: mark pair {index} is not finite"),
             RegistrationError::Collinear => write!(f, "registration: the table marks seen lie on one line"),
         }
