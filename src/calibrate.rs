@@ -306,14 +306,20 @@ fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, sa
             }
         }
     }
-    Registration::fit(&pairs).map_err(|e| {
+    let r = Registration::fit(&pairs).map_err(|e| {
         format!(
             "{e} (of {} marks in {}; {far} seen more than {:.0} cm from the calibrated region)",
             table.marks.len(),
             table.origin,
             MAX_MARK_DISTANCE * 100.0
         )
-    })
+    })?;
+    // What the calibration file accepts back: a map close to a rigid motion.
+    let det = r.matrix[0][0] * r.matrix[1][1] - r.matrix[0][1] * r.matrix[1][0];
+    if !(det > 0.5 && det < 2.0) {
+        return Err(format!("the fitted map's determinant is {det:.3}: must be in 0.5..2 (marks paired wrongly?)"));
+    }
+    Ok(r)
 }
 
 fn run_points(
@@ -332,7 +338,8 @@ fn run_points(
     let tool = &desc.tools[0];
     let table = TableDescription::load(process::data_root(opts.set.data.clone()).join("config/table.toml")).ok();
     let mark_pixels = match table.as_ref().and_then(|t| tracker.class_label(&t.marker_class)) {
-        Some(l) => table_mark_pixels(set, &frames, &mut tracker, l, pconfig)?,
+        // Without a frame the calibration goes on, without a registration.
+        Some(l) => table_mark_pixels(set, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
         None => Vec::new(),
     };
     // Calibrated with tool 0: its marker's colour class is the one tracked.

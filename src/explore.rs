@@ -309,7 +309,8 @@ pub(crate) fn tool_froms(ctx: &Ctx, set: &mut RunningSet, p: &mut Ports) -> Resu
 
 /// One [`PokeSetup`] per tool of the robot. On a hand with several tools,
 /// each setup carries the maps of the other tools' tips that hang low enough
-/// to touch the object (below its top at the pushing height), so routes keep
+/// to touch the object (tabulated at the pushing height; a tip below the
+/// object's top when this tool is at the approach height), so routes keep
 /// them clear of it too.
 pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -> Result<Vec<PokeSetup>, String> {
     /// Grid points per axis of a companion tip map (~1.2 cm apart on the Hoap-3).

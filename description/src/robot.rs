@@ -35,6 +35,8 @@ use std::path::Path;
 
 /// Largest number of joints of a description; equals `poke_contract::MAX_JOINTS`.
 pub const MAX_DESCRIPTION_JOINTS: usize = 7;
+/// Most tools one hand can hold (the simulator draws this many markers).
+pub const MAX_TOOLS: usize = 4;
 
 /// Largest accepted |delta| of a simulated link-length error, m.
 pub const MAX_SIM_LENGTH_ERROR: f64 = 0.02;
@@ -611,8 +613,18 @@ impl RobotDescription {
             });
         }
 
-        if raw.tool.is_empty() {
-            return Err(c.invalid("tool.len()", 0, "must be >= 1 (at least one [[tool]])"));
+        if raw.tool.is_empty() || raw.tool.len() > MAX_TOOLS {
+            return Err(c.invalid("tool.len()", raw.tool.len(), format!("must be in 1..={MAX_TOOLS} ([[tool]] tables)")));
+        }
+        // The camera tells the tools apart by their marker's colour.
+        for (i, t) in raw.tool.iter().enumerate() {
+            if let Some(j) = raw.tool[..i].iter().position(|u| u.marker_class == t.marker_class) {
+                return Err(c.invalid(
+                    &format!("tool[{i}].marker_class"),
+                    format!("{:?}", t.marker_class),
+                    format!("must differ from tool[{j}].marker_class (the camera tells the tools apart by their marker's colour class)"),
+                ));
+            }
         }
         let mut tools = Vec::with_capacity(raw.tool.len());
         for (i, t) in raw.tool.iter().enumerate() {
@@ -987,5 +999,18 @@ ready_deg = [10.0, 20.0]
         assert_eq!(msg, "test.toml: park.points[0] = [0.0, 0.5]: must lie in tool t's reach box x -0.1..=0.1, y -0.1..=0.1 m");
         let msg = err_of(&with("[park]\ntool = \"t\"\npoints = []")).to_string();
         assert_eq!(msg, "test.toml: park.points.len() = 0: must be >= 1");
+    }
+
+    #[test]
+    fn tools_on_one_hand_need_distinct_marker_classes() {
+        let t = text();
+        let i = t.find("[[tool]]").unwrap();
+        let j = t[i + 1..].find("\n[").map(|k| i + 1 + k).unwrap();
+        let tool = &t[i..j];
+        let two = format!("{}{}\n{}{}", &t[..j], "", tool.replace("name = \"t\"", "name = \"u\""), &t[j..]);
+        let msg = err_of(&two).to_string();
+        assert_eq!(msg, "test.toml: tool[1].marker_class = \"pusher\": must differ from tool[0].marker_class (the camera tells the tools apart by their marker's colour class)");
+        let ok = format!("{}\n{}\nmarker_class = \"pusher_far\"{}", &t[..j], tool.replace("name = \"t\"", "name = \"u\"").trim_end(), &t[j..]);
+        assert_eq!(RobotDescription::from_toml_str(&ok, "test.toml").unwrap().tools.len(), 2);
     }
 }

@@ -29,9 +29,12 @@ impl PartialOrd for Open {
     }
 }
 
-/// Points from `from` to `to` (both included) inside the box `min`..`max`
-/// such that every segment between successive points passes `segment_ok`;
-/// the search runs on grid points `cell` apart that are `free`. `None` if
+/// Points from `from` to `to` (both included) inside the box `min`..`max`:
+/// the search runs on grid points `cell` apart that are `free`, then the
+/// path is shortened with segments that pass `segment_ok`. The first and
+/// last legs and every shortcut pass `segment_ok`; a grid leg no shortcut
+/// replaces (between neighbouring free points) is kept unchecked, so make
+/// `free` keep a margin of about half a cell. `None` if
 /// there is no such path (or `from`/`to` are outside the box, or the last
 /// leg from the grid to `to` or the first from `from` fails).
 pub fn grid_route(

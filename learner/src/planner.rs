@@ -176,7 +176,10 @@ impl PlannerConfig {
             return err(format!("planner.push_max = {} m: must be finite and >= push_min", self.push_max));
         }
         if !(self.max_response.is_finite() && self.max_response >= self.min_response) {
-            return err(format!("planner.max_response = {}: must be finite and >= min_response", self.max_response));
+            return err(format!(
+                "planner.max_response = {}: must be finite and >= min_response ({})",
+                self.max_response, self.min_response
+            ));
         }
         Ok(())
     }

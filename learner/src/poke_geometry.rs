@@ -709,8 +709,10 @@ fn route_on_grid(
     if !(setup.in_reach(a) && setup.in_reach(b) && others(from, a) && others(b, start)) {
         return None;
     }
+    // Half a cell of margin: grid legs between free points are not checked.
+    let margin = 0.5 * ROUTE_CELL;
     let free = |p: [f64; 2]| {
-        segment_polygon_distance(p, p, poly) >= need + 1e-4 && setup.companions_clear(p, p, poly, need + 1e-4)
+        segment_polygon_distance(p, p, poly) >= need + margin && setup.companions_clear(p, p, poly, need + margin)
     };
     let ok = |p: [f64; 2], q: [f64; 2]| segment_polygon_distance(p, q, poly) >= need && others(p, q);
     let (lo, hi) = ([setup.reach_min[0], setup.reach_min[1]], [setup.reach_max[0], setup.reach_max[1]]);

@@ -227,7 +227,10 @@ fn run(config: Config) -> Result<(), String> {
             history.push(*s.payload());
         }
         while let Ok(Some(s)) = statuses.receive() {
-            tools.push(s.stamp.t_ns, (s.tool as usize).min(chains.len() - 1));
+            // A tool index this robot does not have is not believed.
+            if (s.tool as usize) < chains.len() {
+                tools.push(s.stamp.t_ns, s.tool as usize);
+            }
         }
         let mut got_frame = false;
         while let Ok(Some(frame)) = frames.receive() {

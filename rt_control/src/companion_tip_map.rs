@@ -34,6 +34,10 @@ pub enum CompanionMapError {
     },
     /// The kinematic chain could not be built.
     Chain(ChainError),
+    /// The task controller could not be built for the chain.
+    Controller(crate::ControllerError),
+    /// The tabulated map is inconsistent (e.g. an empty reach box).
+    Map(poke_description::TipMapError),
     /// The controller did not bring the tip to a grid point.
     NotReached {
         /// The grid point (x, y, z), m.
@@ -52,6 +56,8 @@ impl fmt::Display for CompanionMapError {
             ),
             CompanionMapError::Grid { n } => write!(f, "companion tip map: grid n = {n:?}: must be >= 2 on both axes"),
             CompanionMapError::Chain(e) => write!(f, "companion tip map: {e}"),
+            CompanionMapError::Controller(e) => write!(f, "companion tip map: {e}"),
+            CompanionMapError::Map(e) => write!(f, "companion tip map: {e}"),
             CompanionMapError::NotReached { point, error } => write!(
                 f,
                 "companion tip map: the tip did not reach grid point {point:?} (error {:.1} mm > 1 mm): is it in the tool's reach box?",
@@ -82,7 +88,7 @@ pub fn companion_tip_map(desc: &RobotDescription, active: usize, other: usize, n
     }
     let chain = KinematicChain::nominal(desc, active).map_err(CompanionMapError::Chain)?;
     let companion = KinematicChain::nominal(desc, other).map_err(CompanionMapError::Chain)?;
-    let mut ctl = TaskController::new(desc, chain.clone()).map_err(|_| CompanionMapError::Tools { active, other, tools })?;
+    let mut ctl = TaskController::new(desc, chain.clone()).map_err(CompanionMapError::Controller)?;
     let mut q = JointVector::zeros();
     for (i, v) in desc.control.ready.iter().enumerate().take(q.len()) {
         q[i] = *v;
@@ -119,7 +125,7 @@ pub fn companion_tip_map(desc: &RobotDescription, active: usize, other: usize, n
             offsets[iy * n[0] + ix] = [c.x, c.y, c.z];
         }
     }
-    TipMap::new(other, min, max, n, offsets).map_err(|_| CompanionMapError::Grid { n })
+    TipMap::new(other, min, max, n, offsets).map_err(CompanionMapError::Map)
 }
 
 #[cfg(test)]

@@ -154,15 +154,19 @@ impl Hardware {
             None => None,
         };
         let frame_period_ticks = camera.as_ref().map(|c| c.period_ticks()).unwrap_or(0);
-        let table = poke_description::TableDescription::load(&config.table).map_err(|e| e.to_string())?;
-        let mut table_marks = sim_robot::camera::TableMarks {
-            n: table.marks.len().min(sim_robot::camera::MAX_TABLE_MARKS),
-            radius: table.marker_radius,
-            rgb: table.marker_rgb,
-            ..Default::default()
-        };
-        for (slot, m) in table_marks.xy.iter_mut().zip(&table.marks) {
-            *slot = *m;
+        // The table's marks, for the camera to draw (not needed without it).
+        let mut table_marks = sim_robot::camera::TableMarks::default();
+        if camera.is_some() {
+            let table = poke_description::TableDescription::load(&config.table).map_err(|e| e.to_string())?;
+            table_marks = sim_robot::camera::TableMarks {
+                n: table.marks.len().min(sim_robot::camera::MAX_TABLE_MARKS),
+                radius: table.marker_radius,
+                rgb: table.marker_rgb,
+                ..Default::default()
+            };
+            for (slot, m) in table_marks.xy.iter_mut().zip(&table.marks) {
+                *slot = *m;
+            }
         }
         let timeout_ticks = desc.servo.command_timeout_ticks as u64;
         let mut hw = Hardware {
