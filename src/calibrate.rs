@@ -22,7 +22,7 @@ use poke_contract::client::ControllerClient;
 use poke_contract::process::{self, Args};
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
-use rt_control::{JointVector, KinematicChain};
+use rt_control::KinematicChain;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -160,7 +160,9 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
         .unwrap();
     set_opts.sim_args.extend(["--object-pose".to_string(), format!("{},{},0", far[0], far[1])]);
     let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
-    let result = run_points(&mut set, &desc, &pconfig, opts);
+    // The table's reference marks, for the registration (read once).
+    let table = TableDescription::load(data.join("config/table.toml"));
+    let result = run_points(&mut set, &desc, &pconfig, opts, table.as_ref().ok());
     let report = set.shutdown();
     let _ = finish(set, report);
     let (samples, truth_pairs, rejected_frames, mark_pixels) = result?;
@@ -191,10 +193,9 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     }
     let mut fit = fit.ok_or_else(|| format!("calibration fit failed: {last_error}"))?;
     // The registration to the table's frame, from its reference marks.
-    let table_path = data.join("config/table.toml");
     let mut registration_note = None;
-    match TableDescription::load(&table_path) {
-        Ok(table) => match register(&fit.calibration, &mark_pixels, &table, &samples) {
+    match &table {
+        Ok(table) => match register(&fit.calibration, &mark_pixels, table, &samples) {
             Ok(r) => fit.calibration.registration = Some(r),
             Err(e) => registration_note = Some(format!("no registration to the table: {e}")),
         },
@@ -306,20 +307,14 @@ fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, sa
             }
         }
     }
-    let r = Registration::fit(&pairs).map_err(|e| {
+    Registration::fit(&pairs).map_err(|e| {
         format!(
             "{e} (of {} marks in {}; {far} seen more than {:.0} cm from the calibrated region)",
             table.marks.len(),
             table.origin,
             MAX_MARK_DISTANCE * 100.0
         )
-    })?;
-    // What the calibration file accepts back: a map close to a rigid motion.
-    let det = r.matrix[0][0] * r.matrix[1][1] - r.matrix[0][1] * r.matrix[1][0];
-    if !(det > 0.5 && det < 2.0) {
-        return Err(format!("the fitted map's determinant is {det:.3}: must be in 0.5..2 (marks paired wrongly?)"));
-    }
-    Ok(r)
+    })
 }
 
 fn run_points(
@@ -327,6 +322,7 @@ fn run_points(
     desc: &RobotDescription,
     pconfig: &PerceptionConfig,
     opts: &CalibrateOptions,
+    table: Option<&TableDescription>,
 ) -> Result<Pairs, String> {
     let node = &set.node;
     let mut client = ControllerClient::new(node).map_err(|e| e.to_string())?;
@@ -336,8 +332,7 @@ fn run_points(
     let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
     let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
     let tool = &desc.tools[0];
-    let table = TableDescription::load(process::data_root(opts.set.data.clone()).join("config/table.toml")).ok();
-    let mark_pixels = match table.as_ref().and_then(|t| tracker.class_label(&t.marker_class)) {
+    let mark_pixels = match table.and_then(|t| tracker.class_label(&t.marker_class)) {
         // Without a frame the calibration goes on, without a registration.
         Some(l) => table_mark_pixels(set, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
         None => Vec::new(),
@@ -397,10 +392,7 @@ fn run_points(
                             continue;
                         }
                         let Some(js) = latest_state else { continue };
-                        let mut q = JointVector::zeros();
-                        for k in 0..(js.n_joints as usize).min(MAX_JOINTS) {
-                            q[k] = js.position[k];
-                        }
+                        let q = rt_control::joint_vector(&js);
                         let marker = chain.marker_position(&q);
                         tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: tool.marker_radius, height: marker.z }));
                         if let Ok(dir) = std::env::var("POKE_DUMP_FRAMES") {
@@ -430,14 +422,7 @@ fn run_points(
                 samples.push(CalibrationSample { image, world: [marker.x, marker.y, marker.z] });
                 if let Some(t) = latest_truth {
                     // The true marker: the true tip plus the same marker offset.
-                    let offset = marker - chain.tip(&{
-                        let mut q = JointVector::zeros();
-                        let js = latest_state.unwrap();
-                        for k in 0..(js.n_joints as usize).min(MAX_JOINTS) {
-                            q[k] = js.position[k];
-                        }
-                        q
-                    }).position;
+                    let offset = marker - chain.tip(&rt_control::joint_vector(&latest_state.unwrap())).position;
                     let true_marker = [t.pusher[0] + offset.x, t.pusher[1] + offset.y, t.pusher[2] + offset.z];
                     pairs.push((image, true_marker, [marker.x, marker.y, marker.z]));
                 }

@@ -301,12 +301,6 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
     Ok(summary)
 }
 
-/// Where each tool's tip is now (x, y): where its approach starts.
-pub(crate) fn tool_froms(ctx: &Ctx, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<[f64; 2]>, String> {
-    let active = ctx.tip(set, p, ctx.tool)?;
-    Ok(ctx.tips(set, p)?.into_iter().map(|t| t.map_or([active[0], active[1]], |t| [t[0], t[1]])).collect())
-}
-
 /// One [`PokeSetup`] per tool of the robot. On a hand with several tools,
 /// each setup carries the maps of the other tools' tips that hang low enough
 /// to touch the object (tabulated at the pushing height; a tip below the
@@ -490,7 +484,7 @@ fn campaign(
             }
             model_at = n;
         }
-        let from = tool_froms(&ctx, set, &mut p)?;
+        let from = ctx.froms(set, &mut p)?;
         let Some(c) = choose(setups, pose, &from, model.as_ref(), opts.candidates, &mut rng) else {
             // Nothing reachable from here: put the object back.
             ctx.park(set, &mut p, Some(pose))?;

@@ -18,7 +18,7 @@ use poke_contract::client::{ControllerClient, StepGate};
 use poke_contract::process;
 use poke_contract::*;
 use poke_description::{ObjectDescription, Park, RobotDescription};
-use rt_control::{JointVector, KinematicChain, MAX_JOINTS};
+use rt_control::KinematicChain;
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
@@ -367,10 +367,7 @@ impl<'a> Ctx<'a> {
     /// status and the others unknown.
     pub(crate) fn tips(&self, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<Option<[f64; 3]>>, String> {
         if let Some(js) = p.gate.latest_state() {
-            let mut q = JointVector::zeros();
-            for i in 0..(js.n_joints as usize).min(MAX_JOINTS) {
-                q[i] = js.position[i];
-            }
+            let q = rt_control::joint_vector(&js);
             return Ok(self.chains.iter().map(|c| Some(c.tip(&q).position.into())).collect());
         }
         let mut out = vec![None; self.chains.len()];
@@ -384,6 +381,17 @@ impl<'a> Ctx<'a> {
             Some(t) => Ok(t),
             None => pusher_position(set, p),
         }
+    }
+
+    /// Where each tool's tip is now (x, y), where its approach starts; a
+    /// tool whose tip is unknown (no joint state yet) gets the active one's.
+    pub(crate) fn froms(&self, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<[f64; 2]>, String> {
+        let tips = self.tips(set, p)?;
+        let active = match tips[self.tool] {
+            Some(t) => t,
+            None => pusher_position(set, p)?,
+        };
+        Ok(tips.into_iter().map(|t| t.map_or([active[0], active[1]], |t| [t[0], t[1]])).collect())
     }
 
     /// Parks around `pose` (else the object's last known pose).

@@ -679,7 +679,7 @@ fn control_loop(
         if result.pokes.len() >= task.max_pokes {
             return Err(format!("max_pokes = {} reached before waypoint {}", task.max_pokes, target + 1));
         }
-        let from = crate::explore::tool_froms(&ctx, set, &mut p)?;
+        let from = ctx.froms(set, &mut p)?;
         // Plan with the reachability of the allowed tools at a nominal push length.
         let (t0, cpu0) = (Instant::now(), poke_contract::time::thread_cpu_ns());
         let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION

@@ -821,16 +821,13 @@ impl Calibration {
                     val("registration.matrix", v, true, "finite")?;
                 }
             }
-            let det = r.matrix[0][0] * r.matrix[1][1] - r.matrix[0][1] * r.matrix[1][0];
-            val("registration.matrix", det, det > 0.5 && det < 2.0, "a map close to a rigid motion (determinant in 0.5..2)")?;
+            let reg = crate::registration::Registration { matrix: r.matrix, n_marks: r.n_marks, rms_m: r.rms_m, max_m: r.max_m };
+            let [lo, hi] = crate::registration::DETERMINANT_RANGE;
+            let det = reg.determinant();
+            val("registration.matrix", det, det > lo && det < hi, "a map close to a rigid motion (determinant in 0.5..2)")?;
             val("registration.rms_m", r.rms_m, r.rms_m >= 0.0, ">= 0 and finite")?;
             val("registration.max_m", r.max_m, r.max_m >= 0.0, ">= 0 and finite")?;
-            cal.registration = Some(crate::registration::Registration {
-                matrix: r.matrix,
-                n_marks: r.n_marks,
-                rms_m: r.rms_m,
-                max_m: r.max_m,
-            });
+            cal.registration = Some(reg);
         }
         if cal.homography_at(cal.reference_height).is_err() {
             return Err(CalibrationLoadError::Value {

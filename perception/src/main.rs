@@ -19,7 +19,7 @@ use perception::{
     VelocityFilter,
 };
 use poke_description::ObjectDescription;
-use rt_control::{JointVector, KinematicChain};
+use rt_control::KinematicChain;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -243,10 +243,7 @@ fn run(config: Config) -> Result<(), String> {
             // Before the controller has said which tool is active: the tool
             // whose tip is lowest.
             let kin = history.at(h.stamp.t_ns).map(|js| {
-                let mut q = JointVector::zeros();
-                for i in 0..(js.n_joints as usize).min(MAX_JOINTS) {
-                    q[i] = js.position[i];
-                }
+                let q = rt_control::joint_vector(&js);
                 let tool = tools.at(h.stamp.t_ns).unwrap_or_else(|| {
                     (0..chains.len())
                         .min_by(|&a, &b| chains[a].tip(&q).position.z.total_cmp(&chains[b].tip(&q).position.z))

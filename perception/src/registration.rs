@@ -13,6 +13,11 @@
 use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 
+/// The determinants of `A` a registration may have: a map close to a rigid
+/// motion (a kinematic error shifts, turns and stretches the frame by a few
+/// per cent; far outside that the marks were paired wrongly).
+pub const DETERMINANT_RANGE: [f64; 2] = [0.5, 2.0];
+
 /// Robot frame → table frame: `table = A robot + b` (x, y, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Registration {
@@ -41,6 +46,12 @@ pub enum RegistrationError {
     },
     /// The marks seen lie (nearly) on one line.
     Collinear,
+    /// The fitted map is far from a rigid motion (determinant outside
+    /// [`DETERMINANT_RANGE`]).
+    NotNearRigid {
+        /// Determinant of `A`.
+        determinant: f64,
+    },
 }
 
 impl fmt::Display for RegistrationError {
@@ -49,6 +60,11 @@ impl fmt::Display for RegistrationError {
             RegistrationError::TooFewMarks { n } => write!(f, "registration: {n} table marks to fit: must be >= 3"),
             RegistrationError::NotFinite { index } => write!(f, "registration: mark pair {index} is not finite"),
             RegistrationError::Collinear => write!(f, "registration: the table marks seen lie on one line"),
+            RegistrationError::NotNearRigid { determinant } => write!(
+                f,
+                "registration: the fitted map's determinant is {determinant:.3}: must be in {}..{} (marks paired wrongly?)",
+                DETERMINANT_RANGE[0], DETERMINANT_RANGE[1]
+            ),
         }
     }
 }
@@ -101,7 +117,17 @@ impl Registration {
         }
         reg.rms_m = (sum / n).sqrt();
         reg.max_m = max;
+        let determinant = reg.determinant();
+        if !(determinant > DETERMINANT_RANGE[0] && determinant < DETERMINANT_RANGE[1]) {
+            return Err(RegistrationError::NotNearRigid { determinant });
+        }
         Ok(reg)
+    }
+
+    /// Determinant of the linear part `A`.
+    pub fn determinant(&self) -> f64 {
+        let m = &self.matrix;
+        m[0][0] * m[1][1] - m[0][1] * m[1][0]
     }
 
     /// A robot-frame point in the table frame.
@@ -162,6 +188,9 @@ mod tests {
         let p = |x: f64, y: f64| ([x, y], [x, y]);
         assert_eq!(Registration::fit(&[p(0.0, 0.0), p(0.1, 0.0)]), Err(RegistrationError::TooFewMarks { n: 2 }));
         assert_eq!(Registration::fit(&[p(0.0, 0.0), p(0.1, 0.0), p(0.2, 0.0)]), Err(RegistrationError::Collinear));
+        // Mirrored marks: a reflection, not a frame error.
+        let mirrored = [([0.0, 0.0], [0.0, 0.0]), ([0.1, 0.0], [0.1, 0.0]), ([0.0, 0.1], [0.0, -0.1])];
+        assert!(matches!(Registration::fit(&mirrored), Err(RegistrationError::NotNearRigid { .. })));
         let e = Registration::fit(&[p(0.0, 0.0), p(0.1, 0.0), ([f64::NAN, 0.0], [0.0, 0.0])]).unwrap_err();
         assert_eq!(e.to_string(), "registration: mark pair 2 is not finite");
     }

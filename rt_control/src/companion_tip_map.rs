@@ -76,6 +76,26 @@ const SPEED: f64 = 0.05;
 /// Largest tip error at a grid point, m.
 const TOLERANCE: f64 = 1e-3;
 
+/// Drives the tip of `chain` from `q` to `goal` with `ctl` on a kinematic
+/// model (joint velocities integrated every 1 ms, tip speed up to 5 cm/s,
+/// pusher axis vertical), for at most `max_ticks`; returns the tip error
+/// left, m. `q` ends where the arm stopped.
+pub fn drive_tip(ctl: &mut TaskController, chain: &KinematicChain, q: &mut JointVector, goal: Vector3<f64>, max_ticks: usize) -> f64 {
+    let mut error = (goal - chain.tip(q).position).norm();
+    for _ in 0..max_ticks {
+        let p = chain.tip(q).position;
+        let d = goal - p;
+        error = d.norm();
+        if error < 1e-5 {
+            break;
+        }
+        let v = d * (SPEED.min(error * 20.0) / error);
+        let out = ctl.update(q, &TaskTarget { position: p + v * DT, velocity: v, axis: Vector3::z() }, DT);
+        *q += out.qdot * DT;
+    }
+    error
+}
+
 /// The tip of tool `other` over the reach box of tool `active` (see the
 /// module docs), on an `n[0]` × `n[1]` grid at the pushing height.
 pub fn companion_tip_map(desc: &RobotDescription, active: usize, other: usize, n: [usize; 2]) -> Result<TipMap, CompanionMapError> {
@@ -106,18 +126,7 @@ pub fn companion_tip_map(desc: &RobotDescription, active: usize, other: usize, n
                 min[1] + (max[1] - min[1]) * iy as f64 / (n[1] - 1) as f64,
                 z,
             );
-            let mut error = f64::INFINITY;
-            for _ in 0..20_000 {
-                let p = chain.tip(&q).position;
-                let d = goal - p;
-                error = d.norm();
-                if error < 1e-5 {
-                    break;
-                }
-                let v = d * (SPEED.min(error * 20.0) / error);
-                let out = ctl.update(&q, &TaskTarget { position: p + v * DT, velocity: v, axis: Vector3::z() }, DT);
-                q += out.qdot * DT;
-            }
+            let error = drive_tip(&mut ctl, &chain, &mut q, goal, 20_000);
             if error > TOLERANCE {
                 return Err(CompanionMapError::NotReached { point: [goal.x, goal.y, goal.z], error });
             }
@@ -147,13 +156,7 @@ mod tests {
             q[i] = *v;
         }
         let goal = Vector3::new(-0.147, -0.093, desc.control.pushing_height);
-        for _ in 0..10_000 {
-            let p = chain.tip(&q).position;
-            let d = goal - p;
-            let v = if d.norm() > 1e-9 { d * (0.05f64.min(d.norm() * 20.0) / d.norm()) } else { d };
-            q += ctl.update(&q, &TaskTarget { position: p + v * 1e-3, velocity: v, axis: Vector3::z() }, 1e-3).qdot * 1e-3;
-        }
-        assert!((chain.tip(&q).position - goal).norm() < 1e-4);
+        assert!(drive_tip(&mut ctl, &chain, &mut q, goal, 10_000) < 1e-4);
         let truth = far.tip(&q).position - goal;
         let o = map.offset([goal.x, goal.y]);
         let e = ((o[0] - truth.x).powi(2) + (o[1] - truth.y).powi(2)).sqrt();

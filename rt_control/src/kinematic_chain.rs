@@ -8,6 +8,16 @@ use poke_description::{DhConvention, DhRow, RobotDescription};
 /// Largest number of joints (equals `poke_contract::MAX_JOINTS`).
 pub const MAX_JOINTS: usize = poke_contract::MAX_JOINTS;
 
+/// The joint positions of a [`poke_contract::JointState`] as a [`JointVector`]
+/// (joints beyond `n_joints` zero).
+pub fn joint_vector(state: &poke_contract::JointState) -> JointVector {
+    let mut q = JointVector::zeros();
+    for i in 0..(state.n_joints as usize).min(MAX_JOINTS) {
+        q[i] = state.position[i];
+    }
+    q
+}
+
 /// Joint positions or velocities; entries at and beyond the chain's `n()` are unused (0).
 pub type JointVector = SVector<f64, MAX_JOINTS>;
 

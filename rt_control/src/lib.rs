@@ -26,10 +26,10 @@ mod closed_loop_tests;
 #[cfg(test)]
 mod test_support;
 
-pub use companion_tip_map::{companion_tip_map, CompanionMapError};
+pub use companion_tip_map::{companion_tip_map, drive_tip, CompanionMapError};
 pub use goal_validation::{validate_goal, GoalError};
 pub use kinematic_chain::{
-    ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,
+    joint_vector, ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,
 };
 pub use poke_executor::{validate_poke, PokeError, PokeExecutor, PokeStep, MAX_PUSH_LENGTH};
 pub use polyline_trajectory::{PolylineTrajectory, TrajectoryError, ACCELERATION_TIME, MAX_POLYLINE_POINTS};

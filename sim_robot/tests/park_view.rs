@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use nalgebra::Vector3;
 use poke_description::{ObjectDescription, RobotDescription};
-use rt_control::{JointVector, KinematicChain, TaskController, TaskTarget};
+use rt_control::{JointVector, KinematicChain, TaskController};
 use sim_robot::arm_scene::{build_scene, ArmSceneInput};
 use sim_robot::camera::{DiscMarker, SceneView};
 use sim_robot::world::SimConfig;
@@ -24,16 +24,7 @@ fn drive(desc: &RobotDescription, tool: usize, goal: Vector3<f64>) -> JointVecto
     for (i, v) in desc.control.ready.iter().enumerate() {
         q[i] = *v;
     }
-    for _ in 0..20_000 {
-        let p = chain.tip(&q).position;
-        let d = goal - p;
-        if d.norm() < 1e-5 {
-            break;
-        }
-        let v = d * (0.05f64.min(d.norm() * 20.0) / d.norm());
-        q += ctl.update(&q, &TaskTarget { position: p + v * 1e-3, velocity: v, axis: Vector3::z() }, 1e-3).qdot * 1e-3;
-    }
-    assert!((chain.tip(&q).position - goal).norm() < 1e-3, "the tip did not reach {goal:?}");
+    assert!(rt_control::drive_tip(&mut ctl, &chain, &mut q, goal, 20_000) < 1e-3, "the tip did not reach {goal:?}");
     q
 }
 
