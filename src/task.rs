@@ -25,7 +25,7 @@ use crate::run::{load_robot, CommandError};
 use crate::set::{finish, RunningSet, SetOptions};
 use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
-use learner::poke_geometry::{PokeGeometry, PokeSetup};
+use learner::poke_geometry::{PokeGeometry, PokeSetup, RouteCache};
 use learner::{
     aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig,
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
@@ -385,6 +385,20 @@ fn with_travel(setups: &[PokeSetup], travel: f64) -> Vec<PokeSetup> {
         .collect()
 }
 
+/// The planner's reachability hook: whether an allowed tool can make the
+/// candidate poke with the object at `pose`, each tool's approach starting at `from`.
+/// `caches[t]`: tool `t`'s routes with the object at `pose`.
+fn any_tool_reaches(
+    setups: &[PokeSetup],
+    allowed: &[usize],
+    pose: [f64; 3],
+    from: &[[f64; 2]],
+    caches: &[RouteCache],
+    c: &PokeCandidate,
+) -> bool {
+    allowed.iter().any(|&t| PokeGeometry::plan_cached(&setups[t], pose, c.phi, c.alpha, from[t], &caches[t]).is_ok())
+}
+
 /// The first allowed tool (the current one first) that can make the poke.
 fn pick_tool(
     setups: &[PokeSetup],
@@ -695,10 +709,9 @@ fn control_loop(
         // The contact geometry is planned where the pusher will meet the object.
         let d = offset.offset();
         let at = [pose[0] + d[0], pose[1] + d[1], pose[2]];
-        let reach_with = |sized: &[PokeSetup], c: &PokeCandidate| {
-            !near_dead(c.phi, c.alpha)
-                && allowed.iter().any(|&t| PokeGeometry::plan(&sized[t], at, c.phi, c.alpha, from[t]).is_ok())
-        };
+        let caches: Vec<RouteCache> = setups.iter().map(|_| RouteCache::new(at)).collect();
+        let reach_with =
+            |sized: &[PokeSetup], c: &PokeCandidate| !near_dead(c.phi, c.alpha) && any_tool_reaches(sized, allowed, at, &from, &caches, c);
         // Follow the segment from the previous waypoint (the start for the first).
         let seg_from = if target == 0 { [task.start[0], task.start[1]] } else { task.waypoints[target - 1] };
         let aim = aim_point(seg_from, wp, [pose[0], pose[1]], task.lookahead);
@@ -871,4 +884,75 @@ fn control_loop(
         result.pokes.push(tp);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use learner::baseline::QuasiStaticModel;
+    use learner::ResponseModel;
+    use poke_description::RobotDescription;
+
+    /// The in-loop planning time on the Hoap-3 (two tools, each keeping the
+    /// other's tip clear of the object), with the task's planner settings
+    /// and reachability hook, over object poses across the pokeable region,
+    /// aimed at the task's waypoint. The model is the quasi-static baseline
+    /// (the learned networks' own cost: `planning_time_benchmark` in the
+    /// learner). The same plans without the hook are the baseline of the run.
+    /// `cargo test --release -p poke --bin poke hoap3_planning_benchmark -- --nocapture`
+    #[test]
+    fn hoap3_planning_benchmark() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let task = TaskDescription::load(root.join("tasks/hoap3_point.toml")).unwrap();
+        let desc = RobotDescription::load(&root.join("robots/hoap3.toml")).unwrap();
+        let object = ObjectDescription::load(root.join("objects/small_square.toml")).unwrap();
+        let setups = tool_setups(&desc, &object).unwrap();
+        assert!(setups.iter().all(|s| !s.companions.is_empty()), "each Hoap-3 stick keeps the other clear");
+        let footprint = Footprint { vertices: object.vertices().to_vec() };
+        let planner = Planner::new(&footprint, task.planner.clone()).unwrap();
+        let model = QuasiStaticModel::new(&footprint, 0.3).unwrap();
+        let longest = with_travel(&setups, planner.config().push_max);
+        let allowed = [0usize, 1];
+        // Each tool's tip with the near stick at its first park point.
+        let park = desc.park.as_ref().unwrap().points[0];
+        let far = setups[0].companions[0].offset(park);
+        let from = [park, [park[0] + far[0], park[1] + far[1]]];
+        let wp = task.waypoints[0];
+        let mut poses = Vec::new();
+        for i in 0..6 {
+            for j in 0..4 {
+                let heading = (i * 4 + j) as f64 * 0.4;
+                poses.push([-0.17 + 0.02 * i as f64, -0.15 + 0.02 * j as f64, heading]);
+            }
+        }
+        let time = |hooked: bool| {
+            let (mut cpu, mut checks, mut reachable) = (Vec::new(), 0, 0);
+            for pose in &poses {
+                let c0 = poke_contract::time::thread_cpu_ns();
+                let caches = [RouteCache::new(*pose), RouteCache::new(*pose)];
+                let (plan, _) = planner
+                    .plan_towards_pose(&model as &dyn ResponseModel, *pose, wp, None, |c| {
+                        !hooked || any_tool_reaches(&longest, &allowed, *pose, &from, &caches, c)
+                    })
+                    .unwrap();
+                cpu.push((poke_contract::time::thread_cpu_ns() - c0) as f64 * 1e-3);
+                checks += plan.reach_checks;
+                reachable += plan.reachable as usize;
+            }
+            cpu.sort_by(f64::total_cmp);
+            (cpu[cpu.len() / 2], cpu[cpu.len() * 99 / 100], checks / poses.len(), reachable)
+        };
+        let (free_med, _, _, _) = time(false);
+        let (med, p99, checks, reachable) = time(true);
+        println!(
+            "hoap3 planning, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
+            poses.len(),
+            med / free_med
+        );
+        println!(
+            "{{\"bench\":\"hoap3_plan_time\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
+            poses.len()
+        );
+        assert!(reachable > 0, "some poke is reachable from the pokeable region");
+    }
 }

@@ -37,6 +37,8 @@ impl PartialOrd for Open {
 /// `free` keep a margin of about half a cell. `None` if
 /// there is no such path (or `from`/`to` are outside the box, or the last
 /// leg from the grid to `to` or the first from `from` fails).
+///
+/// Several searches among the same obstacles: build a [`FreeGrid`] once.
 pub fn grid_route(
     min: [f64; 2],
     max: [f64; 2],
@@ -46,9 +48,6 @@ pub fn grid_route(
     free: impl Fn([f64; 2]) -> bool,
     segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool,
 ) -> Option<Vec<[f64; 2]>> {
-    if !(cell > 0.0) || (0..2).any(|k| !(min[k] < max[k])) {
-        return None;
-    }
     let inside = |p: [f64; 2]| (0..2).all(|k| p[k] >= min[k] - 1e-9 && p[k] <= max[k] + 1e-9);
     if !inside(from) || !inside(to) {
         return None;
@@ -56,74 +55,162 @@ pub fn grid_route(
     if segment_ok(from, to) {
         return Some(vec![from, to]);
     }
-    let n = [0, 1].map(|k| (((max[k] - min[k]) / cell).ceil() as usize + 1).min(MAX_CELLS));
-    let at = |i: usize| -> [f64; 2] {
+    FreeGrid::new(min, max, cell, free)?.route(from, to, segment_ok)
+}
+
+/// The free points of a grid over a box: the obstacles of [`grid_route`],
+/// evaluated once (the expensive part) for any number of searches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeGrid {
+    min: [f64; 2],
+    max: [f64; 2],
+    n: [usize; 2],
+    open: Vec<bool>,
+}
+
+impl FreeGrid {
+    /// The grid points `cell` apart over `min`..`max` (at most 200 per
+    /// axis), each asked whether it is `free`. `None` for an empty box or a
+    /// cell that is not > 0.
+    pub fn new(min: [f64; 2], max: [f64; 2], cell: f64, free: impl Fn([f64; 2]) -> bool) -> Option<Self> {
+        if !(cell > 0.0) || (0..2).any(|k| !(min[k] < max[k])) {
+            return None;
+        }
+        let n = [0, 1].map(|k| (((max[k] - min[k]) / cell).ceil() as usize + 1).min(MAX_CELLS));
+        let mut g = FreeGrid { min, max, n, open: Vec::new() };
+        g.open = (0..n[0] * n[1]).map(|i| free(g.at(i))).collect();
+        Some(g)
+    }
+
+    fn at(&self, i: usize) -> [f64; 2] {
+        let (n, min, max) = (self.n, self.min, self.max);
         let (ix, iy) = (i % n[0], i / n[0]);
         [
             min[0] + (max[0] - min[0]) * ix as f64 / (n[0] - 1).max(1) as f64,
             min[1] + (max[1] - min[1]) * iy as f64 / (n[1] - 1).max(1) as f64,
         ]
-    };
-    let total = n[0] * n[1];
-    let open: Vec<bool> = (0..total).map(|i| free(at(i))).collect();
-    let d2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
-    // Entry and exit: the nearest free grid points joined by a checked leg.
-    let by_distance = |p: [f64; 2]| {
-        let mut v: Vec<usize> = (0..total).filter(|&i| open[i]).collect();
-        v.sort_by(|&a, &b| d2(at(a), p).total_cmp(&d2(at(b), p)));
-        v.truncate(8);
+    }
+
+    /// [`grid_route`] from `from` to `to` on this grid.
+    pub fn route(&self, from: [f64; 2], to: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Vec<[f64; 2]>> {
+        if !self.inside(from) || !self.inside(to) {
+            return None;
+        }
+        if segment_ok(from, to) {
+            return Some(vec![from, to]);
+        }
+        self.distances(from, &segment_ok)?.route(self, to, segment_ok)
+    }
+
+    fn inside(&self, p: [f64; 2]) -> bool {
+        (0..2).all(|k| p[k] >= self.min[k] - 1e-9 && p[k] <= self.max[k] + 1e-9)
+    }
+
+    /// The free grid points nearest `p` (at most 8, nearest first).
+    fn nearest(&self, p: [f64; 2]) -> Vec<usize> {
+        let d2 = |i: usize| {
+            let q = self.at(i);
+            (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)
+        };
+        let mut v: Vec<usize> = (0..self.open.len()).filter(|&i| self.open[i]).collect();
+        let by = |a: &usize, b: &usize| d2(*a).total_cmp(&d2(*b)).then(a.cmp(b));
+        if v.len() > 8 {
+            v.select_nth_unstable_by(7, by);
+            v.truncate(8);
+        }
+        v.sort_by(by);
         v
-    };
-    let starts: Vec<usize> = by_distance(from).into_iter().filter(|&i| segment_ok(from, at(i))).collect();
-    let goals: Vec<usize> = by_distance(to).into_iter().filter(|&i| segment_ok(at(i), to)).collect();
-    if starts.is_empty() || goals.is_empty() {
-        return None;
     }
-    let mut cost = vec![f64::INFINITY; total];
-    let mut parent = vec![usize::MAX; total];
-    let mut heap = BinaryHeap::new();
-    for &s in &starts {
-        cost[s] = d2(from, at(s)).sqrt();
-        heap.push(Open(cost[s], s));
-    }
-    let mut reached = None;
-    while let Some(Open(c, i)) = heap.pop() {
-        if c > cost[i] {
-            continue;
+
+    /// The shortest distances over the free grid points from `from`
+    /// (entering at its nearest free points joined by a checked leg), for
+    /// any number of routes from there. `None` if no entry leg passes.
+    pub fn distances(&self, from: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Distances> {
+        if !self.inside(from) {
+            return None;
         }
-        if goals.contains(&i) {
-            reached = Some(i);
-            break;
+        let n = self.n;
+        let total = n[0] * n[1];
+        let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let starts: Vec<usize> = self.nearest(from).into_iter().filter(|&i| segment_ok(from, self.at(i))).collect();
+        if starts.is_empty() {
+            return None;
         }
-        let (ix, iy) = ((i % n[0]) as i64, (i / n[0]) as i64);
-        for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)] {
-            let (jx, jy) = (ix + dx, iy + dy);
-            if jx < 0 || jy < 0 || jx >= n[0] as i64 || jy >= n[1] as i64 {
+        let mut cost = vec![f64::INFINITY; total];
+        let mut parent = vec![usize::MAX; total];
+        let mut heap = BinaryHeap::new();
+        for &s in &starts {
+            cost[s] = d(from, self.at(s));
+            heap.push(Open(cost[s], s));
+        }
+        while let Some(Open(c, i)) = heap.pop() {
+            if c > cost[i] {
                 continue;
             }
-            let j = jy as usize * n[0] + jx as usize;
-            if !open[j] {
-                continue;
-            }
-            let nc = c + d2(at(i), at(j)).sqrt();
-            if nc < cost[j] {
-                cost[j] = nc;
-                parent[j] = i;
-                heap.push(Open(nc, j));
+            let (ix, iy) = ((i % n[0]) as i64, (i / n[0]) as i64);
+            for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)] {
+                let (jx, jy) = (ix + dx, iy + dy);
+                if jx < 0 || jy < 0 || jx >= n[0] as i64 || jy >= n[1] as i64 {
+                    continue;
+                }
+                let j = jy as usize * n[0] + jx as usize;
+                if !self.open[j] {
+                    continue;
+                }
+                let nc = c + d(self.at(i), self.at(j));
+                if nc < cost[j] {
+                    cost[j] = nc;
+                    parent[j] = i;
+                    heap.push(Open(nc, j));
+                }
             }
         }
+        Some(Distances { from, cost, parent })
     }
-    let mut i = reached?;
-    let mut cells = vec![at(i)];
-    while parent[i] != usize::MAX {
-        i = parent[i];
-        cells.push(at(i));
+}
+
+/// Shortest distances over a [`FreeGrid`] from one point
+/// ([`FreeGrid::distances`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Distances {
+    from: [f64; 2],
+    cost: Vec<f64>,
+    parent: Vec<usize>,
+}
+
+impl Distances {
+    /// The point the distances are from.
+    pub fn from(&self) -> [f64; 2] {
+        self.from
     }
-    cells.reverse();
-    let mut path = vec![from];
-    path.extend(cells);
-    path.push(to);
-    Some(shorten(&path, &segment_ok))
+
+    /// [`grid_route`] from [`Distances::from`] to `to` on `grid` (the grid
+    /// these distances were computed on): the path leaves the grid at the
+    /// nearest free point to `to` with a checked leg that is closest to the start.
+    pub fn route(&self, grid: &FreeGrid, to: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Vec<[f64; 2]>> {
+        if !grid.inside(to) || self.cost.len() != grid.open.len() {
+            return None;
+        }
+        if segment_ok(self.from, to) {
+            return Some(vec![self.from, to]);
+        }
+        let goal = grid
+            .nearest(to)
+            .into_iter()
+            .filter(|&i| self.cost[i].is_finite() && segment_ok(grid.at(i), to))
+            .min_by(|&a, &b| self.cost[a].total_cmp(&self.cost[b]))?;
+        let mut i = goal;
+        let mut cells = vec![grid.at(i)];
+        while self.parent[i] != usize::MAX {
+            i = self.parent[i];
+            cells.push(grid.at(i));
+        }
+        cells.reverse();
+        let mut path = vec![self.from];
+        path.extend(cells);
+        path.push(to);
+        Some(shorten(&path, &segment_ok))
+    }
 }
 
 /// String pulling: from each kept point, the path is followed as long as a

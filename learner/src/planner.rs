@@ -254,6 +254,9 @@ pub struct PokePlan {
     pub reachable: bool,
     /// Cost evaluations spent.
     pub evaluations: usize,
+    /// Calls of the reachability hook (at most `evaluations`: a candidate
+    /// whose model cost alone cannot change the search is not asked about).
+    pub reach_checks: usize,
 }
 
 impl PokePlan {
@@ -287,9 +290,13 @@ struct Ctx<'a, M: ?Sized, F> {
     u: [f64; 3],
     pose: [f64; 3],
     evaluations: usize,
+    reach_checks: usize,
+    /// Skip the hook when the model cost alone settles a comparison.
+    lazy: bool,
 }
 
 struct Eval {
+    /// The cost; a lower bound of it (the hook not asked) when it is `>= bound`.
     cost: f64,
     pred: [f64; 3],
     reachable: bool,
@@ -321,7 +328,11 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
         Some(([self.pose[0] + p[0], self.pose[1] + p[1]], n, d))
     }
 
-    fn eval(&mut self, phi: f64, alpha: f64) -> Eval {
+    /// The cost of `(phi, alpha)`. The search only compares it with `bound`
+    /// (or stores it when `bound` is infinite): when the model's cost alone
+    /// is already `>= bound`, the unreachable penalty (>= 0) cannot change
+    /// the outcome, and the hook, the expensive part, is not asked.
+    fn eval(&mut self, phi: f64, alpha: f64, bound: f64) -> Eval {
         self.evaluations += 1;
         let (phi, alpha, outside) = self.angles(phi, alpha);
         let cfg = &self.planner.cfg;
@@ -348,8 +359,14 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
                 }
             }
         };
+        if self.lazy && cost + outside >= bound {
+            return Eval { cost: cost + outside, pred, reachable: false };
+        }
         let reachable = match self.geometry(phi, alpha) {
-            Some((c, _, d)) => (self.reachable)(&PokeCandidate { phi, alpha, contact_world: c, push_dir_world: d }),
+            Some((c, _, d)) => {
+                self.reach_checks += 1;
+                (self.reachable)(&PokeCandidate { phi, alpha, contact_world: c, push_dir_world: d })
+            }
             None => false,
         };
         if !reachable {
@@ -364,7 +381,7 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
         let mut x = [start, [start[0] + step[0], start[1]], [start[0], start[1] + step[1]]];
         let mut f = [0.0; 3];
         for i in 0..3 {
-            f[i] = self.eval(x[i][0], x[i][1]).cost;
+            f[i] = self.eval(x[i][0], x[i][1], f64::INFINITY).cost;
         }
         for _ in 0..cfg_iters {
             // Order: x[0] best, x[2] worst.
@@ -381,10 +398,12 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
             let c = [(x[0][0] + x[1][0]) / 2.0, (x[0][1] + x[1][1]) / 2.0];
             let at = |t: f64| [c[0] + t * (x[2][0] - c[0]), c[1] + t * (x[2][1] - c[1])];
             let xr = at(-1.0);
-            let fr = self.eval(xr[0], xr[1]).cost;
+            // Each evaluation's bound is the largest value it is compared
+            // with: a cost above it takes the same branch whatever it is.
+            let fr = self.eval(xr[0], xr[1], f[2]).cost;
             if fr < f[0] {
                 let xe = at(-2.0);
-                let fe = self.eval(xe[0], xe[1]).cost;
+                let fe = self.eval(xe[0], xe[1], fr).cost;
                 if fe < fr {
                     (x[2], f[2]) = (xe, fe);
                 } else {
@@ -393,19 +412,14 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
             } else if fr < f[1] {
                 (x[2], f[2]) = (xr, fr);
             } else {
-                let (xc, fc) = if fr < f[2] {
-                    let xc = at(-0.5);
-                    (xc, self.eval(xc[0], xc[1]).cost)
-                } else {
-                    let xc = at(0.5);
-                    (xc, self.eval(xc[0], xc[1]).cost)
-                };
+                let xc = if fr < f[2] { at(-0.5) } else { at(0.5) };
+                let fc = self.eval(xc[0], xc[1], f[2].min(fr)).cost;
                 if fc < f[2].min(fr) {
                     (x[2], f[2]) = (xc, fc);
                 } else {
                     for i in 1..3 {
                         x[i] = [(x[0][0] + x[i][0]) / 2.0, (x[0][1] + x[i][1]) / 2.0];
-                        f[i] = self.eval(x[i][0], x[i][1]).cost;
+                        f[i] = self.eval(x[i][0], x[i][1], f64::INFINITY).cost;
                     }
                 }
             }
@@ -462,6 +476,19 @@ impl Planner {
         desired_world: [f64; 3],
         reachable: F,
     ) -> Result<PokePlan, PlanError> {
+        self.search(model, pose, desired_world, reachable, true)
+    }
+
+    /// [`Planner::plan_with_reach`]; `lazy = false` asks the hook about every
+    /// candidate (the tests compare both).
+    fn search<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool>(
+        &self,
+        model: &M,
+        pose: [f64; 3],
+        desired_world: [f64; 3],
+        reachable: F,
+        lazy: bool,
+    ) -> Result<PokePlan, PlanError> {
         check_finite("pose", &pose)?;
         check_finite("desired", &desired_world)?;
         let cfg = &self.cfg;
@@ -474,7 +501,7 @@ impl Planner {
             return Err(PlanError::ZeroDesired { desired: desired_world });
         }
         let u = [wd[0] / nd, wd[1] / nd, wd[2] / nd];
-        let mut ctx = Ctx { planner: self, model, reachable, u, pose, evaluations: 0 };
+        let mut ctx = Ctx { planner: self, model, reachable, u, pose, evaluations: 0, reach_checks: 0, lazy };
 
         // Coarse grid; keep the `starts` best (sorted, fixed storage).
         let k = cfg.starts;
@@ -485,7 +512,7 @@ impl Planner {
             let phi = (i as f64 + 0.5) * dphi;
             for j in 0..cfg.grid_alpha {
                 let alpha = -cfg.alpha_limit + (j as f64 + 0.5) * dalpha;
-                let c = ctx.eval(phi, alpha).cost;
+                let c = ctx.eval(phi, alpha, top[k - 1].0).cost;
                 if c < top[k - 1].0 {
                     let mut p = k - 1;
                     while p > 0 && top[p - 1].0 > c {
@@ -507,7 +534,7 @@ impl Planner {
             }
         }
         let (phi, alpha, _) = ctx.angles(best.1[0], best.1[1]);
-        let e = ctx.eval(phi, alpha);
+        let e = ctx.eval(phi, alpha, f64::INFINITY);
         let (contact, n, d) = ctx.geometry(phi, alpha).unwrap_or(([pose[0], pose[1]], [0.0, 0.0], [0.0, 0.0]));
         let pw = rot(pose[2], [e.pred[0], e.pred[1]]);
         let wp = [w[0] * e.pred[0], w[1] * e.pred[1], w[2] * e.pred[2]];
@@ -525,6 +552,7 @@ impl Planner {
             push_dir_world: d,
             reachable: e.reachable,
             evaluations: ctx.evaluations,
+            reach_checks: ctx.reach_checks,
         })
     }
 
@@ -708,6 +736,39 @@ mod tests {
         // Nothing reachable: the plan says so.
         let plan = planner.plan_with_reach(&m, pose, [1.0, 0.0, 0.0], |_| false).unwrap();
         assert!(!plan.reachable);
+    }
+
+    #[test]
+    fn skipping_the_hook_where_the_model_settles_it_changes_no_plan() {
+        let (fp, base) = setup();
+        let learned = random_model(Encoding::Periodic, 0, 3);
+        let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
+        let pose = [0.1, 0.2, 0.3];
+        // Hooks of different shapes: a reach box, a band of push directions,
+        // a scatter of refused pokes.
+        let hooks: [&dyn Fn(&PokeCandidate) -> bool; 3] = [
+            &|c| c.contact_world[0] < 0.12 && c.contact_world[1] > 0.17,
+            &|c| c.push_dir_world[0] > -0.3,
+            &|c| ((c.phi * 1e3) as i64 + (c.alpha * 1e3) as i64).rem_euclid(5) != 0,
+        ];
+        let (mut lazy_checks, mut eager_checks) = (0, 0);
+        for model in [&base as &dyn ResponseModel, &learned] {
+            for (h, hook) in hooks.iter().enumerate() {
+                for k in 0..24 {
+                    let dir = k as f64 * 0.37;
+                    let want = [dir.cos(), dir.sin(), 0.0];
+                    let lazy = planner.search(model, pose, want, hook, true).unwrap();
+                    let eager = planner.search(model, pose, want, hook, false).unwrap();
+                    let same = PokePlan { reach_checks: eager.reach_checks, ..lazy };
+                    assert_eq!(same, eager, "hook {h}, direction {k}");
+                    assert!(lazy.reach_checks <= eager.reach_checks);
+                    lazy_checks += lazy.reach_checks;
+                    eager_checks += eager.reach_checks;
+                }
+            }
+        }
+        println!("hook calls: {lazy_checks} lazy, {eager_checks} eager");
+        assert!(lazy_checks < eager_checks, "{lazy_checks} vs {eager_checks}");
     }
 
     #[test]

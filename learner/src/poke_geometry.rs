@@ -43,7 +43,8 @@
 //! two ends on the via circle.
 
 use crate::footprint::{boundary_point, Footprint, FootprintError};
-use crate::grid_route::grid_route;
+use crate::grid_route::{Distances, FreeGrid};
+use std::cell::{OnceCell, RefCell};
 use poke_description::TipMap;
 use core::f64::consts::PI;
 use core::fmt;
@@ -398,7 +399,7 @@ impl PokeSetup {
         if self.lift_over {
             return Ok(Vec::new());
         }
-        route_around(self, pose, from, to)
+        route_around(self, pose, from, to, None)
     }
 
     fn in_reach(&self, p: [f64; 2]) -> bool {
@@ -536,6 +537,46 @@ fn wrap(a: f64) -> f64 {
     x
 }
 
+/// What [`PokeGeometry::plan_cached`] keeps between pokes planned for one
+/// tool and one object pose: the grid of free tip positions of a routing
+/// search and the distances over it from where the tool starts, the
+/// expensive part of a route when another tip sweeps the object. A cache
+/// asked about another pose is not used.
+#[derive(Debug, Default)]
+pub struct RouteCache {
+    key: Option<[f64; 3]>,
+    grid: OnceCell<Option<FreeGrid>>,
+    distances: RefCell<Option<([f64; 2], Option<Distances>)>>,
+}
+
+impl RouteCache {
+    /// An empty cache for the object at `pose`.
+    pub fn new(pose: [f64; 3]) -> Self {
+        RouteCache { key: Some(pose), ..RouteCache::default() }
+    }
+
+    /// The grid route from `from` to `to` around the object at `pose`, on
+    /// the grid `build` makes (kept, with the distances from `from`).
+    fn route(
+        &self,
+        pose: [f64; 3],
+        from: [f64; 2],
+        to: [f64; 2],
+        build: impl FnOnce() -> Option<FreeGrid>,
+        ok: impl Fn([f64; 2], [f64; 2]) -> bool,
+    ) -> Option<Vec<[f64; 2]>> {
+        if self.key != Some(pose) {
+            return build()?.route(from, to, ok);
+        }
+        let grid = self.grid.get_or_init(build).as_ref()?;
+        let mut kept = self.distances.borrow_mut();
+        if kept.as_ref().is_none_or(|(f, _)| *f != from) {
+            *kept = Some((from, grid.distances(from, &ok)));
+        }
+        kept.as_ref()?.1.as_ref()?.route(grid, to, ok)
+    }
+}
+
 impl PokeGeometry {
     /// Plans the poke `(phi, alpha)` on the object at `pose = [x, y, heading]`
     /// (as perceived). `from` is the pusher's current position (x, y): the
@@ -543,6 +584,22 @@ impl PokeGeometry {
     /// points if the setup cannot lift the pusher over it. Fails if the poke
     /// does not fit the tool's reach box (draw another candidate then).
     pub fn plan(setup: &PokeSetup, pose: [f64; 3], phi: f64, alpha: f64, from: [f64; 2]) -> Result<Self, GeometryError> {
+        Self::plan_cached(setup, pose, phi, alpha, from, &RouteCache::default())
+    }
+
+    /// [`PokeGeometry::plan`] for many pokes of one tool on the object at one
+    /// pose (a planner's reachability hook): `cache`, made for `pose`, holds
+    /// what their routes share. Use one cache per tool: it depends on the
+    /// setup's reach box, pusher radius, clearances and companions (not on
+    /// the push length).
+    pub fn plan_cached(
+        setup: &PokeSetup,
+        pose: [f64; 3],
+        phi: f64,
+        alpha: f64,
+        from: [f64; 2],
+        cache: &RouteCache,
+    ) -> Result<Self, GeometryError> {
         let inputs = [
             ("pose[0]", pose[0]),
             ("pose[1]", pose[1]),
@@ -603,7 +660,7 @@ impl PokeGeometry {
                 }
             }
         }
-        let via = if setup.lift_over { Vec::new() } else { route_around(setup, pose, from, start)? };
+        let via = if setup.lift_over { Vec::new() } else { route_around(setup, pose, from, start, Some(cache))? };
         Ok(PokeGeometry {
             phi,
             alpha,
@@ -628,7 +685,13 @@ impl PokeGeometry {
 /// via circle and the last that of `start`: radial legs are safe for a convex
 /// object (the distance from it grows along a ray from its centre); the arcs
 /// between are chords short enough to clear the object's circumcircle.
-fn route_around(setup: &PokeSetup, pose: [f64; 3], from: [f64; 2], start: [f64; 2]) -> Result<Vec<[f64; 2]>, GeometryError> {
+fn route_around(
+    setup: &PokeSetup,
+    pose: [f64; 3],
+    from: [f64; 2],
+    start: [f64; 2],
+    cache: Option<&RouteCache>,
+) -> Result<Vec<[f64; 2]>, GeometryError> {
     let cfg = &setup.config;
     let poly = setup.polygon_world(pose);
     let need = setup.pusher_radius + cfg.path_clearance;
@@ -678,7 +741,7 @@ fn route_around(setup: &PokeSetup, pose: [f64; 3], from: [f64; 2], start: [f64; 
         }
     }
     if best.is_none() && !setup.companions.is_empty() {
-        best = route_on_grid(setup, &poly, c, radius, from, start, need);
+        best = route_on_grid(setup, pose, &poly, radius, from, start, need, cache);
     }
     best.ok_or(GeometryError::NoRoute { needed: fewest })
 }
@@ -686,15 +749,18 @@ fn route_around(setup: &PokeSetup, pose: [f64; 3], from: [f64; 2], start: [f64; 
 /// The route around the object when the arcs sweep another tool's tip over
 /// it: radially out from `from` to the via circle, a grid search through the
 /// reach box where every tip clears the object, radially in to `start`.
+#[allow(clippy::too_many_arguments)]
 fn route_on_grid(
     setup: &PokeSetup,
+    pose: [f64; 3],
     poly: &[[f64; 2]],
-    centre: [f64; 2],
     radius: f64,
     from: [f64; 2],
     start: [f64; 2],
     need: f64,
+    cache: Option<&RouteCache>,
 ) -> Option<Vec<[f64; 2]>> {
+    let centre = [pose[0], pose[1]];
     let radial = |p: [f64; 2]| {
         let t = (p[1] - centre[1]).atan2(p[0] - centre[0]);
         let d = dist(p, centre);
@@ -716,7 +782,15 @@ fn route_on_grid(
     };
     let ok = |p: [f64; 2], q: [f64; 2]| segment_polygon_distance(p, q, poly) >= need && others(p, q);
     let (lo, hi) = ([setup.reach_min[0], setup.reach_min[1]], [setup.reach_max[0], setup.reach_max[1]]);
-    let path = grid_route(lo, hi, ROUTE_CELL, a, b, free, ok)?;
+    let build = || FreeGrid::new(lo, hi, ROUTE_CELL, free);
+    let path = if ok(a, b) {
+        vec![a, b]
+    } else {
+        match cache {
+            Some(cache) => cache.route(pose, a, b, build, ok)?,
+            None => build()?.route(a, b, ok)?,
+        }
+    };
     let mut via: Vec<[f64; 2]> = Vec::new();
     for p in std::iter::once(a).chain(path.into_iter()).chain(std::iter::once(b)) {
         if via.last().is_none_or(|l| dist(*l, p) > 1e-6) && dist(p, from) > 1e-6 && dist(p, start) > 1e-6 {
@@ -749,6 +823,34 @@ mod tests {
         let (min, max) = ([setup.reach_min[0], setup.reach_min[1]], [setup.reach_max[0], setup.reach_max[1]]);
         let map = TipMap::new(1, min, max, [2, 2], vec![[dx, 0.0, 0.0]; 4]).unwrap();
         setup.with_companions(vec![map])
+    }
+
+    #[test]
+    fn a_route_cache_changes_no_poke() {
+        // A companion that sweeps the object for many approaches, so routes
+        // go to the grid search; one cache per pose, shared by every poke.
+        let setup = with_companion_ahead(square_setup(0.2, 0.03), 0.15);
+        let (mut grid_routes, mut same, mut searched) = (0, 0, 0);
+        for (k, pose) in [[0.0, 0.0, 0.0], [0.005, -0.01, 0.3], [-0.01, 0.01, 1.0]].into_iter().enumerate() {
+            let cache = RouteCache::new(pose);
+            let from = [[-0.2, 0.1], [-0.2, -0.1], [-0.19, 0.12]][k];
+            for i in 0..24 {
+                for j in 0..6 {
+                    let (phi, alpha) = (i as f64 * PI / 12.0, -1.2 + j as f64 * 0.5);
+                    let plain = PokeGeometry::plan(&setup, pose, phi, alpha, from);
+                    let cached = PokeGeometry::plan_cached(&setup, pose, phi, alpha, from, &cache);
+                    assert_eq!(plain, cached, "pose {pose:?}, phi {phi}, alpha {alpha}");
+                    same += 1;
+                    grid_routes += plain.is_ok_and(|g| g.via.len() > 2) as usize;
+                }
+            }
+            searched += cache.grid.get().is_some() as usize;
+            // Asked about another pose, the cache is not used.
+            let other = [pose[0] + 0.01, pose[1], pose[2]];
+            assert_eq!(PokeGeometry::plan(&setup, other, 0.3, 0.2, from), PokeGeometry::plan_cached(&setup, other, 0.3, 0.2, from, &cache));
+        }
+        println!("{same} pokes, {grid_routes} with more than two via points, {searched} of 3 poses searched the grid");
+        assert!(grid_routes > 0 && searched == 3, "routes go round the companion on the grid");
     }
 
     #[test]
