@@ -343,11 +343,11 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
         }
     );
     s += "## Tasks\n\nMetrics from the simulator's ground truth (the controller saw perception only). Waypoint error: true distance of the object's centre from the waypoint when the controller declared it reached. Path error: true distance from the segment between the previous and the current waypoint, sampled at ~30 Hz.\n\n";
-    s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes | simulated s | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes (pushes cut) | planning CPU median (ms) | simulated s | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for p in std::iter::once(pa10).chain(hoap3) {
         if let Some(t) = &p.task {
             s += &format!(
-                "| {} | {} | {} | {} | {}/{} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {:.1} |\n",
+                "| {} | {} | {} | {} | {}/{} | {:.1} | {:.1} | {:.1} | {} ({}) | {:.2} | {:.1} | {:.1} |\n",
                 t.name,
                 t.robot,
                 t.object,
@@ -358,6 +358,8 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
                 t.mean_path_error * 1e3,
                 t.max_path_error * 1e3,
                 t.pokes.len(),
+                t.pokes.iter().filter(|p| p.cut.is_some()).count(),
+                t.plan_median_us() * 1e-3,
                 t.sim_s,
                 t.wall_s
             );

@@ -9,6 +9,7 @@
 
 use crate::set::RunningSet;
 use iceoryx2::port::client::Client;
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
 use learner::measure::{MeasureConfig, MeasureError, PokeMeasurement, PoseSample, SettleDetector};
@@ -141,6 +142,7 @@ impl PoseStream {
 pub(crate) struct Ports {
     pub(crate) poke: Client<Ipc, PokeRequest, (), PokeReply, ()>,
     pub(crate) poke_status: Subscriber<Ipc, PokeStatus, ()>,
+    pub(crate) cut: Publisher<Ipc, PokeCut, ()>,
     pub(crate) reset: Client<Ipc, SimReset, (), SimResetReply, ()>,
     pub(crate) controller: ControllerClient,
     pub(crate) gate: StepGate,
@@ -153,12 +155,14 @@ pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Po
     let poke = poke(node).map_err(s)?.client_builder().create().map_err(|e| format!("poke client: {e:?}"))?;
     let poke_status =
         poke_status(node).map_err(s)?.subscriber_builder().create().map_err(|e| format!("poke status: {e:?}"))?;
+    let cut = poke_cut(node).map_err(s)?.publisher_builder().create().map_err(|e| format!("poke cut: {e:?}"))?;
     let reset = sim_reset(node).map_err(s)?.client_builder().create().map_err(|e| format!("sim reset client: {e:?}"))?;
     let sub = object_pose(node).map_err(s)?.subscriber_builder().create().map_err(|e| format!("object pose: {e:?}"))?;
     let settle = SettleDetector::new(measure).map_err(|e| e.to_string())?;
     Ok(Ports {
         poke,
         poke_status,
+        cut,
         reset,
         controller: ControllerClient::new(node).map_err(s)?,
         gate: StepGate::new(node).map_err(s)?,
@@ -435,26 +439,83 @@ pub(crate) enum Outcome {
 
 /// Follows the poke's phases until it is done or aborted, reading poses on the way.
 pub(crate) fn follow(set: &mut RunningSet, p: &mut Ports, poke_id: u64) -> Result<Outcome, String> {
+    follow_watching(set, p, poke_id, false, |_| false).map(|(outcome, _)| outcome)
+}
+
+/// How far simulated time may run ahead of the newest perceived frame while
+/// a watched push runs (lockstep), ns: a little over one camera period.
+const WATCH_PACE_NS: u64 = 40_000_000;
+/// Wall time after which a paced push advances without a new frame (a frame
+/// lost or refused by perception).
+const WATCH_STALL: Duration = Duration::from_millis(100);
+
+/// [`follow`], showing `watch` every valid pose perceived during the push:
+/// when it says so, the push is ended there (a `PokeCut`). Also returns
+/// whether it was.
+///
+/// With `lockstep`, simulated time is paced during the push: the simulator
+/// may run at most [`WATCH_PACE_NS`] past the newest perceived frame, so
+/// the watch reacts within about a camera period of robot time, as on the
+/// real robot, instead of whenever the processes get a CPU.
+pub(crate) fn follow_watching(
+    set: &mut RunningSet,
+    p: &mut Ports,
+    poke_id: u64,
+    lockstep: bool,
+    mut watch: impl FnMut(&PoseSample) -> bool,
+) -> Result<(Outcome, bool), String> {
     let wall = Instant::now();
-    loop {
+    let mut pushing_since: Option<u64> = None;
+    let mut cut = false;
+    let mut paced = false;
+    let (mut last_frame, mut stalled_since, mut allowance) = (0u64, Instant::now(), 0u64);
+    let result = 'follow: loop {
         keep_alive(set)?;
+        let seen = p.poses.samples.len();
         p.poses.poll();
+        if let (Some(t0), false) = (pushing_since, cut) {
+            if p.poses.samples[seen..].iter().any(|s| s.valid && s.t_ns >= t0 && watch(s)) {
+                cut = p.cut.send_copy(PokeCut { poke_id }).is_ok();
+                // Parked, rt_control's I/O thread takes the cut before the next tick.
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            if lockstep && !cut {
+                let newest = p.poses.latest_t_ns.max(t0);
+                if newest != last_frame {
+                    (last_frame, stalled_since, allowance) = (newest, Instant::now(), 0);
+                } else if stalled_since.elapsed() > WATCH_STALL {
+                    (stalled_since, allowance) = (Instant::now(), allowance + WATCH_PACE_NS);
+                }
+                p.gate.hold_at((newest + WATCH_PACE_NS + allowance) / 1_000_000);
+                paced = true;
+            }
+        }
+        if paced && (cut || pushing_since.is_none()) {
+            p.gate.release();
+            paced = false;
+        }
         while let Ok(Some(s)) = p.poke_status.receive() {
             let s = *s.payload();
             if s.poke_id != poke_id {
                 continue;
             }
             match PokePhase::from_code(s.phase) {
-                Some(PokePhase::Done) => return Ok(Outcome::Done(s)),
-                Some(PokePhase::Aborted) => return Ok(Outcome::Aborted(s)),
+                Some(PokePhase::Push) => pushing_since = Some(s.push_start_ns),
+                Some(PokePhase::Retract) => pushing_since = None,
+                Some(PokePhase::Done) => break 'follow Ok((Outcome::Done(s), cut)),
+                Some(PokePhase::Aborted) => break 'follow Ok((Outcome::Aborted(s), cut)),
                 _ => {}
             }
         }
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
-            return Err(format!("poke {poke_id} not done within {WALL_TIMEOUT_S} s of wall time"));
+            break Err(format!("poke {poke_id} not done within {WALL_TIMEOUT_S} s of wall time"));
         }
         std::thread::sleep(Duration::from_millis(1));
+    };
+    if paced {
+        p.gate.release();
     }
+    result
 }
 
 /// Waits for the settled pose after the push and measures the response.

@@ -29,7 +29,7 @@ use learner::poke_geometry::{PokeGeometry, PokeSetup, RouteCache};
 use learner::{
     aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig,
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
-    TaskDescription,
+    CutReason, PushWatch, TaskDescription,
 };
 use poke_contract::process::{self, Args};
 use poke_contract::*;
@@ -72,6 +72,12 @@ const DEAD_POKE_RADIUS: f64 = 0.35;
 const DEAD_POKE_MOTION: f64 = 0.003;
 const DEAD_POKE_MOTION_RAD: f64 = 0.05;
 
+/// A poke whose push was cut because the object strayed (away from the
+/// waypoint or out of the corridor) is avoided, like a dead one, while the
+/// object is within this distance (m) and heading (rad) of where it strayed.
+const STRAYED_POKE_NEAR: f64 = 0.03;
+const STRAYED_POKE_NEAR_RAD: f64 = 0.3;
+
 /// Pokes in a row that make no progress and end with the object unseen before the task gives up.
 const MAX_UNSEEN_IN_A_ROW: usize = 4;
 /// Plans in a row that no allowed tool reaches (each followed by parking) before the task fails.
@@ -112,8 +118,10 @@ pub struct TaskPoke {
     pub pose: [f64; 3],
     /// The plan.
     pub plan: PokePlan,
-    /// Commanded travel after contact, m.
+    /// Travel after the planned contact, m: as commanded, or up to the cut.
     pub push_length: f64,
+    /// Why the push was ended early, if it was.
+    pub cut: Option<CutReason>,
     /// Planning time, µs of this thread's CPU time (the computation's cost;
     /// on 2 shared cores the wall time also holds waits for a CPU).
     pub plan_us: f64,
@@ -167,20 +175,26 @@ impl TaskResult {
     }
 
     /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
+    fn median(&self, of: fn(&TaskPoke) -> f64) -> f64 {
+        let mut v: Vec<f64> = self.pokes.iter().map(of).collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    }
+
+    /// Median planning time per poke, µs of CPU time (NaN without pokes).
+    pub fn plan_median_us(&self) -> f64 {
+        self.median(|p| p.plan_us)
+    }
+
     pub fn to_json(&self) -> String {
         let f = json_num;
-        let median = |of: fn(&TaskPoke) -> f64| {
-            let mut v: Vec<f64> = self.pokes.iter().map(of).collect();
-            v.sort_by(|a, b| a.total_cmp(b));
-            if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
-        };
-        let median_plan = median(|p| p.plan_us);
-        let median_plan_wall = median(|p| p.plan_wall_us);
+        let median_plan = self.plan_median_us();
+        let median_plan_wall = self.median(|p| p.plan_wall_us);
         let n_tools = self.pokes.iter().map(|p| p.tool + 1).max().unwrap_or(0);
         let tools: Vec<String> =
             (0..n_tools).map(|t| self.pokes.iter().filter(|p| p.tool == t).count().to_string()).collect();
         format!(
-            "{{\"name\": {}, \"robot\": {}, \"object\": {}, \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"online_retrainings\": {}, \"plan_median_us\": {}, \"plan_wall_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
+            "{{\"name\": {}, \"robot\": {}, \"object\": {}, \"model_pokes\": {}, \"waypoints\": {}, \"waypoints_reached\": {}, \"max_waypoint_error_m\": {}, \"waypoint_errors_m\": [{}], \"heading_errors_deg\": [{}], \"mean_path_error_m\": {}, \"max_path_error_m\": {}, \"pokes\": {}, \"pokes_per_tool\": [{}], \"cut_pokes\": {}, \"online_retrainings\": {}, \"plan_median_us\": {}, \"plan_wall_median_us\": {}, \"sim_s\": {}, \"wall_s\": {}, \"failure\": {}}}",
             json_str(&self.name),
             json_str(&self.robot),
             json_str(&self.object),
@@ -194,6 +208,7 @@ impl TaskResult {
             f(self.max_path_error),
             self.pokes.len(),
             tools.join(", "),
+            self.pokes.iter().filter(|p| p.cut.is_some()).count(),
             self.retrainings,
             f(median_plan),
             f(median_plan_wall),
@@ -524,7 +539,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
         std::fs::File::create(&pokes_path).map_err(|e| format!("cannot create {}: {e}", pokes_path.display()))?;
     let _ = writeln!(
         pokes_file,
-        "n,t_s,target,tool,x,y,heading,phi,alpha,push_length,pred_vx,pred_vy,pred_omega,vx,vy,omega,flags,plan_us,offset_x,offset_y,contact_lag"
+        "n,t_s,target,tool,x,y,heading,phi,alpha,push_length,pred_vx,pred_vy,pred_omega,vx,vy,omega,flags,plan_us,offset_x,offset_y,contact_lag,cut"
     );
     let mut result = TaskResult {
         name: task.name.clone(),
@@ -642,6 +657,8 @@ fn control_loop(
     let longest = with_travel(setups, planner.config().push_max);
     let shortest = with_travel(setups, planner.config().push_min);
     let mut dead: Vec<(f64, f64)> = Vec::new();
+    // Pokes cut because the object strayed, with the pose they were planned at.
+    let mut strayed: Vec<([f64; 3], (f64, f64))> = Vec::new();
     // The pusher meets the object later or earlier than planned where the
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
     let mut offset = ContactOffset::new(ContactOffsetConfig::default());
@@ -701,8 +718,11 @@ fn control_loop(
         if moved {
             dead.clear();
         }
+        strayed.retain(|(at, _)| {
+            (pose[0] - at[0]).hypot(pose[1] - at[1]) < STRAYED_POKE_NEAR && learner::angles::wrap_pi(pose[2] - at[2]).abs() < STRAYED_POKE_NEAR_RAD
+        });
         let near_dead = |phi: f64, alpha: f64| {
-            dead.iter().any(|&(p, a)| {
+            dead.iter().chain(strayed.iter().map(|(_, pa)| pa)).any(|&(p, a)| {
                 learner::angles::wrap_pi(phi - p).abs() < DEAD_POKE_RADIUS && learner::angles::wrap_pi(alpha - a).abs() < DEAD_POKE_RADIUS
             })
         };
@@ -769,13 +789,41 @@ fn control_loop(
                 reply.limit
             ));
         }
-        let (flags, response, status) = match follow(set, &mut p, id_base + next_id)? {
-            Outcome::Aborted(s) => (quality::ABORTED, [f64::NAN; 3], s),
-            Outcome::Done(s) => match measure(set, &mut p, &mut ctx, &s, pose, g.travel_after_contact, &mcfg)? {
-                Ok(m) => (m.flags, m.response, s),
-                Err(_) => (quality::MARKER_LOST, [f64::NAN; 3], s),
-            },
+        // The push ends early once the object, as perceived, has moved as
+        // far as the waypoint was, moves away from it, or strays out of the
+        // task's corridor.
+        let watch = PushWatch::new(seg_from, wp, [pose[0], pose[1]], dist, task.corridor);
+        let mut why = None;
+        let (outcome, cut) = follow_watching(set, &mut p, id_base + next_id, true, |s| {
+            why = watch.should_cut([s.pose[0], s.pose[1]]);
+            why.is_some()
+        })?;
+        let (flags, response, status, travel) = match outcome {
+            Outcome::Aborted(s) => (quality::ABORTED, [f64::NAN; 3], s, g.travel_after_contact),
+            Outcome::Done(s) => {
+                // A cut push travelled for less time than planned.
+                let travel = if cut {
+                    let pushed = speed * s.push_end_ns.saturating_sub(s.push_start_ns) as f64 * 1e-9;
+                    (pushed - g.gap).clamp(planner.config().push_min, g.travel_after_contact)
+                } else {
+                    g.travel_after_contact
+                };
+                match measure(set, &mut p, &mut ctx, &s, pose, travel, &mcfg)? {
+                    Ok(m) => (m.flags, m.response, s, travel),
+                    Err(_) => (quality::MARKER_LOST, [f64::NAN; 3], s, travel),
+                }
+            }
         };
+        let why = if cut { why } else { None };
+        if matches!(why, Some(CutReason::Away | CutReason::Corridor)) {
+            strayed.push((pose, (plan.phi, plan.alpha)));
+        }
+        let cut_why = why.map_or("", |w| match w {
+            CutReason::Moved => "moved",
+            CutReason::Away => "away",
+            CutReason::Corridor => "corridor",
+        });
+
         after_ns = p.poses.latest_t_ns;
         if flags & quality::VALID != 0 {
             if response[0].hypot(response[1]) < NO_MOTION {
@@ -795,13 +843,14 @@ fn control_loop(
             tool,
             pose,
             plan,
-            push_length: g.travel_after_contact,
+            push_length: travel,
+            cut: why,
             plan_us,
             plan_wall_us,
         };
         let _ = writeln!(
             pokes_file,
-            "{},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.4},{:.4},{:.3},{},{:.0},{:.4},{:.4},{:.4}",
+            "{},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.4},{:.4},{:.3},{},{:.0},{:.4},{:.4},{:.4},{}",
             result.pokes.len() + 1,
             tp.t_s,
             target,
@@ -822,11 +871,12 @@ fn control_loop(
             plan_us,
             d[0],
             d[1],
-            offset.lag()
+            offset.lag(),
+            cut_why
         );
         let _ = pokes_file.flush();
         println!(
-            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us CPU)",
+            "  poke {:>3} -> waypoint {}: object [{:.3}, {:.3}, {:5.1} deg] (true [{:.3}, {:.3}], evaluation only) {:.1} mm away; phi {:6.1} deg, alpha {:6.1} deg, push {:.1} mm{}, tool {}, predicted direction error {:.1} deg; measured [{:.3}, {:.3}, {:.2}] (plan {:.0} us CPU)",
             result.pokes.len() + 1,
             target + 1,
             pose[0],
@@ -838,6 +888,7 @@ fn control_loop(
             plan.phi.to_degrees(),
             plan.alpha.to_degrees(),
             tp.push_length * 1000.0,
+            if cut_why.is_empty() { String::new() } else { format!(" (cut: {cut_why})") },
             desc.tools[tool].name,
             plan.direction_error.to_degrees(),
             response[0],
@@ -913,10 +964,19 @@ mod tests {
         let model = QuasiStaticModel::new(&footprint, 0.3).unwrap();
         let longest = with_travel(&setups, planner.config().push_max);
         let allowed = [0usize, 1];
-        // Each tool's tip with the near stick at its first park point.
+        // Each tool's tip where the last poke left it: the near stick beside
+        // the object (the far stick's tip from the companion map), on
+        // alternate sides; or parked.
         let park = desc.park.as_ref().unwrap().points[0];
-        let far = setups[0].companions[0].offset(park);
-        let from = [park, [park[0] + far[0], park[1] + far[1]]];
+        let tips = |near: [f64; 2]| {
+            let far = setups[0].companions[0].offset(near);
+            [near, [near[0] + far[0], near[1] + far[1]]]
+        };
+        let beside = |pose: &[f64; 3], k: usize| {
+            let a = k as f64 * 2.1;
+            let r = setups[0].circumradius + setups[0].pusher_radius + 0.01;
+            tips([pose[0] + r * a.cos(), pose[1] + r * a.sin()])
+        };
         let wp = task.waypoints[0];
         let mut poses = Vec::new();
         for i in 0..6 {
@@ -925,9 +985,10 @@ mod tests {
                 poses.push([-0.17 + 0.02 * i as f64, -0.15 + 0.02 * j as f64, heading]);
             }
         }
-        let time = |hooked: bool| {
+        let time = |hooked: bool, parked: bool| {
             let (mut cpu, mut checks, mut reachable) = (Vec::new(), 0, 0);
-            for pose in &poses {
+            for (k, pose) in poses.iter().enumerate() {
+                let from = if parked { tips(park) } else { beside(pose, k) };
                 let c0 = poke_contract::time::thread_cpu_ns();
                 let caches = [RouteCache::new(*pose), RouteCache::new(*pose)];
                 let (plan, _) = planner
@@ -942,17 +1003,19 @@ mod tests {
             cpu.sort_by(f64::total_cmp);
             (cpu[cpu.len() / 2], cpu[cpu.len() * 99 / 100], checks / poses.len(), reachable)
         };
-        let (free_med, _, _, _) = time(false);
-        let (med, p99, checks, reachable) = time(true);
-        println!(
-            "hoap3 planning, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
-            poses.len(),
-            med / free_med
-        );
-        println!(
-            "{{\"bench\":\"hoap3_plan_time\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
-            poses.len()
-        );
-        assert!(reachable > 0, "some poke is reachable from the pokeable region");
+        let (free_med, _, _, _) = time(false, false);
+        for (name, parked) in [("beside", false), ("parked", true)] {
+            let (med, p99, checks, reachable) = time(true, parked);
+            println!(
+                "hoap3 planning, tips {name}, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
+                poses.len(),
+                med / free_med
+            );
+            println!(
+                "{{\"bench\":\"hoap3_plan_time\",\"tips\":\"{name}\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
+                poses.len()
+            );
+            assert!(reachable > 0, "some poke is reachable from the pokeable region");
+        }
     }
 }

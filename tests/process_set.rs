@@ -298,8 +298,14 @@ fn domains_are_isolated() {
 
 /// Sends a poke and collects its status until Done or Aborted.
 fn poke_and_wait(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest) -> Vec<PokeStatus> {
+    poke_and_wait_cut(n, req, false)
+}
+
+/// With `cut`, a `PokeCut` is sent as soon as the push phase is reported.
+fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, cut: bool) -> Vec<PokeStatus> {
     let client = poke(n).unwrap().client_builder().create().unwrap();
     let status = poke_status(n).unwrap().subscriber_builder().create().unwrap();
+    let cutter = poke_cut(n).unwrap().publisher_builder().create().unwrap();
     let pending = client.send_copy(req).unwrap();
     let start = std::time::Instant::now();
     let reply = loop {
@@ -315,6 +321,9 @@ fn poke_and_wait(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest) -> Vec<PokeSta
         while let Ok(Some(s)) = status.receive() {
             if s.payload().poke_id == req.poke_id {
                 seen.push(*s.payload());
+                if cut && s.payload().phase == PokePhase::Push.code() {
+                    cutter.send_copy(PokeCut { poke_id: req.poke_id }).unwrap();
+                }
             }
         }
         if seen.iter().any(|s| s.phase == PokePhase::Done.code() || s.phase == PokePhase::Aborted.code()) {
@@ -362,7 +371,8 @@ fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
         approach_height: 0.07,
         ..Default::default()
     };
-    let phases: Vec<u32> = poke_and_wait(&n, into).iter().map(|s| s.phase).collect();
+    let into_status = poke_and_wait(&n, into);
+    let phases: Vec<u32> = into_status.iter().map(|s| s.phase).collect();
     let expected: Vec<u32> =
         [PokePhase::Approach, PokePhase::Descend, PokePhase::Push, PokePhase::Retract, PokePhase::Done]
             .iter()
@@ -393,4 +403,22 @@ fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
     let moved = ((last.object_pose[0] - x2).powi(2) + (last.object_pose[1] - after.object_pose[1]).powi(2)).sqrt();
     println!("{{\"test\":\"poke_away\",\"moved_mm\":{:.3}}}", moved * 1e3);
     assert!(moved < 0.001, "a poke pointing away moved the object {moved} m");
+
+    // The first poke again, its push cut as soon as it begins: every phase
+    // still runs, the push is shorter and the object moves less.
+    let [x3, y3, _] = last.object_pose;
+    let cut = PokeRequest { poke_id: 3, start: [x3 - 0.045 - 0.005 - 0.02, y3], ..into };
+    let cut_status = poke_and_wait_cut(&n, cut, true);
+    assert_eq!(cut_status.iter().map(|s| s.phase).collect::<Vec<_>>(), expected);
+    std::thread::sleep(Duration::from_millis(300));
+    let end = latest_truth(&truth);
+    let moved_cut = (end.object_pose[0] - x3).hypot(end.object_pose[1] - y3);
+    let push_s = |st: &[PokeStatus]| {
+        let done = st.last().unwrap();
+        (done.push_end_ns - done.push_start_ns) as f64 * 1e-9
+    };
+    let (full_s, cut_s) = (push_s(&into_status), push_s(&cut_status));
+    println!("{{\"test\":\"poke_cut\",\"push_s\":{cut_s:.3},\"uncut_push_s\":{full_s:.3},\"moved_mm\":{:.2},\"uncut_moved_mm\":{:.2}}}", moved_cut * 1e3, dx * 1e3);
+    assert!(cut_s < 0.5 * full_s, "cut push {cut_s} s, uncut {full_s} s");
+    assert!(moved_cut < 0.5 * dx, "the cut poke moved the object {moved_cut} m, the uncut one {dx} m");
 }

@@ -641,3 +641,16 @@ pub struct PokeStatus {
     /// Nominal pusher tip position at this change, `world`, m.
     pub pusher: [f64; 3],
 }
+
+/// Ends the push of a running poke early: the client watches the object
+/// during the push and stops it once it has moved enough (or strays).
+/// If poke `poke_id` is in its [`PokePhase::Push`], the push ends where the
+/// pusher is, and the poke retracts and completes as usual (`Retract`, then
+/// `Done`; `push_end_ns` is the time of the cut). Ignored in any other phase
+/// or for any other poke. Topic [`POKE_CUT`](crate::services::POKE_CUT).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct PokeCut {
+    /// The poke whose push ends.
+    pub poke_id: u64,
+}

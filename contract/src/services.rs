@@ -35,6 +35,8 @@ pub const PUSHER_GOAL: &str = "poke/ctl/pusher_goal";
 pub const POKE: &str = "poke/ctl/poke";
 /// `PokeStatus`, rt_control → learner, on every phase change.
 pub const POKE_STATUS: &str = "poke/ctl/poke_status";
+/// `PokeCut`, learner → rt_control: end the running poke's push now.
+pub const POKE_CUT: &str = "poke/ctl/poke_cut";
 /// `ControllerStatus`, rt_control → all, 100 Hz.
 pub const CONTROLLER_STATUS: &str = "poke/ctl/status";
 /// Event: rt_control published a `ControllerStatus`.
@@ -71,6 +73,7 @@ pub const ALL_SERVICES: &[&str] = &[
     PUSHER_GOAL,
     POKE,
     POKE_STATUS,
+    POKE_CUT,
     CONTROLLER_STATUS,
     CONTROLLER_STATUS_READY,
     GROUND_TRUTH,
@@ -202,6 +205,11 @@ pub fn poke(node: &Node<Ipc>) -> Result<RequestResponse<PokeRequest, PokeReply>,
 /// [`POKE_STATUS`]: buffer 64, history 1.
 pub fn poke_status(node: &Node<Ipc>) -> Result<Topic<PokeStatus>, ServiceOpenError> {
     topic(node, POKE_STATUS, 64, 1, 1)
+}
+/// [`POKE_CUT`]: buffer 8, history 0 (a cut is for the push running now),
+/// up to 4 publishers.
+pub fn poke_cut(node: &Node<Ipc>) -> Result<Topic<PokeCut>, ServiceOpenError> {
+    topic(node, POKE_CUT, 8, 0, 4)
 }
 /// [`CONTROLLER_STATUS`]: buffer 64, history 1.
 pub fn controller_status(node: &Node<Ipc>) -> Result<Topic<ControllerStatus>, ServiceOpenError> {

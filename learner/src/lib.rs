@@ -75,7 +75,7 @@ pub use report::{json_num, json_str};
 pub use response::ResponseModel;
 pub use rng::SplitMix64;
 pub use samples::Samples;
-pub use task::{aim_point, TaskDescription, TaskError, MAX_WAYPOINTS};
+pub use task::{aim_point, CutReason, PushWatch, TaskDescription, TaskError, MAX_WAYPOINTS};
 pub use search::{
     search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult, MIN_POKES,
 };

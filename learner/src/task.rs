@@ -14,6 +14,7 @@
 //! waypoints = [[0.15, 0.15], [0.15, -0.15]]
 //! tolerance = 0.008              # m
 //! # lookahead = 0.05             # m: aim this far ahead on the segment (0: at the waypoint)
+//! # corridor = 0.02              # m: a push ends early when the object strays this far from the path
 //! # headings = [0.0, 90.0]       # optional, degrees: also turn the object (needs weights[2] > 0)
 //! # heading_tolerance = 10.0     # degrees
 //! max_pokes = 200                # the task fails beyond this many pokes
@@ -63,6 +64,9 @@ pub struct TaskDescription {
     pub lookahead: f64,
     /// Heading error at which a waypoint with a heading counts as reached, rad.
     pub heading_tolerance: f64,
+    /// If set, m: a push is ended early when the object strays farther than
+    /// this from the segment it follows (see [`PushWatch`]).
+    pub corridor: Option<f64>,
     /// The task fails after this many pokes.
     pub max_pokes: usize,
     /// Pusher speed during a push, m/s.
@@ -131,6 +135,8 @@ struct TaskFile {
     lookahead: f64,
     #[serde(default = "default_heading_tolerance")]
     heading_tolerance: f64,
+    #[serde(default)]
+    corridor: Option<f64>,
     #[serde(default = "default_max_pokes")]
     max_pokes: usize,
     #[serde(default = "default_weights")]
@@ -195,6 +201,7 @@ impl TaskDescription {
             tolerance: f.tolerance,
             lookahead: f.lookahead,
             heading_tolerance: f.heading_tolerance.to_radians(),
+            corridor: f.corridor,
             max_pokes: f.max_pokes,
             speed: f.speed,
             online_update: f.online_update,
@@ -247,6 +254,11 @@ impl TaskDescription {
         if !(self.lookahead.is_finite() && (0.0..=0.5).contains(&self.lookahead)) {
             return Err(field("lookahead", self.lookahead, "must be in [0, 0.5] m"));
         }
+        if let Some(c) = self.corridor {
+            if !(c.is_finite() && c > 0.0 && c <= 0.5) {
+                return Err(field("corridor", c, "must be in (0, 0.5] m"));
+            }
+        }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= 0.5) {
             return Err(field("tolerance", self.tolerance, "must be in (0, 0.5] m"));
         }
@@ -283,6 +295,73 @@ pub fn aim_point(from: [f64; 2], to: [f64; 2], p: [f64; 2], lookahead: f64) -> [
     let s = ((p[0] - from[0]) * u[0] + (p[1] - from[1]) * u[1]).clamp(0.0, len);
     let s = (s + lookahead).min(len);
     [from[0] + u[0] * s, from[1] + u[1] * s]
+}
+
+/// Why a push is ended early ([`PushWatch`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CutReason {
+    /// The object has moved as far as it was from the waypoint.
+    Moved,
+    /// The object is moving away from the waypoint.
+    Away,
+    /// The object is leaving the corridor around its path.
+    Corridor,
+}
+
+/// How much farther from the waypoint than where the push started the
+/// object may go, and how far beyond the corridor's edge, m.
+pub const WATCH_SLACK: f64 = 0.003;
+/// Beyond the corridor's edge and its slack, how much farther from the path
+/// than where the push started the object may go, m (the perceived pose's
+/// noise during a push).
+pub const WATCH_NOISE: f64 = 0.0015;
+
+/// Watches the perceived object during a push and says when to end the push
+/// (the contract's `PokeCut`): a push planned from the model's prediction
+/// can move the object much farther, or another way, than predicted. Ends
+/// the push when the object
+/// - has moved `max_move` from where the push started (the distance to the
+///   waypoint: one poke never carries it past that),
+/// - is [`WATCH_SLACK`] farther from the waypoint `to` than where it started, or
+/// - is farther than `corridor` + [`WATCH_SLACK`] from the segment `from` →
+///   `to` it follows, and than where it started plus [`WATCH_NOISE`]: an
+///   object outside the corridor may only be pushed back, not farther out
+///   poke by poke.
+///
+/// Perception only; nothing here knows how objects respond to pushes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushWatch {
+    from: [f64; 2],
+    to: [f64; 2],
+    start: [f64; 2],
+    max_move: f64,
+    corridor: Option<f64>,
+    start_off: f64,
+}
+
+impl PushWatch {
+    /// A watch for a push with the object at `start` following `from` → `to`.
+    pub fn new(from: [f64; 2], to: [f64; 2], start: [f64; 2], max_move: f64, corridor: Option<f64>) -> Self {
+        let start_off = crate::poke_geometry::point_segment_distance(start, from, to);
+        PushWatch { from, to, start, max_move, corridor, start_off }
+    }
+
+    /// Whether to end the push with the object perceived at `p` (why), or
+    /// not (`None`).
+    pub fn should_cut(&self, p: [f64; 2]) -> Option<CutReason> {
+        if (p[0] - self.start[0]).hypot(p[1] - self.start[1]) >= self.max_move {
+            return Some(CutReason::Moved);
+        }
+        let to_go = |q: [f64; 2]| (self.to[0] - q[0]).hypot(self.to[1] - q[1]);
+        if to_go(p) >= to_go(self.start) + WATCH_SLACK {
+            return Some(CutReason::Away);
+        }
+        let off = crate::poke_geometry::point_segment_distance(p, self.from, self.to);
+        match self.corridor {
+            Some(c) if off >= (c + WATCH_SLACK).max(self.start_off + WATCH_NOISE) => Some(CutReason::Corridor),
+            _ => None,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -342,6 +421,33 @@ push_max = 0.02
         assert!(matches!(e, TaskError::Parse { .. }), "{e}");
         let e = TaskDescription::from_toml_str(&GOOD.replace("push_max", "push_maxx")).unwrap_err();
         assert!(e.to_string().contains("push_maxx"), "{e}");
+    }
+
+    #[test]
+    fn a_push_is_cut_when_the_object_went_far_enough_or_strays() {
+        let (a, b) = ([0.0, 0.0], [0.3, 0.0]);
+        let w = PushWatch::new(a, b, [0.1, 0.005], 0.05, Some(0.02));
+        assert_eq!(w.should_cut([0.12, 0.01]), None);
+        assert_eq!(w.should_cut([0.149, 0.01]), None);
+        assert_eq!(w.should_cut([0.151, 0.005]), Some(CutReason::Moved));
+        assert_eq!(w.should_cut([0.11, -0.0225]), None);
+        assert_eq!(w.should_cut([0.11, -0.0231]), Some(CutReason::Corridor));
+        // Away from the waypoint (backwards along the path).
+        assert_eq!(w.should_cut([0.098, 0.005]), None);
+        assert_eq!(w.should_cut([0.096, 0.005]), Some(CutReason::Away));
+        // Beyond the segment's start, the distance is to its end point.
+        assert_eq!(PushWatch::new(a, b, [0.0, 0.0], 1.0, Some(0.02)).should_cut([0.012, 0.0225]), None);
+        assert_eq!(PushWatch::new(a, b, [0.0, 0.0], 1.0, Some(0.02)).should_cut([0.012, 0.0232]), Some(CutReason::Corridor));
+        // Already outside: cut once it strays the noise farther.
+        let out = PushWatch::new(a, b, [0.1, 0.03], 0.05, Some(0.02));
+        assert_eq!(out.should_cut([0.11, 0.031]), None);
+        assert_eq!(out.should_cut([0.11, 0.0316]), Some(CutReason::Corridor));
+        assert_eq!(PushWatch::new(a, b, [0.1, 0.0], 0.05, None).should_cut([0.12, 0.04]), None, "no corridor");
+        let e = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.0")).unwrap_err();
+        assert!(e.to_string().contains("corridor"), "{e}");
+        let t = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.02")).unwrap();
+        assert_eq!(t.corridor, Some(0.02));
+        assert_eq!(TaskDescription::from_toml_str(GOOD).unwrap().corridor, None);
     }
 
     #[test]

@@ -192,6 +192,21 @@ impl PokeExecutor {
         }
     }
 
+    /// Ends the push at `tick` where its target is (a [`poke_contract::PokeCut`]):
+    /// the poke retracts from there. Returns whether it was in its push
+    /// phase (otherwise nothing changes).
+    pub fn cut(&mut self, tick: u64) -> bool {
+        if self.phase != PokePhase::Push {
+            return false;
+        }
+        let t = (tick.saturating_sub(self.phase_start_tick)) as f64 * 1e-3;
+        let (here, _, _) = self.trajectory.sample(t);
+        let up = Vector3::new(here.x, here.y, self.request.approach_height);
+        self.push_end_tick = tick;
+        self.enter(PokePhase::Retract, here, up, self.travel_speed * 0.5, tick);
+        true
+    }
+
     /// The target for `tick`; advances the phase when the current one is complete.
     pub fn step(&mut self, tick: u64) -> PokeStep {
         let r = self.request;
@@ -291,6 +306,45 @@ mod tests {
         assert!((0.8..1.0).contains(&push_s), "push took {push_s} s");
         let mid = &push_speeds[push_speeds.len() / 4..push_speeds.len() * 3 / 4];
         assert!(mid.iter().all(|v| (v - 0.05).abs() < 1e-9), "push speed not constant in mid-push");
+    }
+
+    #[test]
+    fn a_cut_ends_the_push_where_the_pusher_is_and_retracts_from_there() {
+        let desc = hoap3();
+        let req = request(&desc);
+        let tip = Vector3::new(req.start[0], req.start[1], req.approach_height);
+        let mut ex = PokeExecutor::start(&req, tip, 0.1, 0).unwrap();
+        let mut tick = 0;
+        while ex.step(tick).phase != PokePhase::Push {
+            assert!(!ex.cut(tick), "no cut outside the push");
+            tick += 1;
+        }
+        // 0.3 s into the 0.8 s push (4 cm at 5 cm/s).
+        let cut_at = tick + 300;
+        let mut at_cut = Vector3::zeros();
+        let mut phases = vec![PokePhase::Push];
+        for t in tick + 1..tick + 20_000 {
+            if t == cut_at {
+                at_cut = ex.step(t).position;
+                assert!(ex.cut(t));
+            }
+            let s = ex.step(t);
+            if s.changed {
+                phases.push(s.phase);
+            }
+            if s.phase == PokePhase::Retract {
+                assert!((s.position.xy() - at_cut.xy()).norm() < 1e-3, "straight up from the cut");
+            }
+            if s.phase == PokePhase::Done {
+                break;
+            }
+        }
+        assert_eq!(phases, vec![PokePhase::Push, PokePhase::Retract, PokePhase::Done]);
+        let (a, b) = ex.push_ticks();
+        assert_eq!(b, cut_at);
+        let pushed = (at_cut.xy() - nalgebra::Vector2::new(req.start[0], req.start[1])).norm();
+        assert!((0.01..0.02).contains(&pushed), "{pushed} m of 0.04 pushed in {} ms", b - a);
+        assert!(!ex.cut(b + 1), "a finished push is not cut again");
     }
 
     #[test]

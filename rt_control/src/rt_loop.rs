@@ -42,6 +42,8 @@ pub struct Shared {
     pub faults: AtomicU64,
     pub dropped_log: AtomicU64,
     pub max_latency_ns: AtomicU64,
+    /// The poke whose push a `PokeCut` asked to end (0: none).
+    pub cut_poke: AtomicU64,
 }
 
 impl Shared {
@@ -453,6 +455,9 @@ pub fn run(
             }
             let target = if let Some(ex) = poke.as_mut() {
                 tool = ex.request().tool as usize;
+                if shared.cut_poke.load(Ordering::Relaxed) == ex.request().poke_id {
+                    ex.cut(state.tick);
+                }
                 let step = ex.step(state.tick);
                 if step.changed {
                     let tip = chains[tool].tip(&q).position;
