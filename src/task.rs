@@ -947,9 +947,11 @@ mod tests {
     /// The in-loop planning time on the Hoap-3 (two tools, each keeping the
     /// other's tip clear of the object), with the task's planner settings
     /// and reachability hook, over object poses across the pokeable region,
-    /// aimed at the task's waypoint. The model is the quasi-static baseline
-    /// (the learned networks' own cost: `planning_time_benchmark` in the
-    /// learner). The same plans without the hook are the baseline of the run.
+    /// aimed at the task's waypoint. Two models: the quasi-static baseline,
+    /// and networks of the paper's size (11-6 hidden neurons) trained on the
+    /// PA-10 test data set (their cost per evaluation is what counts here,
+    /// not what they predict for this object). The same plans without the
+    /// hook are the baseline of the run.
     /// `cargo test --release -p poke --bin poke hoap3_planning_benchmark -- --nocapture`
     #[test]
     fn hoap3_planning_benchmark() {
@@ -961,7 +963,10 @@ mod tests {
         assert!(setups.iter().all(|s| !s.companions.is_empty()), "each Hoap-3 stick keeps the other clear");
         let footprint = Footprint { vertices: object.vertices().to_vec() };
         let planner = Planner::new(&footprint, task.planner.clone()).unwrap();
-        let model = QuasiStaticModel::new(&footprint, 0.3).unwrap();
+        let baseline = QuasiStaticModel::new(&footprint, 0.3).unwrap();
+        let records = PokeDataset::load(root.join("tests/data/pokes_square_pa10_random.csv")).unwrap();
+        let cfg = SearchConfig { hidden1: [11, 11], hidden2: [6, 6], ensemble_members: 0, ..SearchConfig::default() };
+        let learned = search("square", &records, &cfg).unwrap().model;
         let longest = with_travel(&setups, planner.config().push_max);
         let allowed = [0usize, 1];
         // Each tool's tip where the last poke left it: the near stick beside
@@ -985,14 +990,14 @@ mod tests {
                 poses.push([-0.17 + 0.02 * i as f64, -0.15 + 0.02 * j as f64, heading]);
             }
         }
-        let time = |hooked: bool, parked: bool| {
+        let time = |model: &dyn ResponseModel, hooked: bool, parked: bool| {
             let (mut cpu, mut checks, mut reachable) = (Vec::new(), 0, 0);
             for (k, pose) in poses.iter().enumerate() {
                 let from = if parked { tips(park) } else { beside(pose, k) };
                 let c0 = poke_contract::time::thread_cpu_ns();
                 let caches = [RouteCache::new(*pose), RouteCache::new(*pose)];
                 let (plan, _) = planner
-                    .plan_towards_pose(&model as &dyn ResponseModel, *pose, wp, None, |c| {
+                    .plan_towards_pose(model, *pose, wp, None, |c| {
                         !hooked || any_tool_reaches(&longest, &allowed, *pose, &from, &caches, c)
                     })
                     .unwrap();
@@ -1003,19 +1008,21 @@ mod tests {
             cpu.sort_by(f64::total_cmp);
             (cpu[cpu.len() / 2], cpu[cpu.len() * 99 / 100], checks / poses.len(), reachable)
         };
-        let (free_med, _, _, _) = time(false, false);
-        for (name, parked) in [("beside", false), ("parked", true)] {
-            let (med, p99, checks, reachable) = time(true, parked);
-            println!(
-                "hoap3 planning, tips {name}, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
-                poses.len(),
-                med / free_med
-            );
-            println!(
-                "{{\"bench\":\"hoap3_plan_time\",\"tips\":\"{name}\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
-                poses.len()
-            );
-            assert!(reachable > 0, "some poke is reachable from the pokeable region");
+        for (model_name, model) in [("baseline", &baseline as &dyn ResponseModel), ("learned_11_6", &learned)] {
+            let (free_med, _, _, _) = time(model, false, false);
+            for (name, parked) in [("beside", false), ("parked", true)] {
+                let (med, p99, checks, reachable) = time(model, true, parked);
+                println!(
+                    "hoap3 planning, {model_name} model, tips {name}, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
+                    poses.len(),
+                    med / free_med
+                );
+                println!(
+                    "{{\"bench\":\"hoap3_plan_time\",\"model\":\"{model_name}\",\"tips\":\"{name}\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
+                    poses.len()
+                );
+                assert!(reachable > 0, "some poke is reachable from the pokeable region");
+            }
         }
     }
 }

@@ -33,6 +33,10 @@ use serde::{Deserialize, Serialize};
 /// Largest number of Nelder-Mead starts.
 pub const MAX_STARTS: usize = 16;
 
+/// Grids of up to this many cells are ranked by the model's cost before the
+/// reachability hook is asked (fixed storage); larger ones are scanned.
+const GRID_SORTED: usize = 1024;
+
 /// How predicted and desired motions are compared (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -94,7 +98,7 @@ impl Default for PlannerConfig {
             alpha_limit: PI,
             starts: 4,
             max_iterations: 40,
-            tolerance: 1e-4,
+            tolerance: 1e-3,
             unreachable_cost: 10.0,
             push_gain: 0.5,
             push_min: 0.003,
@@ -333,6 +337,17 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
     /// is already `>= bound`, the unreachable penalty (>= 0) cannot change
     /// the outcome, and the hook, the expensive part, is not asked.
     fn eval(&mut self, phi: f64, alpha: f64, bound: f64) -> Eval {
+        let (phi, alpha, cost, pred) = self.model_cost(phi, alpha);
+        if self.lazy && cost >= bound {
+            return Eval { cost, pred, reachable: false };
+        }
+        let reachable = self.reach(phi, alpha);
+        Eval { cost: if reachable { cost } else { cost + self.planner.cfg.unreachable_cost }, pred, reachable }
+    }
+
+    /// The wrapped angles, the cost without the unreachable penalty (one
+    /// evaluation) and the prediction.
+    fn model_cost(&mut self, phi: f64, alpha: f64) -> (f64, f64, f64, [f64; 3]) {
         self.evaluations += 1;
         let (phi, alpha, outside) = self.angles(phi, alpha);
         let cfg = &self.planner.cfg;
@@ -341,7 +356,7 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
         let wp = [w[0] * pred[0], w[1] * pred[1], w[2] * pred[2]];
         let norm = (wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2]).sqrt();
         let u = self.u;
-        let mut cost = if !norm.is_finite() {
+        let cost: f64 = if !norm.is_finite() {
             4.0
         } else {
             match cfg.cost {
@@ -359,20 +374,18 @@ impl<M: ResponseModel + ?Sized, F: Fn(&PokeCandidate) -> bool> Ctx<'_, M, F> {
                 }
             }
         };
-        if self.lazy && cost + outside >= bound {
-            return Eval { cost: cost + outside, pred, reachable: false };
-        }
-        let reachable = match self.geometry(phi, alpha) {
+        (phi, alpha, cost + outside, pred)
+    }
+
+    /// The hook's answer for the (wrapped) angles.
+    fn reach(&mut self, phi: f64, alpha: f64) -> bool {
+        match self.geometry(phi, alpha) {
             Some((c, _, d)) => {
                 self.reach_checks += 1;
                 (self.reachable)(&PokeCandidate { phi, alpha, contact_world: c, push_dir_world: d })
             }
             None => false,
-        };
-        if !reachable {
-            cost += cfg.unreachable_cost;
         }
-        Eval { cost: cost + outside, pred, reachable }
     }
 
     fn nelder_mead(&mut self, start: [f64; 2], step: [f64; 2]) -> ([f64; 2], f64) {
@@ -508,18 +521,41 @@ impl Planner {
         let mut top = [(f64::INFINITY, [0.0f64; 2]); MAX_STARTS];
         let dphi = core::f64::consts::TAU / cfg.grid_phi as f64;
         let dalpha = 2.0 * cfg.alpha_limit / cfg.grid_alpha as f64;
-        for i in 0..cfg.grid_phi {
-            let phi = (i as f64 + 0.5) * dphi;
-            for j in 0..cfg.grid_alpha {
-                let alpha = -cfg.alpha_limit + (j as f64 + 0.5) * dalpha;
-                let c = ctx.eval(phi, alpha, top[k - 1].0).cost;
-                if c < top[k - 1].0 {
-                    let mut p = k - 1;
-                    while p > 0 && top[p - 1].0 > c {
-                        top[p] = top[p - 1];
-                        p -= 1;
-                    }
-                    top[p] = (c, [phi, alpha]);
+        let insert = |top: &mut [(f64, [f64; 2]); MAX_STARTS], c: f64, x: [f64; 2]| {
+            if c < top[k - 1].0 {
+                let mut p = k - 1;
+                while p > 0 && top[p - 1].0 > c {
+                    top[p] = top[p - 1];
+                    p -= 1;
+                }
+                top[p] = (c, x);
+            }
+        };
+        let at = |i: usize, j: usize| [(i as f64 + 0.5) * dphi, -cfg.alpha_limit + (j as f64 + 0.5) * dalpha];
+        let cells = cfg.grid_phi * cfg.grid_alpha;
+        if lazy && cells <= GRID_SORTED {
+            // The model's costs first, then the hook in their order, only
+            // while a cell can still enter the best `starts`.
+            let mut order = [(0.0f64, 0usize, 0.0f64, 0.0f64); GRID_SORTED];
+            for (n, o) in order.iter_mut().take(cells).enumerate() {
+                let x = at(n / cfg.grid_alpha, n % cfg.grid_alpha);
+                let (phi, alpha, c, _) = ctx.model_cost(x[0], x[1]);
+                *o = (c, n, phi, alpha);
+            }
+            order[..cells].sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(c, n, phi, alpha) in &order[..cells] {
+                if c >= top[k - 1].0 {
+                    break;
+                }
+                let c = if ctx.reach(phi, alpha) { c } else { c + cfg.unreachable_cost };
+                insert(&mut top, c, at(n / cfg.grid_alpha, n % cfg.grid_alpha));
+            }
+        } else {
+            for i in 0..cfg.grid_phi {
+                for j in 0..cfg.grid_alpha {
+                    let x = at(i, j);
+                    let c = ctx.eval(x[0], x[1], top[k - 1].0).cost;
+                    insert(&mut top, c, x);
                 }
             }
         }
