@@ -442,21 +442,52 @@ pub(crate) fn follow(set: &mut RunningSet, p: &mut Ports, poke_id: u64) -> Resul
     follow_watching(set, p, poke_id, false, |_| false).map(|(outcome, _)| outcome)
 }
 
-/// How far simulated time may run ahead of the newest perceived frame while
-/// a watched push runs (lockstep), ns: a little over one camera period.
-const WATCH_PACE_NS: u64 = 40_000_000;
+/// While a watched push runs (lockstep), simulated time may run ahead of the
+/// newest perceived frame by this fraction of the camera period (measured
+/// from the pose stream; [`WATCH_PACE_DEFAULT_NS`] until two frames came).
+const WATCH_PACE_PERIODS: f64 = 1.2;
+const WATCH_PACE_DEFAULT_NS: u64 = 40_000_000;
 /// Wall time after which a paced push advances without a new frame (a frame
 /// lost or refused by perception).
 const WATCH_STALL: Duration = Duration::from_millis(100);
 
+/// Parks and releases simulated time for [`follow_watching`]; releases it
+/// when dropped, on every way out.
+struct Pacer<'a> {
+    gate: &'a mut StepGate,
+    held: bool,
+}
+
+impl Pacer<'_> {
+    fn hold_at(&mut self, tick: u64) {
+        self.gate.hold_at(tick);
+        self.held = true;
+    }
+
+    fn release(&mut self) {
+        if self.held {
+            self.gate.release();
+            self.held = false;
+        }
+    }
+}
+
+impl Drop for Pacer<'_> {
+    fn drop(&mut self) {
+        self.release();
+    }
+}
+
 /// [`follow`], showing `watch` every valid pose perceived during the push:
 /// when it says so, the push is ended there (a `PokeCut`). Also returns
-/// whether it was.
+/// whether a cut was delivered.
 ///
-/// With `lockstep`, simulated time is paced during the push: the simulator
-/// may run at most [`WATCH_PACE_NS`] past the newest perceived frame, so
-/// the watch reacts within about a camera period of robot time, as on the
-/// real robot, instead of whenever the processes get a CPU.
+/// With `lockstep`, simulated time is paced from the moment the push is
+/// reported: the simulator may run at most [`WATCH_PACE_PERIODS`] camera
+/// periods past the newest perceived frame, so the watch reacts within about
+/// a frame of robot time, as on the real robot, instead of whenever the
+/// processes get a CPU. After a cut it advances a tick at a time until the
+/// controller reports the retraction.
 pub(crate) fn follow_watching(
     set: &mut RunningSet,
     p: &mut Ports,
@@ -467,32 +498,37 @@ pub(crate) fn follow_watching(
     let wall = Instant::now();
     let mut pushing_since: Option<u64> = None;
     let mut cut = false;
-    let mut paced = false;
+    let mut pacer = Pacer { gate: &mut p.gate, held: false };
     let (mut last_frame, mut stalled_since, mut allowance) = (0u64, Instant::now(), 0u64);
-    let result = 'follow: loop {
+    let mut period = WATCH_PACE_DEFAULT_NS as f64 / WATCH_PACE_PERIODS;
+    loop {
         keep_alive(set)?;
         let seen = p.poses.samples.len();
+        let before = p.poses.latest_t_ns;
         p.poses.poll();
-        if let (Some(t0), false) = (pushing_since, cut) {
-            if p.poses.samples[seen..].iter().any(|s| s.valid && s.t_ns >= t0 && watch(s)) {
-                cut = p.cut.send_copy(PokeCut { poke_id }).is_ok();
-                // Parked, rt_control's I/O thread takes the cut before the next tick.
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            if lockstep && !cut {
-                let newest = p.poses.latest_t_ns.max(t0);
-                if newest != last_frame {
-                    (last_frame, stalled_since, allowance) = (newest, Instant::now(), 0);
-                } else if stalled_since.elapsed() > WATCH_STALL {
-                    (stalled_since, allowance) = (Instant::now(), allowance + WATCH_PACE_NS);
-                }
-                p.gate.hold_at((newest + WATCH_PACE_NS + allowance) / 1_000_000);
-                paced = true;
-            }
+        if p.poses.samples.len() == seen + 1 && before > 0 && p.poses.latest_t_ns > before {
+            period = (p.poses.latest_t_ns - before) as f64;
         }
-        if paced && (cut || pushing_since.is_none()) {
-            p.gate.release();
-            paced = false;
+        if let Some(t0) = pushing_since {
+            if !cut && p.poses.samples[seen..].iter().any(|s| s.valid && s.t_ns >= t0 && watch(s)) {
+                cut = matches!(p.cut.send_copy(PokeCut { poke_id }), Ok(n) if n > 0);
+            }
+            if lockstep {
+                let tick = pacer.gate.latest_state().map_or(0, |s| s.tick);
+                if cut {
+                    // rt_control's I/O thread takes the cut within a few ms of
+                    // wall time; the loop applies it on its next tick.
+                    pacer.hold_at(tick + 1);
+                } else {
+                    let newest = p.poses.latest_t_ns.max(t0);
+                    if newest != last_frame {
+                        (last_frame, stalled_since, allowance) = (newest, Instant::now(), 0);
+                    } else if stalled_since.elapsed() > WATCH_STALL {
+                        (stalled_since, allowance) = (Instant::now(), allowance + (WATCH_PACE_PERIODS * period) as u64);
+                    }
+                    pacer.hold_at((newest + (WATCH_PACE_PERIODS * period) as u64 + allowance) / 1_000_000);
+                }
+            }
         }
         while let Ok(Some(s)) = p.poke_status.receive() {
             let s = *s.payload();
@@ -501,21 +537,20 @@ pub(crate) fn follow_watching(
             }
             match PokePhase::from_code(s.phase) {
                 Some(PokePhase::Push) => pushing_since = Some(s.push_start_ns),
-                Some(PokePhase::Retract) => pushing_since = None,
-                Some(PokePhase::Done) => break 'follow Ok((Outcome::Done(s), cut)),
-                Some(PokePhase::Aborted) => break 'follow Ok((Outcome::Aborted(s), cut)),
+                Some(PokePhase::Retract) => {
+                    pushing_since = None;
+                    pacer.release();
+                }
+                Some(PokePhase::Done) => return Ok((Outcome::Done(s), cut)),
+                Some(PokePhase::Aborted) => return Ok((Outcome::Aborted(s), cut)),
                 _ => {}
             }
         }
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
-            break Err(format!("poke {poke_id} not done within {WALL_TIMEOUT_S} s of wall time"));
+            return Err(format!("poke {poke_id} not done within {WALL_TIMEOUT_S} s of wall time"));
         }
         std::thread::sleep(Duration::from_millis(1));
-    };
-    if paced {
-        p.gate.release();
     }
-    result
 }
 
 /// Waits for the settled pose after the push and measures the response.

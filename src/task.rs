@@ -78,6 +78,9 @@ const DEAD_POKE_MOTION_RAD: f64 = 0.05;
 const STRAYED_POKE_NEAR: f64 = 0.03;
 const STRAYED_POKE_NEAR_RAD: f64 = 0.3;
 
+/// A push that ended at least this much (m) short of its planned length was cut.
+const CUT_MARGIN: f64 = 0.001;
+
 /// Pokes in a row that make no progress and end with the object unseen before the task gives up.
 const MAX_UNSEEN_IN_A_ROW: usize = 4;
 /// Plans in a row that no allowed tool reaches (each followed by parking) before the task fails.
@@ -174,7 +177,6 @@ impl TaskResult {
         self.waypoint_errors.iter().copied().fold(f64::NAN, f64::max)
     }
 
-    /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
     fn median(&self, of: fn(&TaskPoke) -> f64) -> f64 {
         let mut v: Vec<f64> = self.pokes.iter().map(of).collect();
         v.sort_by(|a, b| a.total_cmp(b));
@@ -186,6 +188,7 @@ impl TaskResult {
         self.median(|p| p.plan_us)
     }
 
+    /// The result as a JSON object (the keys of `summary.json`'s `tasks` entries, and more).
     pub fn to_json(&self) -> String {
         let f = json_num;
         let median_plan = self.plan_median_us();
@@ -792,25 +795,32 @@ fn control_loop(
         // The push ends early once the object, as perceived, has moved as
         // far as the waypoint was, moves away from it, or strays out of the
         // task's corridor.
-        let watch = PushWatch::new(seg_from, wp, [pose[0], pose[1]], dist, task.corridor);
+        // A task that also turns the object pokes it near the waypoint: there
+        // only the corridor rule applies.
+        let max_move = task.headings.is_none().then_some(dist);
+        let watch = PushWatch::new(seg_from, wp, [pose[0], pose[1]], max_move, task.corridor);
         let mut why = None;
-        let (outcome, cut) = follow_watching(set, &mut p, id_base + next_id, true, |s| {
+        let (outcome, cut_sent) = follow_watching(set, &mut p, id_base + next_id, true, |s| {
             why = watch.should_cut([s.pose[0], s.pose[1]]);
             why.is_some()
         })?;
+        let mut cut = false;
         let (flags, response, status, travel) = match outcome {
             Outcome::Aborted(s) => (quality::ABORTED, [f64::NAN; 3], s, g.travel_after_contact),
             Outcome::Done(s) => {
-                // A cut push travelled for less time than planned.
-                let travel = if cut {
-                    let pushed = speed * s.push_end_ns.saturating_sub(s.push_start_ns) as f64 * 1e-9;
-                    (pushed - g.gap).clamp(planner.config().push_min, g.travel_after_contact)
-                } else {
-                    g.travel_after_contact
-                };
-                match measure(set, &mut p, &mut ctx, &s, pose, travel, &mcfg)? {
-                    Ok(m) => (m.flags, m.response, s, travel),
-                    Err(_) => (quality::MARKER_LOST, [f64::NAN; 3], s, travel),
+                // How far the push went, from its phase's duration.
+                let seconds = s.push_end_ns.saturating_sub(s.push_start_ns) as f64 * 1e-9;
+                let pushed = rt_control::push_travel(g.push_length, speed, seconds);
+                // A cut that came after the push had ended changed nothing.
+                cut = cut_sent && pushed < g.push_length - CUT_MARGIN;
+                let after_contact = if cut { pushed - g.gap } else { g.travel_after_contact };
+                let push_min = planner.config().push_min;
+                match measure(set, &mut p, &mut ctx, &s, pose, after_contact.clamp(push_min, g.travel_after_contact), &mcfg)? {
+                    // Cut before (nearly) the planned contact: the response per
+                    // travel after contact is not defined; kept, but not valid.
+                    Ok(m) if after_contact < push_min => (m.flags & !quality::VALID, m.response, s, after_contact.max(0.0)),
+                    Ok(m) => (m.flags, m.response, s, after_contact),
+                    Err(_) => (quality::MARKER_LOST, [f64::NAN; 3], s, after_contact.max(0.0)),
                 }
             }
         };
@@ -1006,19 +1016,19 @@ mod tests {
                 reachable += plan.reachable as usize;
             }
             cpu.sort_by(f64::total_cmp);
-            (cpu[cpu.len() / 2], cpu[cpu.len() * 99 / 100], checks / poses.len(), reachable)
+            (cpu[cpu.len() / 2], cpu[cpu.len() - 1], checks / poses.len(), reachable)
         };
         for (model_name, model) in [("baseline", &baseline as &dyn ResponseModel), ("learned_11_6", &learned)] {
             let (free_med, _, _, _) = time(model, false, false);
             for (name, parked) in [("beside", false), ("parked", true)] {
-                let (med, p99, checks, reachable) = time(model, true, parked);
+                let (med, max, checks, reachable) = time(model, true, parked);
                 println!(
-                    "hoap3 planning, {model_name} model, tips {name}, {} poses: {med:.0} us CPU median, {p99:.0} us p99, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
+                    "hoap3 planning, {model_name} model, tips {name}, {} poses: {med:.0} us CPU median, {max:.0} us max, {checks} hook calls per plan, {reachable} reachable; without the hook {free_med:.0} us ({:.1}x)",
                     poses.len(),
                     med / free_med
                 );
                 println!(
-                    "{{\"bench\":\"hoap3_plan_time\",\"model\":\"{model_name}\",\"tips\":\"{name}\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_p99_us\":{p99:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
+                    "{{\"bench\":\"hoap3_plan_time\",\"model\":\"{model_name}\",\"tips\":\"{name}\",\"poses\":{},\"cpu_median_us\":{med:.1},\"cpu_max_us\":{max:.1},\"hook_calls\":{checks},\"reachable\":{reachable},\"no_hook_median_us\":{free_med:.1}}}",
                     poses.len()
                 );
                 assert!(reachable > 0, "some poke is reachable from the pokeable region");

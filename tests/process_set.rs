@@ -298,11 +298,11 @@ fn domains_are_isolated() {
 
 /// Sends a poke and collects its status until Done or Aborted.
 fn poke_and_wait(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest) -> Vec<PokeStatus> {
-    poke_and_wait_cut(n, req, false)
+    poke_and_wait_cut(n, req, || false)
 }
 
-/// With `cut`, a `PokeCut` is sent as soon as the push phase is reported.
-fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, cut: bool) -> Vec<PokeStatus> {
+/// During the push phase, a `PokeCut` is sent once `cut_now` says so.
+fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, mut cut_now: impl FnMut() -> bool) -> Vec<PokeStatus> {
     let client = poke(n).unwrap().client_builder().create().unwrap();
     let status = poke_status(n).unwrap().subscriber_builder().create().unwrap();
     let cutter = poke_cut(n).unwrap().publisher_builder().create().unwrap();
@@ -316,15 +316,16 @@ fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, cut: bool)
         std::thread::sleep(Duration::from_millis(1));
     };
     assert_eq!(reply.accepted, 1, "poke rejected: {reply:?}");
-    let mut seen = Vec::new();
+    let mut seen: Vec<PokeStatus> = Vec::new();
+    let mut cut = false;
     loop {
         while let Ok(Some(s)) = status.receive() {
             if s.payload().poke_id == req.poke_id {
                 seen.push(*s.payload());
-                if cut && s.payload().phase == PokePhase::Push.code() {
-                    cutter.send_copy(PokeCut { poke_id: req.poke_id }).unwrap();
-                }
             }
+        }
+        if !cut && seen.last().is_some_and(|s| s.phase == PokePhase::Push.code()) && cut_now() {
+            cut = cutter.send_copy(PokeCut { poke_id: req.poke_id }).unwrap() > 0;
         }
         if seen.iter().any(|s| s.phase == PokePhase::Done.code() || s.phase == PokePhase::Aborted.code()) {
             return seen;
@@ -404,21 +405,34 @@ fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
     println!("{{\"test\":\"poke_away\",\"moved_mm\":{:.3}}}", moved * 1e3);
     assert!(moved < 0.001, "a poke pointing away moved the object {moved} m");
 
-    // The first poke again, its push cut as soon as it begins: every phase
-    // still runs, the push is shorter and the object moves less.
+    // The first poke again, its push cut once the object has moved 5 mm:
+    // every phase still runs, the push is shorter and the object moves less.
     let [x3, y3, _] = last.object_pose;
     let cut = PokeRequest { poke_id: 3, start: [x3 - 0.045 - 0.005 - 0.02, y3], ..into };
-    let cut_status = poke_and_wait_cut(&n, cut, true);
+    let mut at_cut = 0.0;
+    let cut_status = poke_and_wait_cut(&n, cut, || {
+        let mut g = None;
+        while let Ok(Some(s)) = truth.receive() {
+            g = Some(*s.payload());
+        }
+        at_cut = g.map_or(at_cut, |g| g.object_pose[0] - x3);
+        at_cut > 0.005
+    });
     assert_eq!(cut_status.iter().map(|s| s.phase).collect::<Vec<_>>(), expected);
     std::thread::sleep(Duration::from_millis(300));
     let end = latest_truth(&truth);
     let moved_cut = (end.object_pose[0] - x3).hypot(end.object_pose[1] - y3);
+    assert!(moved_cut >= 0.005, "the push touched the object before the cut: {moved_cut} m");
     let push_s = |st: &[PokeStatus]| {
         let done = st.last().unwrap();
         (done.push_end_ns - done.push_start_ns) as f64 * 1e-9
     };
     let (full_s, cut_s) = (push_s(&into_status), push_s(&cut_status));
     println!("{{\"test\":\"poke_cut\",\"push_s\":{cut_s:.3},\"uncut_push_s\":{full_s:.3},\"moved_mm\":{:.2},\"uncut_moved_mm\":{:.2}}}", moved_cut * 1e3, dx * 1e3);
-    assert!(cut_s < 0.5 * full_s, "cut push {cut_s} s, uncut {full_s} s");
+    assert!(cut_s < 0.8 * full_s, "cut push {cut_s} s, uncut {full_s} s");
     assert!(moved_cut < 0.5 * dx, "the cut poke moved the object {moved_cut} m, the uncut one {dx} m");
+    // It retracted from where it was cut, not from the push's end.
+    let retract = cut_status.iter().find(|s| s.phase == PokePhase::Retract.code()).unwrap();
+    let end_x = cut.start[0] + cut.push_length;
+    assert!(retract.pusher[0] < end_x - 0.01, "retracting at x = {} m, the push ends at {end_x} m", retract.pusher[0]);
 }

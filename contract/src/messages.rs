@@ -647,7 +647,9 @@ pub struct PokeStatus {
 /// If poke `poke_id` is in its [`PokePhase::Push`], the push ends where the
 /// pusher is, and the poke retracts and completes as usual (`Retract`, then
 /// `Done`; `push_end_ns` is the time of the cut). Ignored in any other phase
-/// or for any other poke. Topic [`POKE_CUT`](crate::services::POKE_CUT).
+/// or for any other poke: the controller takes a cut on its next cycle and
+/// drops it if it does not apply then. A poke with `poke_id` u64::MAX cannot
+/// be cut. Topic [`POKE_CUT`](crate::services::POKE_CUT).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 pub struct PokeCut {

@@ -48,8 +48,8 @@ pub fn grid_route(
     free: impl Fn([f64; 2]) -> bool,
     segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool,
 ) -> Option<Vec<[f64; 2]>> {
-    let inside = |p: [f64; 2]| (0..2).all(|k| p[k] >= min[k] - 1e-9 && p[k] <= max[k] + 1e-9);
-    if !inside(from) || !inside(to) {
+    let grid = FreeGrid::empty(min, max, cell)?;
+    if !grid.inside(from) || !grid.inside(to) {
         return None;
     }
     if segment_ok(from, to) {
@@ -73,13 +73,20 @@ impl FreeGrid {
     /// axis), each asked whether it is `free`. `None` for an empty box or a
     /// cell that is not > 0.
     pub fn new(min: [f64; 2], max: [f64; 2], cell: f64, free: impl Fn([f64; 2]) -> bool) -> Option<Self> {
-        if !(cell > 0.0) || (0..2).any(|k| !(min[k] < max[k])) {
+        let mut g = Self::empty(min, max, cell)?;
+        g.open = (0..g.n[0] * g.n[1]).map(|i| free(g.at(i))).collect();
+        Some(g)
+    }
+
+    /// The grid's shape without its points (`None` for a box that is empty
+    /// or not finite, or a cell that is not finite and > 0).
+    fn empty(min: [f64; 2], max: [f64; 2], cell: f64) -> Option<Self> {
+        let finite = min.iter().chain(&max).all(|v| v.is_finite());
+        if !(cell > 0.0 && cell.is_finite() && finite) || (0..2).any(|k| !(min[k] < max[k])) {
             return None;
         }
-        let n = [0, 1].map(|k| (((max[k] - min[k]) / cell).ceil() as usize + 1).min(MAX_CELLS));
-        let mut g = FreeGrid { min, max, n, open: Vec::new() };
-        g.open = (0..n[0] * n[1]).map(|i| free(g.at(i))).collect();
-        Some(g)
+        let n = [0, 1].map(|k| ((max[k] - min[k]) / cell).ceil().min(MAX_CELLS as f64) as usize + 1).map(|c| c.min(MAX_CELLS));
+        Some(FreeGrid { min, max, n, open: Vec::new() })
     }
 
     fn at(&self, i: usize) -> [f64; 2] {
@@ -99,7 +106,12 @@ impl FreeGrid {
         if segment_ok(from, to) {
             return Some(vec![from, to]);
         }
-        self.distances(from, &segment_ok)?.route(self, to, segment_ok)
+        // One route: the search stops at the first exit point it reaches.
+        let goals: Vec<usize> = self.nearest(to).into_iter().filter(|&i| segment_ok(self.at(i), to)).collect();
+        if goals.is_empty() {
+            return None;
+        }
+        self.search(from, &segment_ok, Some(&goals))?.route(self, to, segment_ok)
     }
 
     fn inside(&self, p: [f64; 2]) -> bool {
@@ -126,6 +138,12 @@ impl FreeGrid {
     /// (entering at its nearest free points joined by a checked leg), for
     /// any number of routes from there. `None` if no entry leg passes.
     pub fn distances(&self, from: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Distances> {
+        self.search(from, &segment_ok, None)
+    }
+
+    /// Dijkstra from `from` over the free points; with `goals`, it stops at
+    /// the first goal it reaches (the others may be left unreached).
+    fn search(&self, from: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool, goals: Option<&[usize]>) -> Option<Distances> {
         if !self.inside(from) {
             return None;
         }
@@ -146,6 +164,9 @@ impl FreeGrid {
         while let Some(Open(c, i)) = heap.pop() {
             if c > cost[i] {
                 continue;
+            }
+            if goals.is_some_and(|g| g.contains(&i)) {
+                break;
             }
             let (ix, iy) = ((i % n[0]) as i64, (i / n[0]) as i64);
             for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)] {

@@ -533,7 +533,10 @@ impl Planner {
         };
         let at = |i: usize, j: usize| [(i as f64 + 0.5) * dphi, -cfg.alpha_limit + (j as f64 + 0.5) * dalpha];
         let cells = cfg.grid_phi * cfg.grid_alpha;
-        if lazy && cells <= GRID_SORTED {
+        // A grid cell's model cost is at most 4 (inside the alpha limit), so
+        // with a larger penalty no unreachable cell ties a reachable one and
+        // ranking picks the same starts as the scan.
+        if lazy && cells <= GRID_SORTED && cfg.unreachable_cost > 4.0 {
             // The model's costs first, then the hook in their order, only
             // while a cell can still enter the best `starts`.
             let mut order = [(0.0f64, 0usize, 0.0f64, 0.0f64); GRID_SORTED];

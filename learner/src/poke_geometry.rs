@@ -845,9 +845,12 @@ mod tests {
                 }
             }
             searched += cache.grid.get().is_some() as usize;
-            // Asked about another pose, the cache is not used.
-            let other = [pose[0] + 0.01, pose[1], pose[2]];
-            assert_eq!(PokeGeometry::plan(&setup, other, 0.3, 0.2, from), PokeGeometry::plan_cached(&setup, other, 0.3, 0.2, from, &cache));
+            // Asked about another pose, the cache (full of this pose's grid) is not used.
+            let other = [pose[0] + 0.01, pose[1], pose[2] + 0.2];
+            for i in 0..24 {
+                let (phi, alpha) = (i as f64 * PI / 12.0, 0.3);
+                assert_eq!(PokeGeometry::plan(&setup, other, phi, alpha, from), PokeGeometry::plan_cached(&setup, other, phi, alpha, from, &cache));
+            }
         }
         println!("{same} pokes, {grid_routes} with more than two via points, {searched} of 3 poses searched the grid");
         assert!(grid_routes > 0 && searched == 3, "routes go round the companion on the grid");

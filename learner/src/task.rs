@@ -14,7 +14,7 @@
 //! waypoints = [[0.15, 0.15], [0.15, -0.15]]
 //! tolerance = 0.008              # m
 //! # lookahead = 0.05             # m: aim this far ahead on the segment (0: at the waypoint)
-//! # corridor = 0.02              # m: a push ends early when the object strays this far from the path
+//! # corridor = 0.02              # m: a push ends early when the object strays this far (+ 3 mm) from the path
 //! # headings = [0.0, 90.0]       # optional, degrees: also turn the object (needs weights[2] > 0)
 //! # heading_tolerance = 10.0     # degrees
 //! max_pokes = 200                # the task fails beyond this many pokes
@@ -322,7 +322,9 @@ pub const WATCH_NOISE: f64 = 0.0015;
 /// the push when the object
 /// - has moved `max_move` from where the push started (the distance to the
 ///   waypoint: one poke never carries it past that),
-/// - is [`WATCH_SLACK`] farther from the waypoint `to` than where it started, or
+/// - is [`WATCH_SLACK`] farther from the waypoint `to` than where it started
+///   (these two only with `max_move` given: a task that also turns the
+///   object pokes it near the waypoint), or
 /// - is farther than `corridor` + [`WATCH_SLACK`] from the segment `from` →
 ///   `to` it follows, and than where it started plus [`WATCH_NOISE`]: an
 ///   object outside the corridor may only be pushed back, not farther out
@@ -334,14 +336,14 @@ pub struct PushWatch {
     from: [f64; 2],
     to: [f64; 2],
     start: [f64; 2],
-    max_move: f64,
+    max_move: Option<f64>,
     corridor: Option<f64>,
     start_off: f64,
 }
 
 impl PushWatch {
     /// A watch for a push with the object at `start` following `from` → `to`.
-    pub fn new(from: [f64; 2], to: [f64; 2], start: [f64; 2], max_move: f64, corridor: Option<f64>) -> Self {
+    pub fn new(from: [f64; 2], to: [f64; 2], start: [f64; 2], max_move: Option<f64>, corridor: Option<f64>) -> Self {
         let start_off = crate::poke_geometry::point_segment_distance(start, from, to);
         PushWatch { from, to, start, max_move, corridor, start_off }
     }
@@ -349,12 +351,14 @@ impl PushWatch {
     /// Whether to end the push with the object perceived at `p` (why), or
     /// not (`None`).
     pub fn should_cut(&self, p: [f64; 2]) -> Option<CutReason> {
-        if (p[0] - self.start[0]).hypot(p[1] - self.start[1]) >= self.max_move {
-            return Some(CutReason::Moved);
-        }
-        let to_go = |q: [f64; 2]| (self.to[0] - q[0]).hypot(self.to[1] - q[1]);
-        if to_go(p) >= to_go(self.start) + WATCH_SLACK {
-            return Some(CutReason::Away);
+        if let Some(max_move) = self.max_move {
+            if (p[0] - self.start[0]).hypot(p[1] - self.start[1]) >= max_move {
+                return Some(CutReason::Moved);
+            }
+            let to_go = |q: [f64; 2]| (self.to[0] - q[0]).hypot(self.to[1] - q[1]);
+            if to_go(p) >= to_go(self.start) + WATCH_SLACK {
+                return Some(CutReason::Away);
+            }
         }
         let off = crate::poke_geometry::point_segment_distance(p, self.from, self.to);
         match self.corridor {
@@ -426,7 +430,7 @@ push_max = 0.02
     #[test]
     fn a_push_is_cut_when_the_object_went_far_enough_or_strays() {
         let (a, b) = ([0.0, 0.0], [0.3, 0.0]);
-        let w = PushWatch::new(a, b, [0.1, 0.005], 0.05, Some(0.02));
+        let w = PushWatch::new(a, b, [0.1, 0.005], Some(0.05), Some(0.02));
         assert_eq!(w.should_cut([0.12, 0.01]), None);
         assert_eq!(w.should_cut([0.149, 0.01]), None);
         assert_eq!(w.should_cut([0.151, 0.005]), Some(CutReason::Moved));
@@ -435,14 +439,19 @@ push_max = 0.02
         // Away from the waypoint (backwards along the path).
         assert_eq!(w.should_cut([0.098, 0.005]), None);
         assert_eq!(w.should_cut([0.096, 0.005]), Some(CutReason::Away));
-        // Beyond the segment's start, the distance is to its end point.
-        assert_eq!(PushWatch::new(a, b, [0.0, 0.0], 1.0, Some(0.02)).should_cut([0.012, 0.0225]), None);
-        assert_eq!(PushWatch::new(a, b, [0.0, 0.0], 1.0, Some(0.02)).should_cut([0.012, 0.0232]), Some(CutReason::Corridor));
+        // Before the segment's start, the distance is to its end point.
+        let behind = PushWatch::new(a, b, [0.0, 0.0], None, Some(0.02));
+        assert_eq!(behind.should_cut([-0.012, 0.0185]), None);
+        assert_eq!(behind.should_cut([-0.012, 0.02]), Some(CutReason::Corridor), "{} m from the start", 0.012f64.hypot(0.02));
         // Already outside: cut once it strays the noise farther.
-        let out = PushWatch::new(a, b, [0.1, 0.03], 0.05, Some(0.02));
+        let out = PushWatch::new(a, b, [0.1, 0.03], Some(0.05), Some(0.02));
         assert_eq!(out.should_cut([0.11, 0.031]), None);
         assert_eq!(out.should_cut([0.11, 0.0316]), Some(CutReason::Corridor));
-        assert_eq!(PushWatch::new(a, b, [0.1, 0.0], 0.05, None).should_cut([0.12, 0.04]), None, "no corridor");
+        assert_eq!(PushWatch::new(a, b, [0.1, 0.0], Some(0.05), None).should_cut([0.12, 0.04]), None, "no corridor");
+        // Without max_move (a task that turns the object too): the corridor only.
+        let turning = PushWatch::new(a, b, [0.1, 0.0], None, Some(0.02));
+        assert_eq!(turning.should_cut([0.05, 0.0]), None);
+        assert_eq!(turning.should_cut([0.1, 0.024]), Some(CutReason::Corridor));
         let e = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.0")).unwrap_err();
         assert!(e.to_string().contains("corridor"), "{e}");
         let t = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.02")).unwrap();

@@ -31,7 +31,7 @@ pub use goal_validation::{validate_goal, GoalError};
 pub use kinematic_chain::{
     joint_vector, ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,
 };
-pub use poke_executor::{validate_poke, PokeError, PokeExecutor, PokeStep, MAX_PUSH_LENGTH};
+pub use poke_executor::{push_travel, validate_poke, PokeError, PokeExecutor, PokeStep, MAX_PUSH_LENGTH};
 pub use polyline_trajectory::{PolylineTrajectory, TrajectoryError, ACCELERATION_TIME, MAX_POLYLINE_POINTS};
 pub use pseudo_inverse::PseudoInverse;
 pub use task_controller::{ControlOutput, ControllerDiagnostics, ControllerError, TaskController, TaskTarget};

@@ -167,7 +167,9 @@ fn io_loop(
             let _ = request.send_copy(reply);
         }
         while let Ok(Some(cut)) = cuts.receive() {
-            shared.cut_poke.store(cut.payload().poke_id, Ordering::Relaxed);
+            // Taken by the loop on its next tick (see `Shared::cut_poke`);
+            // `poke_id` u64::MAX wraps to "none" and cannot be cut.
+            shared.cut_poke.store(cut.payload().poke_id.wrapping_add(1), Ordering::Relaxed);
         }
         drain_log(log);
         heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());

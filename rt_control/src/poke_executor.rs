@@ -110,6 +110,17 @@ pub fn validate_poke(desc: &RobotDescription, req: &PokeRequest) -> Result<(), P
     Ok(())
 }
 
+/// How far a push of `push_length` at `speed` has gone `seconds` after its
+/// push phase began, m (the executor's trajectory: accelerating, cruising,
+/// stopping). A client reads where a cut push ended from the push phase's
+/// duration in its [`poke_contract::PokeStatus`].
+pub fn push_travel(push_length: f64, speed: f64, seconds: f64) -> f64 {
+    match PolylineTrajectory::new(Vector3::zeros(), &[Vector3::new(push_length, 0.0, 0.0)], speed) {
+        Ok(t) => t.sample(seconds).0.x,
+        Err(_) => 0.0,
+    }
+}
+
 /// The target of one tick of a poke.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PokeStep {
@@ -344,6 +355,10 @@ mod tests {
         assert_eq!(b, cut_at);
         let pushed = (at_cut.xy() - nalgebra::Vector2::new(req.start[0], req.start[1])).norm();
         assert!((0.01..0.02).contains(&pushed), "{pushed} m of 0.04 pushed in {} ms", b - a);
+        // The client's reading of it from the push phase's duration.
+        let read = push_travel(req.push_length, req.speed, (b - a) as f64 * 1e-3);
+        assert!((read - pushed).abs() < 1e-9, "{read} vs {pushed}");
+        assert!((push_travel(0.04, 0.05, 10.0) - 0.04).abs() < 1e-12, "a finished push went its whole length");
         assert!(!ex.cut(b + 1), "a finished push is not cut again");
     }
 

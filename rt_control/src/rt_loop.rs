@@ -42,7 +42,9 @@ pub struct Shared {
     pub faults: AtomicU64,
     pub dropped_log: AtomicU64,
     pub max_latency_ns: AtomicU64,
-    /// The poke whose push a `PokeCut` asked to end (0: none).
+    /// `poke_id + 1` of the latest `PokeCut` not yet taken by the loop
+    /// (0: none). The loop takes it on its next tick: it ends the push of
+    /// that poke if it is pushing, and is dropped otherwise.
     pub cut_poke: AtomicU64,
 }
 
@@ -455,7 +457,8 @@ pub fn run(
             }
             let target = if let Some(ex) = poke.as_mut() {
                 tool = ex.request().tool as usize;
-                if shared.cut_poke.load(Ordering::Relaxed) == ex.request().poke_id {
+                let cut = shared.cut_poke.swap(0, Ordering::Relaxed);
+                if cut != 0 && cut == ex.request().poke_id.wrapping_add(1) {
                     ex.cut(state.tick);
                 }
                 let step = ex.step(state.tick);
@@ -478,6 +481,7 @@ pub fn run(
                 }
                 TaskTarget { position: step.position, velocity: step.velocity, axis: Vector3::new(0.0, 0.0, 1.0) }
             } else if let Some(g) = goal.as_mut() {
+                shared.cut_poke.store(0, Ordering::Relaxed);
                 tool = g.tool;
                 let t = (state.tick - g.start_tick) as f64 * 1e-3;
                 let (p, v, done) = g.trajectory.sample(t);
@@ -494,6 +498,7 @@ pub fn run(
                 }
                 TaskTarget { position: p, velocity: if done { Vector3::zeros() } else { v }, axis: g.axis }
             } else {
+                shared.cut_poke.store(0, Ordering::Relaxed);
                 TaskTarget { position: hold_position, velocity: Vector3::zeros(), axis: hold_axis }
             };
             if goal_state != GoalState::Active {
