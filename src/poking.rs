@@ -443,10 +443,10 @@ pub(crate) fn follow(set: &mut RunningSet, p: &mut Ports, poke_id: u64) -> Resul
 }
 
 /// While a watched push runs (lockstep), simulated time may run ahead of the
-/// newest perceived frame by this fraction of the camera period (measured
-/// from the pose stream; [`WATCH_PACE_DEFAULT_NS`] until two frames came).
+/// newest perceived frame by this many camera periods (the period measured
+/// from the pose stream; [`DEFAULT_FRAME_PERIOD_NS`], 30 Hz, until then).
 const WATCH_PACE_PERIODS: f64 = 1.2;
-const WATCH_PACE_DEFAULT_NS: u64 = 40_000_000;
+const DEFAULT_FRAME_PERIOD_NS: f64 = 33_333_333.0;
 /// Wall time after which a paced push advances without a new frame (a frame
 /// lost or refused by perception).
 const WATCH_STALL: Duration = Duration::from_millis(100);
@@ -455,19 +455,22 @@ const WATCH_STALL: Duration = Duration::from_millis(100);
 /// when dropped, on every way out.
 struct Pacer<'a> {
     gate: &'a mut StepGate,
-    held: bool,
+    /// The tick the simulator is held at, if it is.
+    held: Option<u64>,
 }
 
 impl Pacer<'_> {
+    /// Holds the simulator at `tick` (a permit only when it changes).
     fn hold_at(&mut self, tick: u64) {
-        self.gate.hold_at(tick);
-        self.held = true;
+        if self.held != Some(tick) {
+            self.gate.hold_at(tick);
+            self.held = Some(tick);
+        }
     }
 
     fn release(&mut self) {
-        if self.held {
+        if self.held.take().is_some() {
             self.gate.release();
-            self.held = false;
         }
     }
 }
@@ -498,9 +501,9 @@ pub(crate) fn follow_watching(
     let wall = Instant::now();
     let mut pushing_since: Option<u64> = None;
     let mut cut = false;
-    let mut pacer = Pacer { gate: &mut p.gate, held: false };
+    let mut pacer = Pacer { gate: &mut p.gate, held: None };
     let (mut last_frame, mut stalled_since, mut allowance) = (0u64, Instant::now(), 0u64);
-    let mut period = WATCH_PACE_DEFAULT_NS as f64 / WATCH_PACE_PERIODS;
+    let mut period = DEFAULT_FRAME_PERIOD_NS;
     loop {
         keep_alive(set)?;
         let seen = p.poses.samples.len();

@@ -646,7 +646,7 @@ fn control_loop(
     let speed = task.speed.min(desc.control.max_tip_speed);
     let id_base = (std::process::id() as u64) << 32 | 0x8000_0000;
     let mut next_id = 0u64;
-    let mut ctx = Ctx::new(&desc, setups, allowed[0])?;
+    let mut ctx = Ctx::new(desc, setups, allowed[0])?;
     let mut after_ns = 0u64;
     let mut target = 0usize;
     let mut unseen = 0usize;
@@ -779,7 +779,7 @@ fn control_loop(
         if tool != ctx.tool {
             // The new tool's approach starts where its tip is and is routed
             // around the object with every tip of the hand kept clear of it.
-            println!("  tool {} -> {} ({})", desc.tools[ctx.tool].name, desc.tools[tool].name, "the planned poke is out of the current tool's reach");
+            println!("  tool {} -> {} (the planned poke is out of the current tool's reach)", desc.tools[ctx.tool].name, desc.tools[tool].name);
             ctx.tool = tool;
         }
         next_id += 1;
@@ -828,12 +828,7 @@ fn control_loop(
         if matches!(why, Some(CutReason::Away | CutReason::Corridor)) {
             strayed.push((pose, (plan.phi, plan.alpha)));
         }
-        let cut_why = why.map_or("", |w| match w {
-            CutReason::Moved => "moved",
-            CutReason::Away => "away",
-            CutReason::Corridor => "corridor",
-        });
-
+        let cut_why = why.map_or("", CutReason::as_str);
         after_ns = p.poses.latest_t_ns;
         if flags & quality::VALID != 0 {
             if response[0].hypot(response[1]) < NO_MOTION {

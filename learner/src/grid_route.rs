@@ -85,7 +85,7 @@ impl FreeGrid {
         if !(cell > 0.0 && cell.is_finite() && finite) || (0..2).any(|k| !(min[k] < max[k])) {
             return None;
         }
-        let n = [0, 1].map(|k| ((max[k] - min[k]) / cell).ceil().min(MAX_CELLS as f64) as usize + 1).map(|c| c.min(MAX_CELLS));
+        let n = [0, 1].map(|k| ((max[k] - min[k]) / cell).ceil().min((MAX_CELLS - 1) as f64) as usize + 1);
         Some(FreeGrid { min, max, n, open: Vec::new() })
     }
 
@@ -111,7 +111,9 @@ impl FreeGrid {
         if goals.is_empty() {
             return None;
         }
-        self.search(from, &segment_ok, Some(&goals))?.route(self, to, segment_ok)
+        let d = self.search(from, &segment_ok, Some(&goals))?;
+        let goal = goals.into_iter().filter(|&i| d.cost[i].is_finite()).min_by(|&a, &b| d.cost[a].total_cmp(&d.cost[b]))?;
+        Some(d.path(self, goal, to, &segment_ok))
     }
 
     fn inside(&self, p: [f64; 2]) -> bool {
@@ -220,6 +222,12 @@ impl Distances {
             .into_iter()
             .filter(|&i| self.cost[i].is_finite() && segment_ok(grid.at(i), to))
             .min_by(|&a, &b| self.cost[a].total_cmp(&self.cost[b]))?;
+        Some(self.path(grid, goal, to, &segment_ok))
+    }
+
+    /// The shortened path from [`Distances::from`] through the grid point
+    /// `goal` (reached) to `to`.
+    fn path(&self, grid: &FreeGrid, goal: usize, to: [f64; 2], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
         let mut i = goal;
         let mut cells = vec![grid.at(i)];
         while self.parent[i] != usize::MAX {
@@ -230,7 +238,7 @@ impl Distances {
         let mut path = vec![self.from];
         path.extend(cells);
         path.push(to);
-        Some(shorten(&path, &segment_ok))
+        shorten(&path, segment_ok)
     }
 }
 

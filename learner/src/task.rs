@@ -308,6 +308,17 @@ pub enum CutReason {
     Corridor,
 }
 
+impl CutReason {
+    /// The reason's name in the task's outputs: `moved`, `away`, `corridor`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CutReason::Moved => "moved",
+            CutReason::Away => "away",
+            CutReason::Corridor => "corridor",
+        }
+    }
+}
+
 /// How much farther from the waypoint than where the push started the
 /// object may go, and how far beyond the corridor's edge, m.
 pub const WATCH_SLACK: f64 = 0.003;

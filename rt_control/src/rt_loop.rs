@@ -455,9 +455,10 @@ pub fn run(
                 mode = ControllerMode::Holding;
                 status_due = true;
             }
+            // A cut is taken every tick: it applies now or never.
+            let cut = shared.cut_poke.swap(0, Ordering::Relaxed);
             let target = if let Some(ex) = poke.as_mut() {
                 tool = ex.request().tool as usize;
-                let cut = shared.cut_poke.swap(0, Ordering::Relaxed);
                 if cut != 0 && cut == ex.request().poke_id.wrapping_add(1) {
                     ex.cut(state.tick);
                 }
@@ -481,7 +482,6 @@ pub fn run(
                 }
                 TaskTarget { position: step.position, velocity: step.velocity, axis: Vector3::new(0.0, 0.0, 1.0) }
             } else if let Some(g) = goal.as_mut() {
-                shared.cut_poke.store(0, Ordering::Relaxed);
                 tool = g.tool;
                 let t = (state.tick - g.start_tick) as f64 * 1e-3;
                 let (p, v, done) = g.trajectory.sample(t);
@@ -498,7 +498,6 @@ pub fn run(
                 }
                 TaskTarget { position: p, velocity: if done { Vector3::zeros() } else { v }, axis: g.axis }
             } else {
-                shared.cut_poke.store(0, Ordering::Relaxed);
                 TaskTarget { position: hold_position, velocity: Vector3::zeros(), axis: hold_axis }
             };
             if goal_state != GoalState::Active {
