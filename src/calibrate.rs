@@ -138,6 +138,12 @@ pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
     println!("  saved to {} ({:.1} s wall)", opts.out.display(), r.wall_s);
 }
 
+/// Largest RMS distance, m, between where a fitted mapping puts the
+/// calibration points on their planes and where the arm put them: beyond it
+/// the fit is degenerate (its pixel residuals are sub-pixel, about 1 mm on
+/// the table per pixel) and one with fewer distortion terms is tried.
+const MAX_PLANE_RMS: f64 = 0.005;
+
 /// Runs the calibration against a freshly started set and saves it.
 pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     let wall = Instant::now();
@@ -166,16 +172,22 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     let report = set.shutdown();
     let _ = finish(set, report);
     let (samples, truth_pairs, rejected_frames, mark_pixels) = result?;
+    if let Ok(path) = std::env::var("POKE_DUMP_SAMPLES") {
+        dump_samples(&path, &samples);
+    }
     // The fit with the default distortion terms; if that mapping cannot map
-    // every used point back to the table (a degenerate distortion fit, seen
-    // with the Hoap-3's 2.5 cm height span), fewer terms, down to none.
+    // the used points back to the table (a degenerate distortion fit: before
+    // the fit had a prior on the distortion centre, the Hoap-3's samples, a
+    // small part of the image at two heights 1.5 cm apart, fitted to 0.4 px
+    // with the centre far outside the image, and inverted it put the points
+    // 0.3 m off), fewer terms, down to none.
     let mut fit = None;
     let mut last_error = String::new();
     for terms in [DistortionTerms::K1K2Centre, DistortionTerms::K1K2, DistortionTerms::K1, DistortionTerms::None] {
         let mut fit_opts = CalibrationOptions::new(pconfig.image.width, pconfig.image.height);
         fit_opts.distortion = terms;
         match Calibration::fit(&samples, &fit_opts) {
-            Ok(f) if f.calibration.residuals.rms_m.is_finite() && f.calibration.residuals.rms_px.is_finite() => {
+            Ok(f) if f.calibration.residuals.rms_m <= MAX_PLANE_RMS && f.calibration.residuals.rms_px.is_finite() => {
                 if terms != DistortionTerms::K1K2Centre {
                     eprintln!("poke calibrate: the fit with more distortion terms could not map every point back to the table; using {terms:?}");
                 }
@@ -184,7 +196,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
             }
             Ok(f) => {
                 last_error = format!(
-                    "distortion {terms:?}: residuals {} px, {} m RMS (a point cannot be mapped back to the table)",
+                    "distortion {terms:?}: residuals {} px, {} m RMS (more than {MAX_PLANE_RMS} m: the mapping does not take the points back to the table)",
                     f.calibration.residuals.rms_px, f.calibration.residuals.rms_m
                 )
             }
@@ -430,6 +442,18 @@ fn run_points(
         }
     }
     Ok((samples, pairs, rejected, mark_pixels))
+}
+
+/// Debugging aid: writes the fit's samples as CSV (`POKE_DUMP_SAMPLES=FILE`),
+/// the format of perception's calibration regression data.
+fn dump_samples(path: &str, samples: &[CalibrationSample]) {
+    let mut t = String::from("image_u,image_v,world_x,world_y,world_z\n");
+    for s in samples {
+        t += &format!("{},{},{},{},{}\n", s.image[0], s.image[1], s.world[0], s.world[1], s.world[2]);
+    }
+    if let Err(e) = std::fs::write(path, t) {
+        eprintln!("poke calibrate: POKE_DUMP_SAMPLES={path}: {e}");
+    }
 }
 
 /// Debugging aid: writes a frame as a binary PPM (`POKE_DUMP_FRAMES=DIR`).

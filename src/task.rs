@@ -832,7 +832,7 @@ fn control_loop(
         after_ns = p.poses.latest_t_ns;
         if flags & quality::VALID != 0 {
             if response[0].hypot(response[1]) < NO_MOTION {
-                offset.missed(g.direction);
+                offset.missed(g.direction, plan.alpha);
             } else {
                 offset.observe(g.direction, g.gap, &p.poses.samples, pose, status.push_start_ns, status.push_end_ns, speed);
             }

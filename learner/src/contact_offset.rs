@@ -32,6 +32,11 @@ pub struct ContactOffsetConfig {
     /// A poke that missed the object counts as a measurement this much beyond
     /// the current estimate along its push, m.
     pub miss_step: f64,
+    /// Largest angle between a push and the inward normal at its planned
+    /// contact for which a still object counts as a miss, rad. Beyond it the
+    /// pusher slides along the face or moves away from it, and a still object
+    /// says nothing about where the face is.
+    pub miss_alpha_max: f64,
     /// Prior standard deviation of each component of the offset, m.
     pub prior_sigma: f64,
     /// Prior standard deviation of the lag, m.
@@ -55,6 +60,7 @@ impl Default for ContactOffsetConfig {
         ContactOffsetConfig {
             max: 0.025,
             miss_step: 0.008,
+            miss_alpha_max: core::f64::consts::FRAC_PI_4,
             prior_sigma: 0.01,
             lag_prior_sigma: 0.005,
             measurement_sigma: 0.003,
@@ -155,10 +161,12 @@ impl ContactOffset {
         }
     }
 
-    /// A poke along `u` (unit), predicted to move the object, left it still.
-    pub fn missed(&mut self, u: [f64; 2]) {
+    /// A poke along `u` (unit), at `alpha` from the inward normal at its
+    /// planned contact, predicted to move the object, left it still. Not a
+    /// measurement when `|alpha|` exceeds `miss_alpha_max`.
+    pub fn missed(&mut self, u: [f64; 2], alpha: f64) {
         let n = u[0].hypot(u[1]);
-        if !(n > 1e-9) {
+        if !(n > 1e-9 && alpha.abs() <= self.config.miss_alpha_max) {
             return;
         }
         let phi = Vector3::new(u[0] / n, u[1] / n, 1.0);
@@ -271,13 +279,13 @@ mod tests {
     #[test]
     fn misses_grow_the_expected_delay_along_the_push_within_bounds() {
         let mut c = ContactOffset::new(ContactOffsetConfig::default());
-        c.missed([1.0, 0.0]);
+        c.missed([1.0, 0.0], 0.0);
         let first = c.along([1.0, 0.0]);
         assert!(first > 0.004 && first <= 0.008, "{first}");
         // Across the push: only the shared lag (half of the step) shows.
         assert!((c.along([0.0, 1.0]) - c.lag()).abs() < 1e-9);
         for _ in 0..40 {
-            c.missed([1.0, 0.0]);
+            c.missed([1.0, 0.0], 0.0);
         }
         assert!(c.offset()[0].hypot(c.offset()[1]) <= 0.025 + 1e-12);
         assert!(c.lag().abs() <= 0.025);
@@ -289,5 +297,21 @@ mod tests {
         let before = c;
         c.moved([1.0, 0.0], 0.001, 0.02);
         assert_eq!(c, before);
+    }
+
+    #[test]
+    fn a_push_along_or_away_from_the_face_that_left_the_object_still_is_not_a_miss() {
+        // Regression: in two failed `hoap3_point` runs, where no push along
+        // the normal was reachable, 19 of 21 and 15 of 26 pokes left the
+        // object still, 33 of those 34 at 47-157 deg from the normal. Counted as
+        // misses they raised the lag to 20-25 mm, and in the second run the
+        // next push that touched the object carried it 2 cm past the goal.
+        let mut c = ContactOffset::new(ContactOffsetConfig::default());
+        for alpha in [1.0, -1.6, 2.0, -3.0, f64::NAN] {
+            c.missed([1.0, 0.0], alpha);
+        }
+        assert_eq!(c, ContactOffset::new(ContactOffsetConfig::default()));
+        c.missed([1.0, 0.0], -0.7);
+        assert!(c.along([1.0, 0.0]) > 0.004, "{}", c.along([1.0, 0.0]));
     }
 }

@@ -43,6 +43,9 @@ pub const PLANE_TOLERANCE: f64 = 1e-3;
 pub const MIN_HEIGHT_SPAN: f64 = 5e-3;
 /// How far beyond the calibrated heights a `camera` calibration maps, m.
 pub const HEIGHT_EXTRAPOLATION: f64 = 0.05;
+/// Standard deviation of a marker centroid that the distortion centre's
+/// prior is weighed against, pixels ([`CalibrationOptions::centre_sigma_px`]).
+const PIXEL_SIGMA: f64 = 0.5;
 
 /// One calibration measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,6 +97,13 @@ pub struct CalibrationOptions {
     pub outlier_factor: f64,
     /// ... but residuals below this are never outliers, pixels.
     pub min_outlier_px: f64,
+    /// Prior on the distortion centre when it is estimated, pixels: a
+    /// standard deviation about the image centre, weighed against a 0.5 px
+    /// standard deviation of each pixel residual. Markers that cover a small
+    /// part of the image hardly observe the centre; without the prior it can
+    /// drift far outside the image, where the fitted distortion fits the
+    /// samples' pixels but cannot be inverted to map them back.
+    pub centre_sigma_px: f64,
     /// Solver settings.
     pub lm: LmOptions,
 }
@@ -108,6 +118,7 @@ impl CalibrationOptions {
             reference_height: None,
             outlier_factor: 4.0,
             min_outlier_px: 0.5,
+            centre_sigma_px: 50.0,
             lm: LmOptions::default(),
         }
     }
@@ -216,6 +227,11 @@ pub enum CalibrationError {
         /// The size given.
         size: [u32; 2],
     },
+    /// A distortion-centre prior that is not a positive, finite number.
+    CentreSigma {
+        /// The value given, pixels.
+        value: f64,
+    },
     /// The DLT failed (degenerate points).
     Fit(FitError),
 }
@@ -242,6 +258,9 @@ impl fmt::Display for CalibrationError {
             ),
             CalibrationError::ImageSize { size } => {
                 write!(f, "calibration image_size = {}x{}: must be non-zero", size[0], size[1])
+            }
+            CalibrationError::CentreSigma { value } => {
+                write!(f, "calibration centre_sigma_px = {value}: must be > 0 and finite")
             }
             CalibrationError::Fit(e) => write!(f, "calibration: {e}"),
         }
@@ -443,6 +462,9 @@ impl Calibration {
         if w == 0 || h == 0 {
             return Err(CalibrationError::ImageSize { size: opts.image_size });
         }
+        if !(opts.centre_sigma_px > 0.0 && opts.centre_sigma_px.is_finite()) {
+            return Err(CalibrationError::CentreSigma { value: opts.centre_sigma_px });
+        }
         for (i, s) in samples.iter().enumerate() {
             if !(s.image.iter().chain(s.world.iter()).all(|v| v.is_finite())) {
                 return Err(CalibrationError::NotFinite { index: i });
@@ -557,6 +579,7 @@ impl Calibration {
             x[k] = pn[(r, c)];
         }
         // 3. LM rounds with outlier rejection.
+        let prior_rows = if matches!(terms, DistortionTerms::K1K2Centre | DistortionTerms::Full) { 2 } else { 0 };
         let mut inliers = all.clone();
         let mut iterations = 0;
         for _round in 0..4 {
@@ -581,9 +604,15 @@ impl Calibration {
                             }
                         }
                     }
+                    if prior_rows == 2 {
+                        let k = 2 * idx.len();
+                        let w = PIXEL_SIGMA / opts.centre_sigma_px;
+                        r[k] = w * (d.centre[0] - dist0.centre[0]);
+                        r[k + 1] = w * (d.centre[1] - dist0.centre[1]);
+                    }
                 },
                 x.clone(),
-                2 * idx.len(),
+                2 * idx.len() + prior_rows,
                 &opts.lm,
             );
             iterations += report.iterations;

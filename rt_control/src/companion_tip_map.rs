@@ -160,8 +160,8 @@ mod tests {
         let truth = far.tip(&q).position - goal;
         let o = map.offset([goal.x, goal.y]);
         let e = ((o[0] - truth.x).powi(2) + (o[1] - truth.y).powi(2)).sqrt();
-        // The sticks are 12 cm apart along the forearm, at the same height.
-        assert!((truth.xy().norm() - 0.12).abs() < 0.01, "far tip {:.3} m away", truth.xy().norm());
+        // The sticks are 10 cm apart along the forearm, at the same height.
+        assert!((truth.xy().norm() - 0.10).abs() < 0.01, "far tip {:.3} m away", truth.xy().norm());
         assert!(truth.z.abs() < 0.003, "far tip {:.1} mm higher", truth.z * 1e3);
         assert!(e < 2e-3, "map offset {o:?} vs {truth:?}: {:.1} mm", e * 1e3);
     }

@@ -210,13 +210,13 @@ fn grey_fringe_of_a_blue_marker_on_a_yellow_top_is_not_an_occluder() {
 
 #[test]
 fn two_tools_on_the_hand_the_active_tools_colour_is_tracked() {
-    // Two sticks 12 cm apart (the Hoap-3's near and far tools), green and
+    // Two sticks 10 cm apart (the Hoap-3's near and far tools), green and
     // magenta markers at the same height: the tracker must report the
     // marker of the class it was told to track, and never the other one.
     let mut rig = rig();
     let mut scene = SceneView::default();
     let near = [0.0, -0.05, 0.045];
-    let far = [0.12, -0.05, 0.045];
+    let far = [0.10, -0.05, 0.045];
     let _ = scene.pusher_markers.push(DiscMarker { centre: near, radius: PUSHER_MARKER_RADIUS, rgb: GREEN });
     let _ = scene.pusher_markers.push(DiscMarker { centre: far, radius: PUSHER_MARKER_RADIUS, rgb: [200, 40, 200] });
     rig.tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: PUSHER_MARKER_RADIUS, height: 0.045 }));

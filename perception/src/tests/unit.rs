@@ -124,7 +124,14 @@ fn camera_calibration_recovers_known_camera_and_distortion_exactly() {
     dist.k2 = 0.01;
     dist.centre = [324.0, 236.5];
     let samples = synthetic_samples(&dist, &[0.02, 0.06]);
-    let rep = Calibration::fit(&samples, &CalibrationOptions::new(640, 480)).unwrap();
+    // The default prior on the distortion centre pulls it towards the image
+    // centre: on noiseless data that costs 3e-4 px. Exactness is checked
+    // without it.
+    let mut opts = CalibrationOptions::new(640, 480);
+    let with_prior = Calibration::fit(&samples, &opts).unwrap().calibration;
+    assert!(with_prior.residuals.rms_px < 1e-3 && with_prior.residuals.rms_m < 1e-6, "{:?}", with_prior.residuals);
+    opts.centre_sigma_px = 1e12;
+    let rep = Calibration::fit(&samples, &opts).unwrap();
     let c = rep.calibration;
     eprintln!("synthetic camera fit: dlt rms {:.3} px, refined {:.2e} px, {} iterations", rep.dlt.rms_px, c.residuals.rms_px, rep.iterations);
     assert_eq!(c.kind, CalibrationKind::Camera);
@@ -457,4 +464,42 @@ fn pose_from_points_inverts_placement_and_std_matches_monte_carlo() {
     let far = cal.world_to_image([w(markers.b)[0] + 0.01, w(markers.b)[1], 0.03]).unwrap();
     assert!(matches!(est.estimate(&obs_at(pa, far), &cal), Err(PoseError::Distance { .. })));
     assert!(ObjectPoseEstimator::new(ObjectMarkers { radius: -1.0, ..markers }, cfg.pose).is_err());
+}
+
+#[test]
+fn a_small_calibration_region_does_not_send_the_distortion_centre_out_of_the_image() {
+    // Regression: the samples of a Hoap-3 `poke calibrate` (its near stick's
+    // 11 x 16 cm box, marker heights 4.5 and 6.0 cm, the arm's deliberate
+    // kinematic error). Without a prior the fit put the distortion centre
+    // about 1300 px from the image centre: 0.4 px residuals, but mapped back
+    // to their planes the points were 0.3 m off, or could not be mapped.
+    let samples: Vec<CalibrationSample> = include_str!("data/hoap3_calibration_samples.csv")
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            CalibrationSample { image: [v[0], v[1]], world: [v[2], v[3], v[4]] }
+        })
+        .collect();
+    assert_eq!(samples.len(), 128);
+    let mut opts = CalibrationOptions::new(640, 480);
+    let with_prior = Calibration::fit(&samples, &opts).unwrap().calibration;
+    opts.centre_sigma_px = 1e12;
+    let without = Calibration::fit(&samples, &opts).unwrap().calibration;
+    let off = |c: &Calibration| (c.distortion.centre[0] - 319.5).hypot(c.distortion.centre[1] - 239.5);
+    eprintln!(
+        "without prior: centre {:.0} px off, {:.3} px / {:.1} mm RMS; with: {:.0} px off, {:.3} px / {:.3} mm RMS",
+        off(&without),
+        without.residuals.rms_px,
+        without.residuals.rms_m * 1e3,
+        off(&with_prior),
+        with_prior.residuals.rms_px,
+        with_prior.residuals.rms_m * 1e3
+    );
+    assert!(without.residuals.rms_m > 0.05, "the data no longer show the degenerate fit");
+    assert!(with_prior.residuals.rms_m < 1e-3, "{} m RMS", with_prior.residuals.rms_m);
+    let c = with_prior.distortion.centre;
+    assert!((0.0..640.0).contains(&c[0]) && (0.0..480.0).contains(&c[1]), "centre {c:?} outside the image");
+    opts.centre_sigma_px = 0.0;
+    assert!(matches!(Calibration::fit(&samples, &opts), Err(CalibrationError::CentreSigma { .. })));
 }
