@@ -295,9 +295,11 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
         offset * 1e3
     );
     assert!(without > 3e-3, "kinematics alone should miss by the arm's error, missed by {without} m");
-    // The target is 2 mm; measured 2.01 mm (not met). The camera
-    // sees the marker 30 mm above the tip; the drifted arm also tilts the
-    // tool, which one marker cannot observe. Asserted here: servoing takes
-    // at least 40 % off the kinematic error.
+    // The target is 2 mm; measured 1.90 mm at this point (2.01 mm
+    // before the sticks' tips moved 1 cm along the forearm: a different arm
+    // pose). The camera sees the marker 30 mm above the tip; the drifted arm
+    // also tilts the tool, which one marker cannot observe, so what is left
+    // depends on the arm's pose. Asserted here: servoing takes at least 40 %
+    // off the kinematic error.
     assert!(with < 0.6 * without, "visual servoing: {with} m vs kinematics alone {without} m");
 }

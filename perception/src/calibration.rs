@@ -21,7 +21,9 @@
 //!
 //! The fit: normalized DLT (Hartley) for the initial `P`, then
 //! Levenberg–Marquardt on the reprojection error in pixels jointly over `P`
-//! and the chosen distortion terms, then outlier rejection (residual above
+//! and the chosen distortion terms (with a weak prior holding an estimated
+//! distortion centre near the image centre,
+//! [`CalibrationOptions::centre_sigma_px`]), then outlier rejection (residual above
 //! `outlier_factor` × median) and a refit.
 //!
 //! Mapping functions use fixed-size storage only (no allocation): they can be
