@@ -113,7 +113,7 @@ impl FreeGrid {
         }
         let d = self.search(from, &segment_ok, Some(&goals))?;
         let goal = goals.into_iter().filter(|&i| d.cost[i].is_finite()).min_by(|&a, &b| d.cost[a].total_cmp(&d.cost[b]))?;
-        Some(d.path(self, goal, to, &segment_ok))
+        Some(Distances::finish(&d.prefix(self, goal, &segment_ok), to, &segment_ok))
     }
 
     fn inside(&self, p: [f64; 2]) -> bool {
@@ -211,35 +211,72 @@ impl Distances {
     /// these distances were computed on): the path leaves the grid at the
     /// nearest free point to `to` with a checked leg that is closest to the start.
     pub fn route(&self, grid: &FreeGrid, to: [f64; 2], segment_ok: impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Vec<[f64; 2]>> {
+        match self.exit(grid, to, &segment_ok)? {
+            Exit::Direct => Some(vec![self.from, to]),
+            Exit::Grid(goal) => Some(Self::finish(&self.prefix(grid, goal, &segment_ok), to, &segment_ok)),
+        }
+    }
+
+    /// How a route to `to` leaves: straight from [`Distances::from`], or
+    /// through the grid point returned (reached, with a checked leg to `to`,
+    /// the closest such to the start among the nearest free points).
+    /// `None` if neither.
+    pub fn exit(&self, grid: &FreeGrid, to: [f64; 2], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Option<Exit> {
         if !grid.inside(to) || self.cost.len() != grid.open.len() {
             return None;
         }
         if segment_ok(self.from, to) {
-            return Some(vec![self.from, to]);
+            return Some(Exit::Direct);
         }
-        let goal = grid
-            .nearest(to)
+        grid.nearest(to)
             .into_iter()
             .filter(|&i| self.cost[i].is_finite() && segment_ok(grid.at(i), to))
-            .min_by(|&a, &b| self.cost[a].total_cmp(&self.cost[b]))?;
-        Some(self.path(grid, goal, to, &segment_ok))
+            .min_by(|&a, &b| self.cost[a].total_cmp(&self.cost[b]))
+            .map(Exit::Grid)
     }
 
-    /// The shortened path from [`Distances::from`] through the grid point
-    /// `goal` (reached) to `to`.
-    fn path(&self, grid: &FreeGrid, goal: usize, to: [f64; 2], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
+    /// The shortened path from [`Distances::from`] to the grid point `goal`
+    /// (reached): what every route that leaves the grid at `goal` shares
+    /// ([`Distances::finish`] adds the last leg). Keep it for such routes.
+    pub fn prefix(&self, grid: &FreeGrid, goal: usize, segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
+        shorten(&self.grid_path(grid, goal), segment_ok)
+    }
+
+    /// [`Distances::from`], then the grid points of the shortest path to `goal`.
+    fn grid_path(&self, grid: &FreeGrid, goal: usize) -> Vec<[f64; 2]> {
         let mut i = goal;
         let mut cells = vec![grid.at(i)];
         while self.parent[i] != usize::MAX {
             i = self.parent[i];
             cells.push(grid.at(i));
         }
+        cells.push(self.from);
         cells.reverse();
-        let mut path = vec![self.from];
-        path.extend(cells);
-        path.push(to);
-        shorten(&path, segment_ok)
+        cells
     }
+
+    /// The route through `prefix` (from [`Distances::prefix`]) on to `to`:
+    /// the same points as string pulling the whole grid path to `to`, with
+    /// one more checked segment. The pulling is greedy from the start, so
+    /// only the prefix's last kept point can reach past its end: straight to
+    /// `to` if that segment passes, else through the exit point.
+    pub fn finish(prefix: &[[f64; 2]], to: [f64; 2], segment_ok: &impl Fn([f64; 2], [f64; 2]) -> bool) -> Vec<[f64; 2]> {
+        let mut out = prefix.to_vec();
+        if out.len() >= 2 && segment_ok(out[out.len() - 2], to) {
+            out.pop();
+        }
+        out.push(to);
+        out
+    }
+}
+
+/// Where a route from [`Distances::from`] leaves for its end point ([`Distances::exit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// A straight, checked segment from the start.
+    Direct,
+    /// Through this grid point.
+    Grid(usize),
 }
 
 /// String pulling: from each kept point, the path is followed as long as a
@@ -301,5 +338,31 @@ mod tests {
         assert!(grid_route([0.0; 2], [1.0; 2], 0.02, [0.1, 0.1], [0.9, 0.9], free, wall_ok).is_none());
         // Outside the box.
         assert!(grid_route([0.0; 2], [1.0; 2], 0.1, [-0.1, 0.1], [0.9, 0.9], |_| true, ok).is_none());
+    }
+
+    #[test]
+    fn a_kept_prefix_and_its_last_leg_pull_the_same_string_as_the_whole_path() {
+        // Two discs: routes bend around one or both. Reference: string
+        // pulling over the whole grid path, to `to` included.
+        let (c1, c2, r) = ([0.0, 0.0], [0.06, 0.05], 0.025);
+        let (ok1, ok2) = (seg_clear_of_disc(c1, r), seg_clear_of_disc(c2, r));
+        let ok = |a: [f64; 2], b: [f64; 2]| ok1(a, b) && ok2(a, b);
+        let free = |p: [f64; 2]| (p[0] - c1[0]).hypot(p[1] - c1[1]) >= r + 0.003 && (p[0] - c2[0]).hypot(p[1] - c2[1]) >= r + 0.003;
+        let grid = FreeGrid::new([-0.1, -0.1], [0.12, 0.12], 0.005, free).unwrap();
+        let from = [-0.08, -0.01];
+        let d = grid.distances(from, ok).unwrap();
+        let (mut bent, mut compared) = (0, 0);
+        for k in 0..120 {
+            let (t, rad) = (k as f64 * 0.1047, if k % 2 == 0 { 0.08 } else { 0.09 });
+            let to = [0.03 + rad * t.cos(), 0.025 + rad * t.sin()];
+            let Some(Exit::Grid(goal)) = d.exit(&grid, to, &ok) else { continue };
+            let mut whole = d.grid_path(&grid, goal);
+            whole.push(to);
+            let reference = shorten(&whole, &ok);
+            assert_eq!(d.route(&grid, to, ok).unwrap(), reference, "to {to:?}");
+            compared += 1;
+            bent += (reference.len() > 3) as usize;
+        }
+        assert!(compared >= 30 && bent >= 8, "{compared} routes compared, {bent} with more than one bend");
     }
 }
