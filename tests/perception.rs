@@ -212,9 +212,11 @@ fn object_pose_accuracy_after_calibration_against_ground_truth() {
     assert!(head <= 0.5f64.to_radians(), "heading error {} deg RMS > 0.5", head.to_degrees());
 }
 
-/// Moves the pusher to a table point and returns the true tip's distance from
-/// it (evaluation by ground truth), with or without visual servoing.
-fn reach_error(domain: &Domain, calibration: &std::path::Path, servo: bool) -> (f64, f64) {
+/// Moves the pusher to each of `targets` in turn (table points of the near
+/// stick, at pushing height) and returns the true tip's distance from each
+/// after a 3 s hold (evaluation by ground truth), with or without visual
+/// servoing, and the vision offset at the last.
+fn reach_errors(domain: &Domain, calibration: &std::path::Path, servo: bool, targets: &[[f64; 2]]) -> (Vec<f64>, f64) {
     let desc = poke_description::RobotDescription::load(&data_dir().join("robots/hoap3.toml")).unwrap();
     let mut sim = Proc::start_in(domain, "sim_robot", &["--lockstep", "--robot", "hoap3", "--object-pose", "0.2,0.3,0"]);
     let mut rt_args = vec!["--lockstep", "--robot", "hoap3"];
@@ -233,45 +235,36 @@ fn reach_error(domain: &Domain, calibration: &std::path::Path, servo: bool) -> (
     );
     let truth = ground_truth(&n).unwrap().subscriber_builder().create().unwrap();
     let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
-    let t = &desc.tools[0];
-    let target = [
-        (t.reach_min[0] + t.reach_max[0]) * 0.5 + 0.02,
-        (t.reach_min[1] + t.reach_max[1]) * 0.5 - 0.03,
-        desc.control.pushing_height,
-    ];
-    let mut goal = PusherGoal {
-        goal_id: client.new_goal_id(),
-        kind: GoalKind::Polyline.code(),
-        n_points: 1,
-        speed: 0.05,
-        ..PusherGoal::default()
-    };
-    goal.points[0] = target;
-    client.send_goal(&goal, Duration::from_secs(10)).unwrap();
-    let done = client.wait_goal(goal.goal_id, Duration::from_secs(60), |_| {}).unwrap();
-    // Hold for 1.5 s of robot time: vision updates the offset at 30 Hz.
-    let until = done.stamp.t_ns + 3_000_000_000;
-    let mut last = None;
-    let mut status = None;
-    let start = Instant::now();
-    while last.is_none_or(|g: GroundTruth| g.stamp.t_ns < until) {
-        while let Ok(Some(g)) = truth.receive() {
-            last = Some(*g.payload());
+    let mut errors = Vec::new();
+    let mut offset = 0.0;
+    for xy in targets {
+        let target = [xy[0], xy[1], desc.control.pushing_height];
+        let id = send_point_goal(&mut client, target, 0.05);
+        let done = client.wait_goal(id, Duration::from_secs(60), |_| {}).unwrap();
+        // Hold for 3 s of robot time: vision updates the offset at 30 Hz.
+        let until = done.stamp.t_ns + 3_000_000_000;
+        let mut last = None;
+        let mut status = None;
+        let start = Instant::now();
+        while last.is_none_or(|g: GroundTruth| g.stamp.t_ns < until) {
+            while let Ok(Some(g)) = truth.receive() {
+                last = Some(*g.payload());
+            }
+            if let Some(s) = client.latest_status() {
+                status = Some(s);
+            }
+            assert!(start.elapsed() < Duration::from_secs(60), "robot time did not advance");
+            std::thread::sleep(Duration::from_millis(5));
         }
-        if let Some(s) = client.latest_status() {
-            status = Some(s);
+        let g = last.unwrap();
+        let s = status.unwrap();
+        errors.push(((g.pusher[0] - target[0]).powi(2) + (g.pusher[1] - target[1]).powi(2)).sqrt());
+        offset = (s.vision_offset[0].powi(2) + s.vision_offset[1].powi(2)).sqrt();
+        if servo {
+            assert_eq!(s.vision_active, 1, "visual servoing was not active at {xy:?}:\n{}", per.log_text());
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "robot time did not advance");
-        std::thread::sleep(Duration::from_millis(5));
     }
-    let g = last.unwrap();
-    let s = status.unwrap();
-    let err = ((g.pusher[0] - target[0]).powi(2) + (g.pusher[1] - target[1]).powi(2)).sqrt();
-    let offset = (s.vision_offset[0].powi(2) + s.vision_offset[1].powi(2)).sqrt();
-    if servo {
-        assert_eq!(s.vision_active, 1, "visual servoing was not active:\n{}", per.log_text());
-    }
-    (err, offset)
+    (errors, offset)
 }
 
 #[test]
@@ -286,20 +279,41 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let (without, _) = reach_error(&unique_domain("servo_off"), &cal, false);
-    let (with, offset) = reach_error(&unique_domain("servo_on"), &cal, true);
+    // Ten table points over the near stick's box (the calibrated region):
+    // a 3 x 3 grid over its middle 60 % and the point the test used first.
+    let desc = poke_description::RobotDescription::load(&data_dir().join("robots/hoap3.toml")).unwrap();
+    let t = &desc.tools[0];
+    let at = |fx: f64, fy: f64| [t.reach_min[0] + fx * (t.reach_max[0] - t.reach_min[0]), t.reach_min[1] + fy * (t.reach_max[1] - t.reach_min[1])];
+    let mut targets = vec![at(0.7, 0.31)];
+    for fy in [0.2, 0.5, 0.8] {
+        for fx in [0.2, 0.5, 0.8] {
+            targets.push(at(fx, fy));
+        }
+    }
+    let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, false, &targets);
+    let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, true, &targets);
+    let mm = |v: &[f64]| v.iter().map(|e| format!("{:.2}", e * 1e3)).collect::<Vec<_>>().join(",");
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
     println!(
-        "{{\"test\":\"visual_servoing\",\"true_error_kinematics_only_mm\":{:.2},\"true_error_visual_servoing_mm\":{:.2},\"vision_offset_mm\":{:.2}}}",
-        without * 1e3,
-        with * 1e3,
+        "{{\"test\":\"visual_servoing\",\"points\":{},\"true_error_kinematics_only_mm\":[{}],\"true_error_visual_servoing_mm\":[{}],\"max_kinematics_only_mm\":{:.2},\"max_visual_servoing_mm\":{:.2},\"rms_visual_servoing_mm\":{:.2},\"vision_offset_mm\":{:.2}}}",
+        targets.len(),
+        mm(&without),
+        mm(&with),
+        max(&without) * 1e3,
+        max(&with) * 1e3,
+        rms(&with) * 1e3,
         offset * 1e3
     );
-    assert!(without > 3e-3, "kinematics alone should miss by the arm's error, missed by {without} m");
-    // The target is 2 mm; measured 1.90 mm at this point (2.01 mm
-    // before the sticks' tips moved 1 cm along the forearm: a different arm
-    // pose). The camera sees the marker 30 mm above the tip; the drifted arm
-    // also tilts the tool, which one marker cannot observe, so what is left
-    // depends on the arm's pose. Asserted here: servoing takes at least 40 %
-    // off the kinematic error.
-    assert!(with < 0.6 * without, "visual servoing: {with} m vs kinematics alone {without} m");
+    assert!(without.iter().all(|&e| e > 3e-3), "kinematics alone should miss by the arm's error, missed by {without:?} m");
+    // The target is 2 mm; measured 1.2-2.1 mm over the ten points
+    // (RMS 1.71 mm in three runs, the worst point 2.07-2.13 mm): not met at
+    // one or two of them. The camera sees the marker
+    // 30 mm above the tip; the drifted arm also tilts the tool, which one
+    // marker cannot observe, so what is left depends on the arm's pose.
+    // Asserted here: servoing takes at least 40 % off the kinematic error at
+    // every point.
+    for (w, k) in with.iter().zip(&without) {
+        assert!(*w < 0.6 * k, "visual servoing: {with:?} m vs kinematics alone {without:?} m");
+    }
 }
