@@ -216,6 +216,8 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     if let Some(parent) = opts.out.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
+    let accurate = opts.set.sim_args.iter().any(|a| a == "--no-kinematic-error");
+    fit.calibration.arm = Some(arm_fingerprint(&desc, accurate));
     fit.calibration.save(&opts.out).map_err(|e| e.to_string())?;
     // Evaluation only: mapped centroids against the true marker positions.
     let (mut sq, mut max, mut ksq, mut unmapped, mut rsq) = (0.0, 0.0f64, 0.0, 0usize, 0.0);
@@ -471,25 +473,130 @@ fn dump_ppm(dir: &str, index: usize, h: &FrameHeader, pixels: &[u8]) {
 /// made first with `grid` if missing. It calibrates the same arm as `set`
 /// (with `--no-kinematic-error` among `set.sim_args`, the simulated arm
 /// matching its model; otherwise with the robot file's deliberate error).
+///
+/// A calibration records the arm it was made for ([`arm_fingerprint`]). The
+/// one in `out` is made again if it was made for another arm (the robot file
+/// changed since, or the deliberate error was on and is now off) or records
+/// none (made by an older poke); a `given` one made for another arm is an
+/// error, and one that records none is used with a warning.
 pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> Result<PathBuf, String> {
     let p = match given {
         Some(p) => p.clone(),
         None => out.join(format!("calibration_{}.toml", crate::explore::robot_stem(&set.robot))),
     };
-    if !p.is_file() {
-        if given.is_some() {
-            return Err(format!("--calibration {}: no such file", p.display()));
+    let accurate = set.sim_args.iter().any(|a| a == "--no-kinematic-error");
+    let want = arm_fingerprint(&crate::run::load_robot(set)?, accurate);
+    if p.is_file() {
+        let made_for = Calibration::load(&p).map(|c| c.arm);
+        match (given.is_some(), made_for) {
+            (_, Ok(Some(arm))) if arm == want => return Ok(p),
+            (true, Ok(Some(arm))) => {
+                return Err(format!(
+                    "--calibration {}: made for another arm (arm = {arm:016x}; {} here is {want:016x}: the robot file changed, or --no-kinematic-error differs): run `poke calibrate` again",
+                    p.display(),
+                    set.robot
+                ))
+            }
+            (true, Ok(None)) => {
+                eprintln!("poke: warning: --calibration {} does not record the arm it was made for (an older poke); using it", p.display());
+                return Ok(p);
+            }
+            (true, Err(e)) => return Err(format!("--calibration {}: {e}", p.display())),
+            (false, Ok(arm)) => println!(
+                "poke: {} was made for another arm ({}; {} here is {want:016x}): calibrating again",
+                p.display(),
+                arm.map_or("arm not recorded".to_string(), |a| format!("arm = {a:016x}")),
+                set.robot
+            ),
+            (false, Err(e)) => println!("poke: {}: {e}: calibrating again", p.display()),
         }
+    } else if given.is_some() {
+        return Err(format!("--calibration {}: no such file", p.display()));
+    } else {
         println!("poke: no calibration given: calibrating the camera first ({})", p.display());
-        let mut cset = SetOptions::new(set.domain.clone());
-        cset.robot = set.robot.clone();
-        cset.object = set.object.clone();
-        cset.data = set.data.clone();
-        cset.full_set = false;
-        cset.sim_args = set.sim_args.iter().filter(|a| *a == "--no-kinematic-error").cloned().collect();
-        let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
-        let r = calibrate(&copts)?;
-        print_result(&copts, &r);
     }
+    let mut cset = SetOptions::new(set.domain.clone());
+    cset.robot = set.robot.clone();
+    cset.object = set.object.clone();
+    cset.data = set.data.clone();
+    cset.full_set = false;
+    cset.sim_args = set.sim_args.iter().filter(|a| *a == "--no-kinematic-error").cloned().collect();
+    let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
+    let r = calibrate(&copts)?;
+    print_result(&copts, &r);
     Ok(p)
+}
+
+/// What a calibration records of the arm it was made for: a hash (FNV-1a,
+/// 64 bits, stable across builds and platforms) of the robot's name, its
+/// nominal kinematics (convention, base, joints) and the tool it calibrates
+/// with; in simulation also of the deliberate kinematic error, unless
+/// `accurate_arm` (or the robot file turns it off).
+pub fn arm_fingerprint(desc: &RobotDescription, accurate_arm: bool) -> u64 {
+    let error = if accurate_arm || !desc.sim_error.enabled { "none".to_string() } else { format!("{:?}", desc.sim_error) };
+    let model = format!(
+        "{}|{:?}|{:?}|{:?}|{:?}|{:?}|{error}",
+        desc.name,
+        desc.convention,
+        desc.base,
+        desc.base_dh,
+        desc.joints,
+        desc.tools.first()
+    );
+    model.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set() -> SetOptions {
+        let mut s = SetOptions::new(Domain::new("calibrate_unit").unwrap());
+        s.data = Some(env!("CARGO_MANIFEST_DIR").to_string());
+        s
+    }
+
+    #[test]
+    fn the_arm_fingerprint_follows_the_model_the_tool_and_the_deliberate_error() {
+        let desc = crate::run::load_robot(&set()).unwrap();
+        let a = arm_fingerprint(&desc, false);
+        assert_eq!(a, arm_fingerprint(&desc.clone(), false));
+        assert_ne!(a, arm_fingerprint(&desc, true));
+        let mut moved = desc.clone();
+        moved.tools[0].tip.xyz[0] += 0.01;
+        assert_ne!(a, arm_fingerprint(&moved, false));
+        let mut other_tool = desc.clone();
+        other_tool.tools[1].marker_height += 0.01;
+        assert_eq!(a, arm_fingerprint(&other_tool, false), "only the calibrating tool counts");
+    }
+
+    #[test]
+    fn a_given_calibration_made_for_another_arm_is_refused() {
+        let s = set();
+        let desc = crate::run::load_robot(&s).unwrap();
+        let samples: Vec<CalibrationSample> = (0..16)
+            .map(|i| {
+                let (x, y, z) = ((i % 4) as f64 * 0.03, (i / 4) as f64 * 0.03, if i % 2 == 0 { 0.045 } else { 0.06 });
+                CalibrationSample { image: [100.0 + 1000.0 * x + 30.0 * z, 100.0 + 1000.0 * y - 50.0 * z], world: [x, y, z] }
+            })
+            .collect();
+        let mut opts = CalibrationOptions::new(640, 480);
+        opts.distortion = DistortionTerms::None;
+        let mut cal = Calibration::fit(&samples, &opts).unwrap().calibration;
+        let dir = std::env::temp_dir().join(format!("poke_calibrate_unit_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cal.toml");
+        let given = Some(path.clone());
+        cal.arm = Some(arm_fingerprint(&desc, false));
+        cal.save(&path).unwrap();
+        assert_eq!(ensure_calibration(&given, &dir, &s, 8).unwrap(), path);
+        cal.arm = Some(0x00ab);
+        cal.save(&path).unwrap();
+        let e = ensure_calibration(&given, &dir, &s, 8).unwrap_err();
+        assert!(e.contains("made for another arm (arm = 00000000000000ab;") && e.contains("poke calibrate"), "{e}");
+        cal.arm = None;
+        cal.save(&path).unwrap();
+        assert_eq!(ensure_calibration(&given, &dir, &s, 8).unwrap(), path, "an older file is used, with a warning");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

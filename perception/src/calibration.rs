@@ -174,6 +174,12 @@ pub struct Calibration {
     /// This (robot) frame → the table's frame, from the table's reference
     /// marks; `None` if the calibration run saw none.
     pub registration: Option<crate::registration::Registration>,
+    /// A fingerprint of the arm model the samples' world positions came
+    /// from, as the calibrating program computes it (`poke calibrate`: a
+    /// hash of the robot's nominal kinematics and tool). Perception does not
+    /// read it; a program can tell from it that a calibration was made for
+    /// another arm. `None` if not recorded. In the file: `arm`, 16 hex digits.
+    pub arm: Option<u64>,
 }
 
 /// Everything [`Calibration::fit`] found out.
@@ -340,6 +346,11 @@ pub enum CalibrationLoadError {
         /// The allowed range in words.
         allowed: &'static str,
     },
+    /// `arm` is not 16 hex digits.
+    Arm {
+        /// The value found.
+        found: String,
+    },
 }
 
 impl fmt::Display for CalibrationLoadError {
@@ -357,6 +368,7 @@ impl fmt::Display for CalibrationLoadError {
             CalibrationLoadError::Value { field, value, allowed } => {
                 write!(f, "calibration file {field} = {value}: must be {allowed}")
             }
+            CalibrationLoadError::Arm { found } => write!(f, "calibration file arm = {found:?}: must be 16 hex digits"),
         }
     }
 }
@@ -395,6 +407,9 @@ struct CalibrationFile {
     matrix: [[f64; 4]; 3],
     n_points: usize,
     n_rejected: usize,
+    /// Before the tables: TOML puts plain keys first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    arm: Option<String>,
     distortion: DistortionFile,
     residuals: ResidualsFile,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -525,6 +540,7 @@ impl Calibration {
             n_points: samples.len(),
             n_rejected: 0,
             registration: None,
+            arm: None,
         };
         let all: Vec<usize> = (0..samples.len()).collect();
         let dlt = base.residuals_of(samples, &all);
@@ -743,6 +759,7 @@ impl Calibration {
             ],
             n_points: self.n_points,
             n_rejected: self.n_rejected,
+            arm: self.arm.map(|a| format!("{a:016x}")),
             distortion: DistortionFile {
                 centre: self.distortion.centre,
                 scale: self.distortion.scale,
@@ -823,6 +840,13 @@ impl Calibration {
         for (field, v) in [("residuals.rms_px", r.rms_px), ("residuals.max_px", r.max_px), ("residuals.rms_m", r.rms_m), ("residuals.max_m", r.max_m)] {
             val(field, v, v >= 0.0, ">= 0 and finite")?;
         }
+        let arm = match &f.arm {
+            None => None,
+            Some(a) => match u64::from_str_radix(a, 16) {
+                Ok(v) if a.len() == 16 => Some(v),
+                _ => return Err(CalibrationLoadError::Arm { found: a.clone() }),
+            },
+        };
         let m = &f.matrix;
         let cal = Calibration {
             kind,
@@ -837,6 +861,7 @@ impl Calibration {
             n_points: f.n_points,
             n_rejected: f.n_rejected,
             registration: None,
+            arm,
         };
         let range = cal.valid_heights();
         val(

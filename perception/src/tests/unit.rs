@@ -188,10 +188,18 @@ fn calibration_file_round_trips_and_bad_files_are_refused() {
     let mut dist = LensDistortion::identity(640, 480);
     dist.k1 = -0.05;
     let samples = synthetic_samples(&dist, &[0.03, 0.07]);
-    let cal = Calibration::fit(&samples, &CalibrationOptions::new(640, 480)).unwrap().calibration;
+    let mut cal = Calibration::fit(&samples, &CalibrationOptions::new(640, 480)).unwrap().calibration;
+    assert_eq!(Calibration::from_toml_str(&cal.to_toml_string()).unwrap(), cal);
+    cal.arm = Some(0x0123_4567_89ab_cdef);
     let text = cal.to_toml_string();
+    assert!(text.contains("arm = \"0123456789abcdef\""), "{text}");
     let back = Calibration::from_toml_str(&text).unwrap();
     assert_eq!(back, cal);
+    // A file without `arm` (older ones) loads with None.
+    let old: String = text.lines().filter(|l| !l.starts_with("arm = ")).map(|l| format!("{l}\n")).collect();
+    assert_eq!(Calibration::from_toml_str(&old).unwrap().arm, None);
+    let e = Calibration::from_toml_str(&text.replace("0123456789abcdef", "hoap3")).unwrap_err();
+    assert_eq!(e.to_string(), "calibration file arm = \"hoap3\": must be 16 hex digits");
     let path = std::env::temp_dir().join(format!("poke_calibration_test_{}.toml", std::process::id()));
     cal.save(&path).unwrap();
     assert_eq!(Calibration::load(&path).unwrap(), cal);
