@@ -308,11 +308,14 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
     assert!(without.iter().all(|&e| e > 3e-3), "kinematics alone should miss by the arm's error, missed by {without:?} m");
     // The target is 2 mm; measured 1.2-2.1 mm over the ten points
     // (RMS 1.71 mm in three runs, the worst point 2.07-2.13 mm): not met at
-    // one or two of them. The camera sees the marker
-    // 30 mm above the tip; the drifted arm also tilts the tool, which one
-    // marker cannot observe, so what is left depends on the arm's pose.
-    // Asserted here: servoing takes at least 40 % off the kinematic error at
-    // every point.
+    // one or two of them. A kinematic model of the two arms (nominal and
+    // drifted, the camera's pose taken from the simulator for the analysis
+    // only) gives the same residuals point by point (1.22-2.00 mm) from two
+    // terms one marker cannot see: the drifted arm tilts the tool (x the
+    // 30 mm marker height: 0.6-1.1 mm), and the marker sits 0.2-2.4 mm lower
+    // than the model says, which moves its image along the camera's line of
+    // sight. Asserted here: servoing takes at least 40 % off the kinematic
+    // error at every point.
     for (w, k) in with.iter().zip(&without) {
         assert!(*w < 0.6 * k, "visual servoing: {with:?} m vs kinematics alone {without:?} m");
     }
