@@ -216,13 +216,12 @@ fn object_pose_accuracy_after_calibration_against_ground_truth() {
 /// stick, at pushing height) and returns the true tip's distance from each
 /// after a 3 s hold (evaluation by ground truth), with or without visual
 /// servoing, and the vision offset at the last.
-fn reach_errors(domain: &Domain, calibration: &std::path::Path, servo: bool, targets: &[[f64; 2]]) -> (Vec<f64>, f64) {
+fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str], targets: &[[f64; 2]]) -> (Vec<f64>, f64) {
     let desc = poke_description::RobotDescription::load(&data_dir().join("robots/hoap3.toml")).unwrap();
     let mut sim = Proc::start_in(domain, "sim_robot", &["--lockstep", "--robot", "hoap3", "--object-pose", "0.2,0.3,0"]);
+    let servo = !rt_flags.contains(&"--no-visual-servoing");
     let mut rt_args = vec!["--lockstep", "--robot", "hoap3"];
-    if !servo {
-        rt_args.push("--no-visual-servoing");
-    }
+    rt_args.extend_from_slice(rt_flags);
     let mut rt = Proc::start_in(domain, "rt_control", &rt_args);
     let cal = calibration.display().to_string();
     let mut per = Proc::start_in(domain, "perception", &["--robot", "hoap3", "--calibration", &cal]);
@@ -290,32 +289,36 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
             targets.push(at(fx, fy));
         }
     }
-    let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, false, &targets);
-    let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, true, &targets);
+    let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, &["--no-visual-servoing"], &targets);
+    let (marker, _) = reach_errors(&unique_domain("servo_marker"), &cal, &[], &targets);
+    let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, &["--joint-error-estimate"], &targets);
     let mm = |v: &[f64]| v.iter().map(|e| format!("{:.2}", e * 1e3)).collect::<Vec<_>>().join(",");
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
     println!(
-        "{{\"test\":\"visual_servoing\",\"points\":{},\"true_error_kinematics_only_mm\":[{}],\"true_error_visual_servoing_mm\":[{}],\"max_kinematics_only_mm\":{:.2},\"max_visual_servoing_mm\":{:.2},\"rms_visual_servoing_mm\":{:.2},\"vision_offset_mm\":{:.2}}}",
+        "{{\"test\":\"visual_servoing\",\"points\":{},\"true_error_kinematics_only_mm\":[{}],\"true_error_marker_offset_only_mm\":[{}],\"true_error_visual_servoing_mm\":[{}],\"max_kinematics_only_mm\":{:.2},\"max_marker_offset_only_mm\":{:.2},\"max_visual_servoing_mm\":{:.2},\"rms_marker_offset_only_mm\":{:.2},\"rms_visual_servoing_mm\":{:.2},\"correction_mm\":{:.2}}}",
         targets.len(),
         mm(&without),
+        mm(&marker),
         mm(&with),
         max(&without) * 1e3,
+        max(&marker) * 1e3,
         max(&with) * 1e3,
+        rms(&marker) * 1e3,
         rms(&with) * 1e3,
         offset * 1e3
     );
     assert!(without.iter().all(|&e| e > 3e-3), "kinematics alone should miss by the arm's error, missed by {without:?} m");
-    // The target is 2 mm; measured 1.2-2.1 mm over the ten points
-    // (RMS 1.71 mm in three runs, the worst point 2.07-2.13 mm): not met at
-    // one or two of them. A kinematic model of the two arms (nominal and
-    // drifted, the camera's pose taken from the simulator for the analysis
-    // only) gives the same residuals point by point (1.22-2.00 mm) from two
-    // terms one marker cannot see: the drifted arm tilts the tool (x the
-    // 30 mm marker height: 0.6-1.1 mm), and the marker sits 0.2-2.4 mm lower
-    // than the model says, which moves its image along the camera's line of
-    // sight. Asserted here: servoing takes at least 40 % off the kinematic
-    // error at every point.
+    // The target is 2 mm. On the marker's offset alone: 1.2-2.1 mm
+    // (RMS 1.71 mm), the two terms one marker cannot see (the drifted arm
+    // tilts the tool, x the 30 mm marker height; the marker sits up to
+    // 2.4 mm lower than the model says, which moves its image along the
+    // camera's line of sight). With the joint errors identified from the
+    // vision samples taken while the arm stood still: 0.2-1.5 mm, RMS
+    // 0.68-0.72 mm in four runs (rt_control --joint-error-estimate). Asserted: servoing takes at
+    // least 40 % off the kinematic error at every point, and the identified
+    // errors take the RMS below the marker offset's.
+    assert!(rms(&with) < rms(&marker), "with the joint-error estimate {with:?} m vs the marker offset alone {marker:?} m");
     for (w, k) in with.iter().zip(&without) {
         assert!(*w < 0.6 * k, "visual servoing: {with:?} m vs kinematics alone {without:?} m");
     }

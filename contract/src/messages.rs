@@ -498,6 +498,13 @@ pub struct PusherEstimate {
     pub position_std: [f64; 3],
     /// Weight of vision in the blend, 0 (kinematics only) .. 1 (vision only).
     pub vision_weight: f64,
+    /// How `position` (x, y) moves per metre that the marker truly stands
+    /// higher than the kinematics place it: one camera cannot see the
+    /// height, so vision cuts the camera ray at the kinematic marker height.
+    /// `(marker - camera centre)` in x, y over the camera's height above the
+    /// marker (dimensionless), times `vision_weight`; zero without vision or
+    /// without a camera centre (a one-plane calibration).
+    pub height_parallax: [f64; 2],
 }
 
 /// Simulation-only, lockstep: the simulator advances only while its tick is

@@ -126,3 +126,17 @@ impl PusherBlend {
         self.blend(kin_tip, kin_marker, vision)
     }
 }
+
+/// [`poke_contract::PusherEstimate::height_parallax`]: how a marker position
+/// mapped from the image at the kinematic marker height `marker_z` moves per
+/// metre that the marker truly stands higher, for a camera centred at
+/// `camera` (m, `world`), times the blend weight `weight`:
+/// `weight * (mapped - camera)` in x, y over `camera.z - marker_z`. Zero if
+/// the camera is not above the marker.
+pub fn height_parallax(camera: [f64; 3], mapped: [f64; 2], marker_z: f64, weight: f64) -> [f64; 2] {
+    let h = camera[2] - marker_z;
+    if !(h > 1e-6 && h.is_finite()) {
+        return [0.0; 2];
+    }
+    [weight * (mapped[0] - camera[0]) / h, weight * (mapped[1] - camera[1]) / h]
+}

@@ -687,6 +687,18 @@ impl Calibration {
         r
     }
 
+    /// The camera's optical centre in `world`, m (a `camera` calibration:
+    /// the point its projective matrix maps to nothing); `None` for a
+    /// `plane` calibration, or a matrix with no finite centre.
+    pub fn camera_centre(&self) -> Option<[f64; 3]> {
+        if self.kind != CalibrationKind::Camera {
+            return None;
+        }
+        let m = self.matrix.fixed_view::<3, 3>(0, 0).into_owned();
+        let c = -m.try_inverse()? * self.matrix.column(3);
+        c.iter().all(|v| v.is_finite()).then_some([c[0], c[1], c[2]])
+    }
+
     /// Range of plane heights this calibration maps, m: the plane's height for
     /// `Plane` (± 1 mm), the sample heights ± 5 cm for `Camera`.
     pub fn valid_heights(&self) -> [f64; 2] {

@@ -29,7 +29,7 @@ pub mod segmenter;
 pub mod tracker;
 pub mod velocity;
 
-pub use blend::{BlendError, PusherBlend, PusherFix};
+pub use blend::{height_parallax, BlendError, PusherBlend, PusherFix};
 pub use calibration::{
     Calibration, CalibrationError, CalibrationKind, CalibrationLoadError, CalibrationOptions, CalibrationReport,
     CalibrationSample, DistortionTerms, MapError, Residuals,

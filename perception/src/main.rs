@@ -15,7 +15,7 @@ use poke_contract::process::{self, Args, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use perception::{
-    Calibration, MarkerGeometry, ObjectMarkers, ObjectPoseEstimator, PerceptionConfig, PusherBlend, Tracker,
+    Calibration, MarkerGeometry, ObjectMarkers, ObjectPoseEstimator, PerceptionConfig, PusherBlend, height_parallax, Tracker,
     VelocityFilter,
 };
 use poke_description::ObjectDescription;
@@ -142,6 +142,7 @@ fn run(config: Config) -> Result<(), String> {
     tracker.set_calibration(config.calibration);
     tracker.set_object_marker_geometry(Some(markers.geometry()));
     let estimator = ObjectPoseEstimator::new(markers, config.perception.pose).map_err(|e| e.to_string())?;
+    let camera_centre = config.calibration.as_ref().and_then(|c| c.camera_centre());
     let blend = match &config.calibration {
         Some(c) => Some(PusherBlend::new(&config.perception.blend, c.reference_height).map_err(|e| e.to_string())?),
         None => None,
@@ -305,12 +306,16 @@ fn run(config: Config) -> Result<(), String> {
             }
             let _ = pose_pub.send_copy(estimate);
             if let Some((tool, tip, marker)) = kin {
-                let (position, weight, found) = match (&config.calibration, &blend) {
+                let (position, weight, found, parallax) = match (&config.calibration, &blend) {
                     (Some(cal), Some(b)) => {
                         let fix = b.estimate(&obs.pusher, cal, tip, marker);
-                        (fix.position, fix.vision_weight, fix.vision_used)
+                        let parallax = match (fix.vision_used, fix.vision_marker, camera_centre) {
+                            (true, Some(v), Some(c)) => height_parallax(c, v, marker[2], fix.vision_weight),
+                            _ => [0.0; 2],
+                        };
+                        (fix.position, fix.vision_weight, fix.vision_used, parallax)
                     }
-                    _ => (tip, 0.0, false),
+                    _ => (tip, 0.0, false, [0.0; 2]),
                 };
                 let _ = pusher_pub.send_copy(PusherEstimate {
                     stamp,
@@ -321,6 +326,7 @@ fn run(config: Config) -> Result<(), String> {
                     position,
                     position_std: if found { [0.0005, 0.0005, 0.005] } else { [0.005; 3] },
                     vision_weight: weight,
+                    height_parallax: parallax,
                 });
                 c[4] += 1;
             }
@@ -337,6 +343,7 @@ fn run(config: Config) -> Result<(), String> {
                     position: [0.0; 3],
                     position_std: [0.001, 0.001, 0.0],
                     vision_weight: 1.0,
+                    height_parallax: [0.0; 2],
                 };
                 if let (true, Some(cal)) = (seen.is_valid(), &config.calibration) {
                     match cal.image_to_plane(seen.centroid, d.marker_height) {

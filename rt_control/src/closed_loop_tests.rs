@@ -306,6 +306,7 @@ fn real_time_functions_do_not_allocate() {
     goal.points[0] = [0.0, 0.0, 0.015];
     goal.points[1] = [0.1, 0.0, 0.015];
     let pts = [Vector3::new(0.0, 0.0, 0.015), Vector3::new(0.1, 0.0, 0.015)];
+    let mut estimate = crate::JointErrorEstimate::new(crate::JointErrorConfig::default());
     let before = allocations();
     let mut acc = 0.0;
     let t0 = std::time::Instant::now();
@@ -325,10 +326,14 @@ fn real_time_functions_do_not_allocate() {
         let (jp, _) = chain.jacobian(&q);
         acc += out.qdot[0] + jp[(0, 0)] + chain.joint_positions(&q).points[3].x;
         acc += crate::validate_goal(&desc, &goal).is_ok() as u8 as f64;
+        if k % 33 == 0 {
+            // A vision sample (30 Hz): the joint-error estimate and its correction.
+            acc += estimate.add_and_correct(&chain, &q, [0.001, -0.0005], [0.2, -0.1]).x;
+        }
     }
     let elapsed = t0.elapsed();
     let after = allocations();
-    println!("{n} cycles (trajectory + update + jacobian + joint_positions + validate_goal): {:.1} us each (test profile), {acc:.1}",
+    println!("{n} cycles (trajectory + update + jacobian + joint_positions + validate_goal, a joint-error sample every 33): {:.1} us each (test profile), {acc:.1}",
         elapsed.as_secs_f64() * 1e6 / n as f64);
     assert_eq!(after - before, 0, "allocations in the real-time path");
 }

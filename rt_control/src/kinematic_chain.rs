@@ -254,6 +254,24 @@ impl KinematicChain {
         t
     }
 
+    /// This chain with `delta` added to one of its parameters: joint `k`'s
+    /// theta offset (rad) for `k < n()`, joint `k - n()`'s DH `d` (m) for
+    /// `k < 2 n()`, joint `k - 2 n()`'s DH `a` (m) for `k < 3 n()`, the
+    /// order of [`crate::JointErrorEstimate`]'s parameters. Unchanged for
+    /// any other `k`.
+    pub fn with_error(&self, k: usize, delta: f64) -> Self {
+        let mut c = *self;
+        let n = self.n;
+        if k < n {
+            c.theta_offset[k] += delta;
+        } else if k < 2 * n {
+            c.d[k - n] += delta;
+        } else if k < 3 * n {
+            c.a[k - 2 * n] += delta;
+        }
+        c
+    }
+
     /// Pose of the last DH frame (the flange, where tools are mounted) in `world`.
     pub fn flange(&self, q: &JointVector) -> Isometry3<f64> {
         let mut axes = [Axis {

@@ -15,6 +15,7 @@
 
 pub mod companion_tip_map;
 pub mod goal_validation;
+pub mod joint_error_estimate;
 pub mod kinematic_chain;
 pub mod poke_executor;
 pub mod polyline_trajectory;
@@ -28,6 +29,7 @@ mod test_support;
 
 pub use companion_tip_map::{companion_tip_map, drive_tip, CompanionMapError};
 pub use goal_validation::{validate_goal, GoalError};
+pub use joint_error_estimate::{JointErrorConfig, JointErrorEstimate};
 pub use kinematic_chain::{
     joint_vector, ArmPoints, ChainError, Jacobian3, JointVector, KinematicChain, TipPose, MAX_ARM_POINTS, MAX_JOINTS,
 };

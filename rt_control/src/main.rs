@@ -35,6 +35,13 @@ usage: rt_control [--lockstep | --realtime] [options]
   --realtime           own 1 kHz clock (absolute clock_nanosleep)
   --latency-report F   realtime mode: write the wake-up latency histogram summary (JSON) to F on exit
   --no-visual-servoing ignore perception's pusher estimate (kinematics only)
+  --joint-error-estimate  add to the marker's offset what it misses at the
+                       tip, from the arm's kinematic error identified from
+                       the vision samples: for a camera calibrated in the
+                       true frame (e.g. while the arm matched its model) and
+                       an arm that drifted since. A robot-driven calibration
+                       absorbs the error into its frame; the estimate then
+                       fits what is left of it and does not help
 ";
 
 fn main() -> ExitCode {
@@ -42,7 +49,7 @@ fn main() -> ExitCode {
 }
 
 fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
-    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-visual-servoing"]).map_err(|e| e.to_string())?;
+    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-visual-servoing", "--joint-error-estimate"]).map_err(|e| e.to_string())?;
     let domain = a.domain().map_err(|e| e.to_string())?;
     let lockstep_flag = a.flag("--lockstep");
     let realtime = a.flag("--realtime");
@@ -53,9 +60,10 @@ fn parse(argv: Vec<String>) -> Result<RtConfig, String> {
     let robot_path = process::data_file(&data, "robots", &a.value("--robot").unwrap_or_else(|| "hoap3".into()));
     let latency_report = a.value("--latency-report").map(Into::into);
     let visual_servoing = !a.flag("--no-visual-servoing");
+    let joint_error_estimate = a.flag("--joint-error-estimate");
     a.finish().map_err(|e| e.to_string())?;
     let description = RobotDescription::load(&robot_path).map_err(|e| e.to_string())?;
-    Ok(RtConfig { domain, lockstep: !realtime, description, latency_report, visual_servoing })
+    Ok(RtConfig { domain, lockstep: !realtime, description, latency_report, visual_servoing, joint_error_estimate })
 }
 
 fn run(config: RtConfig) -> Result<(), String> {

@@ -12,7 +12,7 @@ use poke_contract::process;
 use poke_contract::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
 use poke_contract::*;
 use poke_description::RobotDescription;
-use rt_control::{JointVector, KinematicChain, PokeExecutor, PolylineTrajectory, TaskController, TaskTarget};
+use rt_control::{JointErrorConfig, JointErrorEstimate, JointVector, KinematicChain, PokeExecutor, PolylineTrajectory, TaskController, TaskTarget};
 use std::fmt;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -27,6 +27,10 @@ pub struct RtConfig {
     pub latency_report: Option<PathBuf>,
     /// Use perception's pusher estimate in the position task.
     pub visual_servoing: bool,
+    /// Add to it what the marker offset misses at the tip, from the arm's
+    /// kinematic error identified from the vision samples
+    /// ([`crate::JointErrorEstimate`]); for a calibration in the true frame.
+    pub joint_error_estimate: bool,
 }
 
 /// State shared between the threads: atomics only.
@@ -205,11 +209,16 @@ pub fn run(
     let mut faults_period = 0u32;
     let mut faulted = false;
     let mut status_due = false;
-    // Visual servoing: nominal tips of the last ticks (robot time, tool,
-    // tip), to pair a camera estimate with the arm at its exposure time.
+    // Visual servoing: nominal tips and joint angles of the last ticks
+    // (robot time, tool, tip, q), to pair a camera estimate with the arm at
+    // its exposure time.
     const RING: usize = 512;
-    let mut tip_ring = [(u64::MAX, usize::MAX, Vector3::<f64>::zeros()); RING];
+    let mut tip_ring = [(u64::MAX, usize::MAX, Vector3::<f64>::zeros(), JointVector::zeros()); RING];
     let mut vision_offset = Vector3::<f64>::zeros();
+    // The arm's error (one for every tool: the joints are shared) and what
+    // the marker offset misses at the tip, updated with each vision sample.
+    let mut joint_errors = JointErrorEstimate::new(JointErrorConfig::default());
+    let mut unseen = Vector3::<f64>::zeros();
     let mut vision_until_ns = 0u64;
     let mut vision_tool = usize::MAX;
     let mut poke: Option<PokeExecutor> = None;
@@ -301,25 +310,28 @@ pub fn run(
             .or(goal.as_ref().map(|g| g.tool))
             .unwrap_or(hold_tool)
             .min(chains.len() - 1);
-        tip_ring[(state.tick as usize) % RING] = (state.stamp.t_ns, active_tool, chains[active_tool].tip(&q).position);
+        tip_ring[(state.tick as usize) % RING] = (state.stamp.t_ns, active_tool, chains[active_tool].tip(&q).position, q);
         while let Ok(Some(sample)) = pusher_sub.receive() {
             let e = *sample.payload();
             // Only estimates of the active tool's marker correct it.
             if e.valid != 1 || e.marker_found != 1 || e.vision_weight < 0.5 || e.tool as usize != active_tool {
                 continue;
             }
-            let mut best: Option<(u64, usize, Vector3<f64>)> = None;
-            for entry in tip_ring.iter() {
+            let mut best: Option<(u64, usize, Vector3<f64>, JointVector)> = None;
+            let mut best_at = 0usize;
+            for (k, entry) in tip_ring.iter().enumerate() {
                 if entry.0 != u64::MAX && best.is_none_or(|b| entry.0.abs_diff(e.stamp.t_ns) < b.0.abs_diff(e.stamp.t_ns)) {
                     best = Some(*entry);
+                    best_at = k;
                 }
             }
-            if let Some((t_ns, tool_at_frame, nominal)) = best {
+            if let Some((t_ns, tool_at_frame, nominal, q_at_frame)) = best {
                 if t_ns.abs_diff(e.stamp.t_ns) > 2 * TICK_NS || tool_at_frame != active_tool {
                     continue;
                 }
                 if vision_tool != active_tool {
                     vision_offset = Vector3::zeros();
+                    unseen = Vector3::zeros();
                     vision_tool = active_tool;
                 }
                 let measured = Vector3::new(e.position[0] - nominal.x, e.position[1] - nominal.y, 0.0);
@@ -329,6 +341,29 @@ pub fn run(
                     vision_offset *= VISION_OFFSET_MAX / n;
                 }
                 vision_until_ns = e.stamp.t_ns + 300_000_000;
+                // The arm still at the exposure (its tip 10 ticks earlier
+                // within 50 um): a moving marker's image is blurred and
+                // lags its exposure time.
+                let earlier = tip_ring[(best_at + RING - 10) % RING];
+                let still = earlier.0 != u64::MAX && earlier.1 == tool_at_frame && (earlier.2 - nominal).norm() < 50e-6;
+                if config.joint_error_estimate {
+                    // The marker's own offset and parallax (both carry the
+                    // blend weight). Learnt from still samples; the
+                    // correction follows the arm at every sample.
+                    let w = e.vision_weight;
+                    let parallax = [e.height_parallax[0] / w, e.height_parallax[1] / w];
+                    let chain = &chains[active_tool];
+                    let c = if still {
+                        joint_errors.add_and_correct(chain, &q_at_frame, [measured.x / w, measured.y / w], parallax)
+                    } else {
+                        joint_errors.tip_correction(chain, &q_at_frame, parallax)
+                    };
+                    unseen = Vector3::new(c.x, c.y, 0.0);
+                    let n = unseen.norm();
+                    if n > VISION_OFFSET_MAX {
+                        unseen *= VISION_OFFSET_MAX / n;
+                    }
+                }
             }
         }
         let vision_active = config.visual_servoing && vision_tool == active_tool && state.stamp.t_ns <= vision_until_ns;
@@ -509,7 +544,7 @@ pub fn run(
                 // (what the camera sees) to the target.
                 let mut corrected = target;
                 if vision_active && tool == vision_tool {
-                    corrected.position -= vision_offset;
+                    corrected.position -= vision_offset + unseen;
                 }
                 let out = controllers[tool].update(&q, &corrected, 1e-3);
                 qdot = out.qdot;
@@ -565,7 +600,7 @@ pub fn run(
                 overruns: shared.overruns.load(Ordering::Relaxed),
                 max_wakeup_latency_ns: period_max_latency,
                 dropped_log_records: shared.dropped_log.load(Ordering::Relaxed),
-                vision_offset: [vision_offset.x, vision_offset.y, vision_offset.z],
+                vision_offset: [vision_offset.x + unseen.x, vision_offset.y + unseen.y, vision_offset.z],
                 vision_active: vision_active as u32,
                 reserved: 0,
             };

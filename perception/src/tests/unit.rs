@@ -134,6 +134,17 @@ fn camera_calibration_recovers_known_camera_and_distortion_exactly() {
     let rep = Calibration::fit(&samples, &opts).unwrap();
     let c = rep.calibration;
     eprintln!("synthetic camera fit: dlt rms {:.3} px, refined {:.2e} px, {} iterations", rep.dlt.rms_px, c.residuals.rms_px, rep.iterations);
+    // The synthetic camera is centred at (-0.3, 0.01, 0.4).
+    let centre = c.camera_centre().unwrap();
+    assert!((centre[0] + 0.3).abs() < 1e-6 && (centre[1] - 0.01).abs() < 1e-6 && (centre[2] - 0.4).abs() < 1e-6, "{centre:?}");
+    // A marker 1 mm higher than where the ray is cut moves the mapped point
+    // by the parallax: check against the calibration's own mapping.
+    let (m, z) = ([0.05, -0.08], 0.045);
+    let pixel = c.world_to_image([m[0], m[1], z + 0.001]).unwrap();
+    let seen = c.image_to_plane(pixel, z).unwrap();
+    let g = height_parallax(centre, m, z, 1.0);
+    assert!((seen[0] - m[0] - 0.001 * g[0]).abs() < 1e-5 && (seen[1] - m[1] - 0.001 * g[1]).abs() < 1e-5, "{seen:?} {g:?}");
+    assert_eq!(height_parallax(centre, m, 0.5, 1.0), [0.0; 2], "a camera below the marker");
     assert_eq!(c.kind, CalibrationKind::Camera);
     assert!(c.residuals.rms_px < 1e-6, "{}", c.residuals.rms_px);
     assert!((c.distortion.k1 + 0.08).abs() < 1e-5 && (c.distortion.k2 - 0.01).abs() < 1e-5, "{:?}", c.distortion);
