@@ -315,7 +315,7 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
     // 2.4 mm lower than the model says, which moves its image along the
     // camera's line of sight). With the joint errors identified from the
     // vision samples taken while the arm stood still: 0.2-1.5 mm, RMS
-    // 0.68-0.72 mm in four runs (rt_control --joint-error-estimate). Asserted: servoing takes at
+    // 0.60-0.72 mm in five runs (rt_control --joint-error-estimate). Asserted: servoing takes at
     // least 40 % off the kinematic error at every point, and the identified
     // errors take the RMS below the marker offset's.
     assert!(rms(&with) < rms(&marker), "with the joint-error estimate {with:?} m vs the marker offset alone {marker:?} m");
