@@ -216,8 +216,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
     if let Some(parent) = opts.out.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
-    let accurate = opts.set.sim_args.iter().any(|a| a == "--no-kinematic-error");
-    fit.calibration.arm = Some(arm_fingerprint(&desc, accurate));
+    fit.calibration.arm = Some(arm_fingerprint(&desc, opts.set.accurate_arm()));
     fit.calibration.save(&opts.out).map_err(|e| e.to_string())?;
     // Evaluation only: mapped centroids against the true marker positions.
     let (mut sq, mut max, mut ksq, mut unmapped, mut rsq) = (0.0, 0.0f64, 0.0, 0usize, 0.0);
@@ -484,8 +483,7 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
         Some(p) => p.clone(),
         None => out.join(format!("calibration_{}.toml", crate::explore::robot_stem(&set.robot))),
     };
-    let accurate = set.sim_args.iter().any(|a| a == "--no-kinematic-error");
-    let want = arm_fingerprint(&crate::run::load_robot(set)?, accurate);
+    let want = arm_fingerprint(&crate::run::load_robot(set)?, set.accurate_arm());
     if p.is_file() {
         let made_for = Calibration::load(&p).map(|c| c.arm);
         match (given.is_some(), made_for) {
@@ -520,7 +518,9 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
     cset.object = set.object.clone();
     cset.data = set.data.clone();
     cset.full_set = false;
-    cset.sim_args = set.sim_args.iter().filter(|a| *a == "--no-kinematic-error").cloned().collect();
+    if set.accurate_arm() {
+        cset.sim_args.push("--no-kinematic-error".into());
+    }
     let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
     let r = calibrate(&copts)?;
     print_result(&copts, &r);

@@ -51,6 +51,12 @@ impl SetOptions {
             learner_args: Vec::new(),
         }
     }
+
+    /// Whether the simulated arm matches its model (`--no-kinematic-error`
+    /// among `sim_args`).
+    pub fn accurate_arm(&self) -> bool {
+        self.sim_args.iter().any(|a| a == "--no-kinematic-error")
+    }
 }
 
 /// A running process set.

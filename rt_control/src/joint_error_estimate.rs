@@ -124,14 +124,13 @@ impl JointErrorEstimate {
     /// Jacobian plus `parallax` times its z row; and the tip's x, y rows.
     fn rows(chain: &KinematicChain, q: &JointVector, parallax: [f64; 2]) -> ([Row; 2], [Row; 2]) {
         let n = chain.n();
-        let (m0, t0) = (chain.marker_position(q), chain.tip(q).position);
+        let (t0, m0) = chain.tip_and_marker(q);
         let mut seen = [Row::zeros(); 2];
         let mut tip = [Row::zeros(); 2];
         for k in 0..3 * n {
             let h = if k < n { STEP_THETA } else { STEP_LENGTH };
-            let c = chain.with_error(k, h);
-            let dm = (c.marker_position(q) - m0) / h;
-            let dt = (c.tip(q).position - t0) / h;
+            let (t, m) = chain.with_error(k, h).tip_and_marker(q);
+            let (dm, dt) = ((m - m0) / h, (t - t0) / h);
             for r in 0..2 {
                 seen[r][k] = dm[r] + parallax[r] * dm.z;
                 tip[r][k] = dt[r];

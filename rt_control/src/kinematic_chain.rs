@@ -299,8 +299,13 @@ impl KinematicChain {
 
     /// Position of the pusher's colour marker in `world`: `tip + axis × marker_height`.
     pub fn marker_position(&self, q: &JointVector) -> Vector3<f64> {
+        self.tip_and_marker(q).1
+    }
+
+    /// Tip and marker positions in `world`, from one walk of the chain.
+    pub fn tip_and_marker(&self, q: &JointVector) -> (Vector3<f64>, Vector3<f64>) {
         let tp = self.tip(q);
-        tp.position + tp.axis * self.marker_height
+        (tp.position, tp.position + tp.axis * self.marker_height)
     }
 
     /// Geometric Jacobian of the tip: (linear velocity, angular velocity) per

@@ -116,6 +116,16 @@ const STATUS_PERIOD: u64 = 10;
 /// Largest vision offset the filter follows, m (longer measurements are clamped to it).
 const VISION_OFFSET_MAX: f64 = 0.03;
 
+/// `v`, shortened to length `max` if longer.
+fn clamp_norm(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let n = v.norm();
+    if n > max {
+        v * (max / n)
+    } else {
+        v
+    }
+}
+
 struct Goal {
     id: u64,
     tool: usize,
@@ -335,21 +345,17 @@ pub fn run(
                     vision_tool = active_tool;
                 }
                 let measured = Vector3::new(e.position[0] - nominal.x, e.position[1] - nominal.y, 0.0);
-                vision_offset += (measured - vision_offset) * 0.3;
-                let n = vision_offset.norm();
-                if n > VISION_OFFSET_MAX {
-                    vision_offset *= VISION_OFFSET_MAX / n;
-                }
+                vision_offset = clamp_norm(vision_offset + (measured - vision_offset) * 0.3, VISION_OFFSET_MAX);
                 vision_until_ns = e.stamp.t_ns + 300_000_000;
-                // The arm still at the exposure (its tip 10 ticks earlier
-                // within 50 um): a moving marker's image is blurred and
-                // lags its exposure time.
-                let earlier = tip_ring[(best_at + RING - 10) % RING];
-                let still = earlier.0 != u64::MAX && earlier.1 == tool_at_frame && (earlier.2 - nominal).norm() < 50e-6;
                 if config.joint_error_estimate {
+                    // Learnt only with the arm still at the exposure (its
+                    // tip 10 ticks earlier within 50 um): a moving marker's
+                    // image is blurred and lags its exposure time.
+                    let earlier = tip_ring[(best_at + RING - 10) % RING];
+                    let still = earlier.0 != u64::MAX && earlier.1 == tool_at_frame && (earlier.2 - nominal).norm() < 50e-6;
                     // The marker's own offset and parallax (both carry the
-                    // blend weight). Learnt from still samples; the
-                    // correction follows the arm at every sample.
+                    // blend weight); the correction follows the arm at every
+                    // sample.
                     let w = e.vision_weight;
                     let parallax = [e.height_parallax[0] / w, e.height_parallax[1] / w];
                     let chain = &chains[active_tool];
@@ -358,11 +364,7 @@ pub fn run(
                     } else {
                         joint_errors.tip_correction(chain, &q_at_frame, parallax)
                     };
-                    unseen = Vector3::new(c.x, c.y, 0.0);
-                    let n = unseen.norm();
-                    if n > VISION_OFFSET_MAX {
-                        unseen *= VISION_OFFSET_MAX / n;
-                    }
+                    unseen = clamp_norm(Vector3::new(c.x, c.y, 0.0), VISION_OFFSET_MAX);
                 }
             }
         }
