@@ -314,10 +314,10 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
     // tilts the tool, x the 30 mm marker height; the marker sits up to
     // 2.4 mm lower than the model says, which moves its image along the
     // camera's line of sight). With the joint errors identified from the
-    // vision samples taken while the arm stood still: RMS 0.59-0.99 mm in
-    // nine runs, the worst point 1.35-1.86 mm (rt_control
-    // --joint-error-estimate; runs differ in which frames find the arm
-    // still). Asserted: servoing takes at least 40 % off the kinematic
+    // vision samples taken while the arm stood still: RMS 0.59-1.12 mm in
+    // ten runs, the worst point 1.35-2.44 mm (over 2 mm in one run of ten;
+    // rt_control --joint-error-estimate; runs differ in which frames find
+    // the arm still). Asserted: servoing takes at least 40 % off the kinematic
     // error at every point, and the identified errors take the RMS below
     // the marker offset's.
     assert!(rms(&with) < rms(&marker), "with the joint-error estimate {with:?} m vs the marker offset alone {marker:?} m");
