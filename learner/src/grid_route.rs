@@ -151,7 +151,7 @@ impl FreeGrid {
         }
         let n = self.n;
         let total = n[0] * n[1];
-        let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let d = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1])).sqrt();
         let starts: Vec<usize> = self.nearest(from).into_iter().filter(|&i| segment_ok(from, self.at(i))).collect();
         if starts.is_empty() {
             return None;

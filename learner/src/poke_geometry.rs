@@ -464,8 +464,16 @@ fn add(a: [f64; 2], b: [f64; 2], k: f64) -> [f64; 2] {
     [a[0] + k * b[0], a[1] + k * b[1]]
 }
 
+/// Euclidean distance. A plain square root: `f64::hypot` guards against
+/// overflow that table coordinates cannot reach, and costs several times more
+/// (it was a third of the Hoap-3 planning time).
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    dist2(a, b).sqrt()
+}
+
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    dx * dx + dy * dy
 }
 
 fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -474,10 +482,15 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Distance from point `p` to segment `a`-`b`.
 pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    point_segment_distance2(p, a, b).sqrt()
+}
+
+/// Squared [`point_segment_distance`].
+fn point_segment_distance2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let e = [b[0] - a[0], b[1] - a[1]];
     let l2 = e[0] * e[0] + e[1] * e[1];
     let t = if l2 > 0.0 { (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    dist(p, add(a, e, t))
+    dist2(p, add(a, e, t))
 }
 
 fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
@@ -520,11 +533,11 @@ pub fn segment_polygon_distance(a: [f64; 2], b: [f64; 2], poly: &[[f64; 2]]) -> 
             return 0.0;
         }
         best = best
-            .min(point_segment_distance(a, c, d))
-            .min(point_segment_distance(b, c, d))
-            .min(point_segment_distance(c, a, b));
+            .min(point_segment_distance2(a, c, d))
+            .min(point_segment_distance2(b, c, d))
+            .min(point_segment_distance2(c, a, b));
     }
-    best
+    best.sqrt()
 }
 
 fn wrap(a: f64) -> f64 {
