@@ -171,6 +171,7 @@ fn parse(argv: Vec<String>) -> Result<ExploreOptions, String> {
     }
     set.data = a.value("--data");
     set.lockstep = true;
+    set.paced = true;
     set.full_set = true;
     set.camera = true;
     let e = |x: process::ArgError| x.to_string();
@@ -396,13 +397,8 @@ fn choose(
 /// simulator parked (the CPUs go to training).
 fn retrain(p: &mut Ports, object: &str, records: &[PokeRecord], seed: u64) -> Result<(PokeModel, f64), String> {
     let t = Instant::now();
-    let tick = p.gate.latest_state().map(|s| s.tick);
-    if let Some(tick) = tick {
-        p.gate.hold_at(tick);
-    }
     let cfg = SearchConfig { hidden1: [1, 6], hidden2: [1, 4], ensemble_members: 4, seed, threads: 2, ..SearchConfig::default() };
-    let result = search(object, records, &cfg);
-    p.gate.release();
+    let result = p.parked(|| search(object, records, &cfg));
     let r = result.map_err(|e| e.to_string())?;
     Ok((r.model, t.elapsed().as_secs_f64()))
 }

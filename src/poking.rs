@@ -110,6 +110,9 @@ pub(crate) struct PoseStream {
     /// Where the object was last seen (or put by a reset): parking routes
     /// around it when no newer pose is at hand.
     pub(crate) last_known: Option<[f64; 3]>,
+    /// The shortest interval between two successive poses, ns: the camera's
+    /// frame period.
+    pub(crate) frame_period_ns: Option<u64>,
 }
 
 impl PoseStream {
@@ -120,6 +123,10 @@ impl PoseStream {
             let s = PoseSample::from(e.payload());
             if s.t_ns < self.latest_t_ns {
                 continue;
+            }
+            if self.latest_t_ns > 0 && s.t_ns > self.latest_t_ns {
+                let d = s.t_ns - self.latest_t_ns;
+                self.frame_period_ns = Some(self.frame_period_ns.map_or(d, |p| p.min(d)));
             }
             self.latest_t_ns = s.t_ns;
             self.first_t_ns.get_or_insert(s.t_ns);
@@ -147,6 +154,10 @@ pub(crate) struct Ports {
     pub(crate) controller: ControllerClient,
     pub(crate) gate: StepGate,
     pub(crate) poses: PoseStream,
+    /// The simulator waits for our step permits ([`Ports::pace`]).
+    paced: bool,
+    /// The tick the simulator is parked at, once paced.
+    parked_at: u64,
 }
 
 pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Ports, String> {
@@ -166,15 +177,76 @@ pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Po
         reset,
         controller: ControllerClient::new(node).map_err(s)?,
         gate: StepGate::new(node).map_err(s)?,
-        poses: PoseStream { sub, samples: Vec::new(), settle, settled: None, latest_t_ns: 0, first_t_ns: None, last_known: None },
+        poses: PoseStream {
+            sub,
+            samples: Vec::new(),
+            settle,
+            settled: None,
+            latest_t_ns: 0,
+            first_t_ns: None,
+            last_known: None,
+            frame_period_ns: None,
+        },
+        paced: set.paced,
+        parked_at: 0,
     })
 }
+
+/// Frame period assumed before two poses have been seen, ticks (30 Hz).
+const DEFAULT_FRAME_TICKS: u64 = 33;
 
 impl Ports {
     /// Robot time of the newest joint state (1 kHz; it advances even when no
     /// camera frame arrives), ns.
     pub(crate) fn robot_now_ns(&mut self) -> u64 {
         self.gate.latest_state().map(|s| s.stamp.t_ns).unwrap_or(0).max(self.poses.latest_t_ns)
+    }
+
+    /// The tick of the newest joint state: paced, the tick the simulator is
+    /// parked at, after which what the client sends takes effect.
+    pub(crate) fn tick(&mut self) -> u64 {
+        self.gate.latest_state().map_or(0, |s| s.tick)
+    }
+
+    /// Lets time pass while a wait loop waits for something, once per loop.
+    ///
+    /// Paced (lockstep, [`RunningSet::paced`]): the simulator advances to the
+    /// next tick at which perception's results of a new frame are delivered
+    /// (a multiple of the frame period) and parks there, with the controller
+    /// done with that tick. Every wait of a session then sees the world at
+    /// the same ticks, and what it sends takes effect at the same ticks, in
+    /// every run, however busy the machine is. Unpaced: sleeps 1 ms of wall
+    /// time.
+    pub(crate) fn pace(&mut self) -> Result<(), String> {
+        if !self.paced {
+            std::thread::sleep(Duration::from_millis(1));
+            return Ok(());
+        }
+        let period = self.poses.frame_period_ns.map_or(DEFAULT_FRAME_TICKS, |ns| (ns / TICK_NS).max(1));
+        let next = (self.parked_at / period + 1) * period;
+        let state = self
+            .gate
+            .park_at(next, Duration::from_secs(WALL_TIMEOUT_S))
+            .map_err(|e| format!("pacing the simulator to tick {next}: {e}"))?;
+        self.parked_at = state.tick;
+        Ok(())
+    }
+
+    /// Runs `work` with simulated time standing still (training, with the
+    /// CPUs given to it). Paced, time stands still anyway between
+    /// [`Ports::pace`] calls; otherwise the simulator is held at its current
+    /// tick and released after.
+    pub(crate) fn parked<R>(&mut self, work: impl FnOnce() -> R) -> R {
+        if self.paced {
+            return work();
+        }
+        let tick = self.gate.latest_state().map(|s| s.tick);
+        if let Some(tick) = tick {
+            self.gate.hold_at(tick);
+        }
+        let r = work();
+        self.gate.release();
+        r
     }
 }
 
@@ -215,7 +287,7 @@ pub(crate) fn wait_settled(set: &mut RunningSet, p: &mut Ports, after_ns: u64, c
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(format!("no object pose from perception within {WALL_TIMEOUT_S} s of wall time"));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        p.pace()?;
     }
 }
 
@@ -230,7 +302,7 @@ pub(crate) fn pusher_position(set: &mut RunningSet, p: &mut Ports) -> Result<[f6
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err("no controller status".into());
         }
-        std::thread::sleep(Duration::from_millis(2));
+        p.pace()?;
     }
 }
 
@@ -341,7 +413,7 @@ pub(crate) fn park(
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(format!("parking the pusher: not done within {WALL_TIMEOUT_S} s of wall time"));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        p.pace()?;
     }
 }
 
@@ -439,98 +511,32 @@ pub(crate) enum Outcome {
 
 /// Follows the poke's phases until it is done or aborted, reading poses on the way.
 pub(crate) fn follow(set: &mut RunningSet, p: &mut Ports, poke_id: u64) -> Result<Outcome, String> {
-    follow_watching(set, p, poke_id, false, |_| false).map(|(outcome, _)| outcome)
-}
-
-/// While a watched push runs (lockstep), simulated time may run ahead of the
-/// newest perceived frame by this many camera periods (the period measured
-/// from the pose stream; [`DEFAULT_FRAME_PERIOD_NS`], 30 Hz, until then).
-const WATCH_PACE_PERIODS: f64 = 1.2;
-const DEFAULT_FRAME_PERIOD_NS: f64 = 33_333_333.0;
-/// Wall time after which a paced push advances without a new frame (a frame
-/// lost or refused by perception).
-const WATCH_STALL: Duration = Duration::from_millis(100);
-
-/// Parks and releases simulated time for [`follow_watching`]; releases it
-/// when dropped, on every way out.
-struct Pacer<'a> {
-    gate: &'a mut StepGate,
-    /// The tick the simulator is held at, if it is.
-    held: Option<u64>,
-}
-
-impl Pacer<'_> {
-    /// Holds the simulator at `tick` (a permit only when it changes).
-    fn hold_at(&mut self, tick: u64) {
-        if self.held != Some(tick) {
-            self.gate.hold_at(tick);
-            self.held = Some(tick);
-        }
-    }
-
-    fn release(&mut self) {
-        if self.held.take().is_some() {
-            self.gate.release();
-        }
-    }
-}
-
-impl Drop for Pacer<'_> {
-    fn drop(&mut self) {
-        self.release();
-    }
+    follow_watching(set, p, poke_id, |_| false).map(|(outcome, _)| outcome)
 }
 
 /// [`follow`], showing `watch` every valid pose perceived during the push:
 /// when it says so, the push is ended there (a `PokeCut`). Also returns
 /// whether a cut was delivered.
 ///
-/// With `lockstep`, simulated time is paced from the moment the push is
-/// reported: the simulator may run at most [`WATCH_PACE_PERIODS`] camera
-/// periods past the newest perceived frame, so the watch reacts within about
-/// a frame of robot time, as on the real robot, instead of whenever the
-/// processes get a CPU. After a cut it advances a tick at a time until the
-/// controller reports the retraction.
+/// Paced, the watch sees each frame's pose at the tick perception's result
+/// is delivered (one frame period after its exposure), and the controller
+/// takes a cut on the next tick: the reaction is the same in every run.
 pub(crate) fn follow_watching(
     set: &mut RunningSet,
     p: &mut Ports,
     poke_id: u64,
-    lockstep: bool,
     mut watch: impl FnMut(&PoseSample) -> bool,
 ) -> Result<(Outcome, bool), String> {
     let wall = Instant::now();
     let mut pushing_since: Option<u64> = None;
     let mut cut = false;
-    let mut pacer = Pacer { gate: &mut p.gate, held: None };
-    let (mut last_frame, mut stalled_since, mut allowance) = (0u64, Instant::now(), 0u64);
-    let mut period = DEFAULT_FRAME_PERIOD_NS;
     loop {
         keep_alive(set)?;
         let seen = p.poses.samples.len();
-        let before = p.poses.latest_t_ns;
         p.poses.poll();
-        if p.poses.samples.len() == seen + 1 && before > 0 && p.poses.latest_t_ns > before {
-            period = (p.poses.latest_t_ns - before) as f64;
-        }
         if let Some(t0) = pushing_since {
             if !cut && p.poses.samples[seen..].iter().any(|s| s.valid && s.t_ns >= t0 && watch(s)) {
                 cut = matches!(p.cut.send_copy(PokeCut { poke_id }), Ok(n) if n > 0);
-            }
-            if lockstep {
-                let tick = pacer.gate.latest_state().map_or(0, |s| s.tick);
-                if cut {
-                    // rt_control's I/O thread takes the cut within a few ms of
-                    // wall time; the loop applies it on its next tick.
-                    pacer.hold_at(tick + 1);
-                } else {
-                    let newest = p.poses.latest_t_ns.max(t0);
-                    if newest != last_frame {
-                        (last_frame, stalled_since, allowance) = (newest, Instant::now(), 0);
-                    } else if stalled_since.elapsed() > WATCH_STALL {
-                        (stalled_since, allowance) = (Instant::now(), allowance + (WATCH_PACE_PERIODS * period) as u64);
-                    }
-                    pacer.hold_at((newest + (WATCH_PACE_PERIODS * period) as u64 + allowance) / 1_000_000);
-                }
             }
         }
         while let Ok(Some(s)) = p.poke_status.receive() {
@@ -540,10 +546,7 @@ pub(crate) fn follow_watching(
             }
             match PokePhase::from_code(s.phase) {
                 Some(PokePhase::Push) => pushing_since = Some(s.push_start_ns),
-                Some(PokePhase::Retract) => {
-                    pushing_since = None;
-                    pacer.release();
-                }
+                Some(PokePhase::Retract) => pushing_since = None,
                 Some(PokePhase::Done) => return Ok((Outcome::Done(s), cut)),
                 Some(PokePhase::Aborted) => return Ok((Outcome::Aborted(s), cut)),
                 _ => {}
@@ -552,7 +555,7 @@ pub(crate) fn follow_watching(
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(format!("poke {poke_id} not done within {WALL_TIMEOUT_S} s of wall time"));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        p.pace()?;
     }
 }
 
@@ -594,7 +597,7 @@ pub(crate) fn measure(
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(format!("robot time did not advance {} s past the push end within {WALL_TIMEOUT_S} s of wall time", AFTER_TIMEOUT_NS / 1_000_000_000));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        p.pace()?;
     }
 }
 

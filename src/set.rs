@@ -32,6 +32,10 @@ pub struct SetOptions {
     pub perception_args: Vec<String>,
     /// Extra arguments for the learner (e.g. `--observe FILE.csv`).
     pub learner_args: Vec<String>,
+    /// Lockstep: the simulator starts parked at tick 0 and the client paces
+    /// it with step permits for the whole run (`poke explore`, `poke task`),
+    /// so that the run is the same on a busy machine as on an idle one.
+    pub paced: bool,
 }
 
 impl SetOptions {
@@ -49,6 +53,7 @@ impl SetOptions {
             latency_report: None,
             perception_args: Vec::new(),
             learner_args: Vec::new(),
+            paced: false,
         }
     }
 
@@ -66,6 +71,8 @@ pub struct RunningSet {
     pub monitor: Monitor,
     pub domain: Domain,
     pub kinds: Vec<(ProcessKind, &'static str)>,
+    /// The simulator waits for the client's step permits ([`SetOptions::paced`]).
+    pub paced: bool,
 }
 
 /// How a set ended.
@@ -108,6 +115,10 @@ impl RunningSet {
         if !opts.camera {
             sim.push("--no-camera".into());
         }
+        let paced = opts.paced && opts.lockstep;
+        if paced {
+            sim.push("--park".into());
+        }
         sim.extend(opts.sim_args.iter().cloned());
         let mut rt = common.clone();
         rt.extend(robot.iter().cloned());
@@ -137,7 +148,7 @@ impl RunningSet {
             }
             Ok::<(), String>(())
         })();
-        let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds };
+        let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds, paced };
         if let Err(e) = result {
             set.shutdown();
             return Err(e);

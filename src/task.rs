@@ -36,7 +36,7 @@ use poke_contract::*;
 use poke_description::ObjectDescription;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -315,7 +315,10 @@ pub fn print_task(r: &TaskResult) {
 struct TruthRecorder {
     metrics: Arc<Mutex<TaskMetrics>>,
     latest: Arc<Mutex<Option<GroundTruth>>>,
-    target: Arc<AtomicUsize>,
+    /// The ticks from which each next waypoint is the target: a sample's
+    /// target is the number of them at or before its tick, so a late-read
+    /// sample is labelled as it would have been on time.
+    target_from: Arc<Mutex<Vec<u64>>>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<Result<(), String>>>,
 }
@@ -327,9 +330,9 @@ impl TruthRecorder {
     fn start(domain: &Domain, polyline: Vec<[f64; 2]>) -> Result<Self, String> {
         let metrics = Arc::new(Mutex::new(TaskMetrics::new(polyline)));
         let latest = Arc::new(Mutex::new(None));
-        let target = Arc::new(AtomicUsize::new(0));
+        let target_from = Arc::new(Mutex::new(Vec::<u64>::new()));
         let stop = Arc::new(AtomicBool::new(false));
-        let (m, l, t, s, d) = (metrics.clone(), latest.clone(), target.clone(), stop.clone(), domain.clone());
+        let (m, l, t, s, d) = (metrics.clone(), latest.clone(), target_from.clone(), stop.clone(), domain.clone());
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let thread = std::thread::spawn(move || -> Result<(), String> {
             let node = match create_node(&d, "poke_task_evaluation") {
@@ -355,7 +358,7 @@ impl TruthRecorder {
                     let g = *g.payload();
                     any = true;
                     if g.tick % TRUTH_DECIMATION == 0 {
-                        let target = t.load(Ordering::Relaxed);
+                        let target = t.lock().map_or(0, |from| from.iter().filter(|&&k| k <= g.tick).count());
                         if let Ok(mut m) = m.lock() {
                             m.sample_with(g.stamp.t_ns as f64 * 1e-9, g.object_pose, target, g.object_z, g.in_contact == 1, g.pusher);
                         }
@@ -375,11 +378,31 @@ impl TruthRecorder {
             Ok(Err(e)) => return Err(format!("evaluation thread: {e}")),
             Err(_) => return Err("evaluation thread did not start".into()),
         }
-        Ok(TruthRecorder { metrics, latest, target, stop, thread: Some(thread) })
+        Ok(TruthRecorder { metrics, latest, target_from, stop, thread: Some(thread) })
     }
 
     fn latest(&self) -> Option<GroundTruth> {
         self.latest.lock().ok().and_then(|g| *g)
+    }
+
+    /// The ground truth of `tick` (the tick the simulator is parked at), once
+    /// the thread has read that far; the latest one after 5 s of wall time.
+    fn at(&self, tick: u64) -> Option<GroundTruth> {
+        let wall = Instant::now();
+        loop {
+            let g = self.latest();
+            if g.is_some_and(|g| g.tick >= tick) || wall.elapsed() > Duration::from_secs(5) {
+                return g;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// The next waypoint is the target from `tick` on.
+    fn next_target_from(&self, tick: u64) {
+        if let Ok(mut from) = self.target_from.lock() {
+            from.push(tick);
+        }
     }
 
     fn finish(mut self) -> TaskMetrics {
@@ -469,6 +492,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     set_opts.robot = task.robot.clone();
     set_opts.object = task.object.clone();
     set_opts.lockstep = true;
+    set_opts.paced = true;
     set_opts.full_set = true;
     set_opts.camera = true;
     let desc = load_robot(&set_opts)?;
@@ -678,14 +702,14 @@ fn control_loop(
             continue;
         };
         unseen = 0;
-        let truth_now = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
+        let truth_now = truth.at(p.tick()).map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
         let wp = task.waypoints[target];
         let want_heading = task.headings.as_ref().map(|h| h[target]);
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
         let dheading = want_heading.map_or(0.0, |h| learner::angles::wrap_pi(h - pose[2]));
         if dist <= task.tolerance && dheading.abs() <= task.heading_tolerance {
             // Evaluation: the true pose against the waypoint in the table's frame.
-            let gt = truth.latest().map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
+            let gt = truth.at(p.tick()).map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
             let table_wp = opts.task.waypoints[target];
             let true_err = (gt[0] - table_wp[0]).hypot(gt[1] - table_wp[1]);
             if let Ok(mut m) = truth.metrics.lock() {
@@ -707,7 +731,7 @@ fn control_loop(
                 wall.elapsed().as_secs_f64()
             );
             target += 1;
-            truth.target.store(target, Ordering::Relaxed);
+            truth.next_target_from(p.tick() + 1);
             continue;
         }
         if result.pokes.len() >= task.max_pokes {
@@ -800,7 +824,7 @@ fn control_loop(
         let max_move = task.headings.is_none().then_some(dist);
         let watch = PushWatch::new(seg_from, wp, [pose[0], pose[1]], max_move, task.corridor);
         let mut why = None;
-        let (outcome, cut_sent) = follow_watching(set, &mut p, id_base + next_id, true, |s| {
+        let (outcome, cut_sent) = follow_watching(set, &mut p, id_base + next_id, |s| {
             why = watch.should_cut([s.pose[0], s.pose[1]]);
             why.is_some()
         })?;
@@ -919,14 +943,9 @@ fn control_loop(
             since_retrain += 1;
             if since_retrain >= opts.retrain_every {
                 since_retrain = 0;
-                let tick = p.gate.latest_state().map(|s| s.tick);
-                if let Some(tick) = tick {
-                    p.gate.hold_at(tick);
-                }
                 let cfg = SearchConfig { hidden1: [1, 6], hidden2: [1, 4], ensemble_members: 0, seed: opts.seed, threads: 2, ..SearchConfig::default() };
                 let t = Instant::now();
-                let r = search(&model.object, training, &cfg);
-                p.gate.release();
+                let r = p.parked(|| search(&model.object, training, &cfg));
                 match r {
                     Ok(r) => {
                         *model = r.model;

@@ -47,11 +47,30 @@ fn write_task(path: &Path) {
     .unwrap();
 }
 
+/// The pokes file without its CPU-time column (`plan_us`, the one column a
+/// paced run does not repeat).
+fn pokes_without_cpu_time(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let skip = header.iter().position(|h| *h == "plan_us").expect("a plan_us column");
+    text.lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != skip).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// The arm matches its nominal model here (`--no-kinematic-error`), so the
 /// calibrated camera frame is the true frame and the true error at the
 /// waypoint is bounded by the tolerance plus perception's error.
+///
+/// Then the same task runs twice more at the same time, in two other domains
+/// (the three runs compete for the two CPUs): paced lockstep makes every run
+/// the same, poke for poke and ground-truth sample for sample. (Before the
+/// simulator waited for perception, and perception read the arm's states
+/// before each frame, runs side by side differed from the 22nd poke of
+/// `square` on.)
 #[test]
-fn the_object_is_pushed_to_a_waypoint_with_a_trained_model() {
+fn the_object_is_pushed_to_a_waypoint_with_a_trained_model_and_runs_side_by_side_repeat_it() {
     let domain = unique_domain("task_one");
     let dir = log_dir(&domain).join("task");
     let _ = std::fs::remove_dir_all(&dir);
@@ -76,20 +95,15 @@ fn the_object_is_pushed_to_a_waypoint_with_a_trained_model() {
     assert!(s.success(), "poke calibrate failed:\n{out}\n{err}");
     let task = dir.join("one_step.toml");
     write_task(&task);
-    let (s, out, err) = run(&[
-        "task",
-        "--task",
-        &task.display().to_string(),
-        "--model",
-        &dir.join("model_square.toml").display().to_string(),
-        "--calibration",
-        &cal.display().to_string(),
-        "--no-kinematic-error",
-        "--out",
-        &d,
-        "--domain",
-        domain.name(),
-    ]);
+    let task_args = |out: &Path, domain: &str| -> Vec<String> {
+        let (model, cal) = (dir.join("model_square.toml"), cal.display().to_string());
+        let (task, model, out) = (task.display().to_string(), model.display().to_string(), out.display().to_string());
+        ["task", "--task", &task, "--model", &model, "--calibration", &cal, "--no-kinematic-error", "--out", &out, "--domain", domain]
+            .map(String::from)
+            .to_vec()
+    };
+    let args = task_args(&dir, domain.name());
+    let (s, out, err) = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
     println!("{out}");
     assert!(s.success(), "poke task failed ({s}):\n{out}\n{err}");
     let json = std::fs::read_to_string(dir.join("task_one_step.json")).unwrap();
@@ -106,4 +120,36 @@ fn the_object_is_pushed_to_a_waypoint_with_a_trained_model() {
     // One poke row per poke, written as it happened.
     let rows = std::fs::read_to_string(dir.join("task_one_step_pokes.csv")).unwrap();
     assert_eq!(rows.lines().count() as f64, pokes + 1.0, "{rows}");
+
+    // Two more runs, side by side.
+    let runs: Vec<_> = ["a", "b"]
+        .iter()
+        .map(|k| {
+            let out = dir.join(format!("repeat_{k}"));
+            std::fs::create_dir_all(&out).unwrap();
+            let child = Command::new(bin("poke"))
+                .args(task_args(&out, &format!("{}_{k}", domain.name())))
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            (out, child)
+        })
+        .collect();
+    for (out, child) in runs {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "repeat run failed:\n{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            pokes_without_cpu_time(&out.join("task_one_step_pokes.csv")),
+            pokes_without_cpu_time(&dir.join("task_one_step_pokes.csv")),
+            "a paced run made other pokes ({})",
+            out.display()
+        );
+        assert_eq!(
+            std::fs::read_to_string(out.join("task_one_step_truth.csv")).unwrap(),
+            truth,
+            "a paced run moved the object otherwise ({})",
+            out.display()
+        );
+    }
 }

@@ -188,8 +188,11 @@ pub struct StepGate {
     permit_ready: iceoryx2::port::notifier::Notifier<Ipc>,
     states: Subscriber<Ipc, JointState, ()>,
     state_ready: Listener<Ipc>,
+    commands: Subscriber<Ipc, JointCommand, ()>,
+    command_ready: Listener<Ipc>,
     seq: u64,
     latest: Option<JointState>,
+    answered: Option<u64>,
 }
 
 impl StepGate {
@@ -213,7 +216,25 @@ impl StepGate {
             .listener_builder()
             .create()
             .map_err(|x| e(crate::JOINT_STATE_READY)(format!("{x:?}")))?;
-        Ok(StepGate { permits, permit_ready, states, state_ready, seq: 0, latest: None })
+        let commands = services::joint_command(node)?
+            .subscriber_builder()
+            .create()
+            .map_err(|x| e(crate::JOINT_COMMAND)(format!("{x:?}")))?;
+        let command_ready = services::joint_command_ready(node)?
+            .listener_builder()
+            .create()
+            .map_err(|x| e(crate::JOINT_COMMAND_READY)(format!("{x:?}")))?;
+        Ok(StepGate {
+            permits,
+            permit_ready,
+            states,
+            state_ready,
+            commands,
+            command_ready,
+            seq: 0,
+            latest: None,
+            answered: None,
+        })
     }
 
     /// Lets the simulator advance until its tick is `tick`, then park.
@@ -243,12 +264,20 @@ impl StepGate {
     /// Permits the simulator up to `tick` and waits until it is parked there;
     /// returns the joint state of that tick.
     pub fn run_until(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        self.wait_parked(tick, false, timeout)
+    }
+
+    /// [`run_until`](Self::run_until), and with `answered` also until the
+    /// controller's command of `tick` is out.
+    fn wait_parked(&mut self, tick: u64, answered: bool, timeout: Duration) -> Result<JointState, ClientError> {
         self.hold_at(tick);
         let start = Instant::now();
         loop {
-            if let Some(s) = self.latest_state() {
-                if s.tick >= tick {
-                    return Ok(s);
+            if !answered || self.answered_tick().is_some_and(|a| a >= tick) {
+                if let Some(s) = self.latest_state() {
+                    if s.tick >= tick {
+                        return Ok(s);
+                    }
                 }
             }
             if crate::process::termination_requested() {
@@ -260,7 +289,30 @@ impl StepGate {
             // A simulator that subscribed after our last permit gets it only
             // when we update connections (iceoryx2 delivers history then).
             let _ = self.permits.update_connections();
-            let _ = self.state_ready.timed_wait(|_| {}, Duration::from_millis(20));
+            if answered {
+                let _ = self.command_ready.timed_wait(|_| {}, Duration::from_millis(20));
+            } else {
+                let _ = self.state_ready.timed_wait(|_| {}, Duration::from_millis(20));
+            }
         }
+    }
+
+    /// The newest tick the controller has answered with its command.
+    pub fn answered_tick(&mut self) -> Option<u64> {
+        while let Ok(Some(c)) = self.commands.receive() {
+            self.answered = Some(self.answered.map_or(c.tick, |a| a.max(c.tick)));
+        }
+        self.answered
+    }
+
+    /// Permits the simulator up to `tick` and waits until it is parked there
+    /// with the controller's command for `tick` sent: the controller has
+    /// finished its cycle of `tick`, and every perception result the
+    /// simulator delivered by then is published (CONTRACT.md, "Timing
+    /// modes"). Whatever the client then sends (a goal or poke it waits the
+    /// reply of, a cut, a reset) takes effect at tick `tick + 1`, in every
+    /// run. Returns the joint state of `tick`.
+    pub fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        self.wait_parked(tick, true, timeout)
     }
 }

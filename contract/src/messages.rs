@@ -452,6 +452,28 @@ pub struct FrameHeader {
     pub format: u32,
 }
 
+/// Perception is done with a camera frame: every output of that frame (object
+/// pose, pusher estimate, demonstrator estimate) has been published, or the
+/// frame was refused. Published once per frame received, after its outputs.
+///
+/// A lockstep simulator waits for it before it lets robot time pass the
+/// frame's delivery tick (CONTRACT.md, "Timing modes"); recorders can use it
+/// to measure perception's latency. A hardware bridge does not need it.
+///
+/// Topic [`FRAME_DONE`](crate::services::FRAME_DONE), camera rate.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+pub struct FrameDone {
+    /// The frame's exposure time (robot time) and perception's sequence number.
+    pub stamp: Stamp,
+    /// The frame's own sequence number (`FrameHeader::stamp.seq`).
+    pub frame_seq: u64,
+    /// 1 if the frame was processed, 0 if it was refused (malformed).
+    pub accepted: u32,
+    /// Padding; write 0.
+    pub reserved: u32,
+}
+
 /// The object's pose as perception measures it.
 ///
 /// Topic [`OBJECT_POSE`](crate::services::OBJECT_POSE), camera rate.

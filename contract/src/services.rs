@@ -63,6 +63,11 @@ pub const PUSHER_ESTIMATE: &str = "poke/perception/pusher";
 /// the robot's), perception → learner, camera rate; published only when
 /// perception is configured with a `[demonstrator]` marker.
 pub const DEMONSTRATOR_ESTIMATE: &str = "poke/perception/demonstrator";
+/// `FrameDone`, perception → simulator (lockstep), recorders: a frame's
+/// outputs are all published.
+pub const FRAME_DONE: &str = "poke/perception/frame_done";
+/// Event: perception published a `FrameDone`.
+pub const FRAME_DONE_READY: &str = "poke/perception/frame_done_ready";
 
 /// Every service name of the contract, for tools that list or clean up.
 pub const ALL_SERVICES: &[&str] = &[
@@ -86,6 +91,8 @@ pub const ALL_SERVICES: &[&str] = &[
     OBJECT_POSE,
     PUSHER_ESTIMATE,
     DEMONSTRATOR_ESTIMATE,
+    FRAME_DONE,
+    FRAME_DONE_READY,
 ];
 
 /// A service of the contract could not be opened or created.
@@ -178,9 +185,11 @@ where
     })
 }
 
-/// [`JOINT_STATE`]: buffer 4, history 1 (a late subscriber gets the last state).
+/// [`JOINT_STATE`]: buffer 64, history 1 (a late subscriber gets the last
+/// state). 64 ms of states: perception pairs a frame with the arm at its
+/// exposure, and a frame arrives up to a frame period after it.
 pub fn joint_state(node: &Node<Ipc>) -> Result<Topic<JointState>, ServiceOpenError> {
-    topic(node, JOINT_STATE, 4, 1, 1)
+    topic(node, JOINT_STATE, 64, 1, 1)
 }
 /// [`JOINT_STATE_READY`].
 pub fn joint_state_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
@@ -271,6 +280,16 @@ pub fn pusher_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, Servic
 /// [`DEMONSTRATOR_ESTIMATE`]: buffer 64, history 1 (as [`PUSHER_ESTIMATE`]).
 pub fn demonstrator_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
     topic(node, DEMONSTRATOR_ESTIMATE, 64, 1, 1)
+}
+
+/// [`FRAME_DONE`]: buffer 64, no history (a late subscriber must not take
+/// an old frame's completion for a new one's).
+pub fn frame_done(node: &Node<Ipc>) -> Result<Topic<FrameDone>, ServiceOpenError> {
+    topic(node, FRAME_DONE, 64, 0, 1)
+}
+/// [`FRAME_DONE_READY`].
+pub fn frame_done_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
+    event_service(node, FRAME_DONE_READY)
 }
 
 /// Creates a node in `domain` with a name like `rt_control` or `rt_control.io`.

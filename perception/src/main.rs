@@ -177,7 +177,7 @@ fn run(config: Config) -> Result<(), String> {
     let states = joint_state(&node)
         .map_err(|e| e.to_string())?
         .subscriber_builder()
-        .buffer_size(4)
+        .buffer_size(64)
         .create()
         .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
     let statuses = controller_status(&node)
@@ -195,6 +195,29 @@ fn run(config: Config) -> Result<(), String> {
         .publisher_builder()
         .create()
         .map_err(|e| format!("cannot publish {PUSHER_ESTIMATE}: {e:?}"))?;
+    let done_pub = frame_done(&node)
+        .map_err(|e| e.to_string())?
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("cannot publish {FRAME_DONE}: {e:?}"))?;
+    let done_ready = frame_done_ready(&node)
+        .map_err(|e| e.to_string())?
+        .notifier_builder()
+        .create()
+        .map_err(|e| format!("cannot notify {FRAME_DONE_READY}: {e:?}"))?;
+    let mut done_seq = 0u64;
+    // After every output of a frame (or its refusal): a lockstep simulator
+    // holds robot time until it has this.
+    let mut frame_done = |h: &FrameHeader, accepted: bool| {
+        let _ = done_pub.send_copy(FrameDone {
+            stamp: Stamp { t_ns: h.stamp.t_ns, seq: done_seq },
+            frame_seq: h.stamp.seq,
+            accepted: accepted as u32,
+            reserved: 0,
+        });
+        done_seq += 1;
+        let _ = done_ready.notify();
+    };
     let demonstrator = config.perception.demonstrator;
     let demonstrator_pub = match demonstrator {
         Some(_) => Some(
@@ -224,17 +247,21 @@ fn run(config: Config) -> Result<(), String> {
     let mut last_pose_error = String::new();
     while !process::termination_requested() {
         let _ = frame_ready.timed_wait(|_| {}, Duration::from_millis(100));
-        while let Ok(Some(s)) = states.receive() {
-            history.push(*s.payload());
-        }
-        while let Ok(Some(s)) = statuses.receive() {
-            // A tool index this robot does not have is not believed.
-            if (s.tool as usize) < chains.len() {
-                tools.push(s.stamp.t_ns, s.tool as usize);
-            }
-        }
         let mut got_frame = false;
-        while let Ok(Some(frame)) = frames.receive() {
+        loop {
+            // The arm's states and the active tool up to now, before each
+            // frame: one that arrives while the last is being processed
+            // must still find the arm at its exposure.
+            while let Ok(Some(s)) = states.receive() {
+                history.push(*s.payload());
+            }
+            while let Ok(Some(s)) = statuses.receive() {
+                // A tool index this robot does not have is not believed.
+                if (s.tool as usize) < chains.len() {
+                    tools.push(s.stamp.t_ns, s.tool as usize);
+                }
+            }
+            let Ok(Some(frame)) = frames.receive() else { break };
             got_frame = true;
             let t0 = poke_contract::time::monotonic_ns();
             let h = *frame.user_header();
@@ -268,6 +295,7 @@ fn run(config: Config) -> Result<(), String> {
                     if c[1] <= 20 || c[1] % 1000 == 0 {
                         eprintln!("perception: frame {} rejected: {e} ({} rejected so far)", h.stamp.seq, c[1]);
                     }
+                    frame_done(&h, false);
                     continue;
                 }
             };
@@ -363,6 +391,7 @@ fn run(config: Config) -> Result<(), String> {
                 }
                 let _ = publisher.send_copy(est);
             }
+            frame_done(&h, true);
             times.record(poke_contract::time::monotonic_ns() - t0);
         }
         let now = poke_contract::time::monotonic_ns();

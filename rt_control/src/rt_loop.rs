@@ -46,10 +46,6 @@ pub struct Shared {
     pub faults: AtomicU64,
     pub dropped_log: AtomicU64,
     pub max_latency_ns: AtomicU64,
-    /// `poke_id + 1` of the latest `PokeCut` not yet taken by the loop
-    /// (0: none). The loop takes it on its next tick: it ends the push of
-    /// that poke if it is pushing, and is dropped otherwise.
-    pub cut_poke: AtomicU64,
 }
 
 impl Shared {
@@ -111,6 +107,9 @@ fn push_log(log: &ArrayQueue<LogRecord>, shared: &Shared, record: LogRecord) {
 
 /// Ticks without a new joint state after which the state counts as stale.
 const STALE_TICKS: u64 = 10;
+/// Lockstep: wall time after our last command before a re-announced state
+/// is answered again, ns (the hardware re-announces after 100 ms).
+const RESEND_AFTER_NS: u64 = 50_000_000;
 /// Status period, ticks.
 const STATUS_PERIOD: u64 = 10;
 /// Largest vision offset the filter follows, m (longer measurements are clamped to it).
@@ -192,6 +191,13 @@ pub fn run(
         .subscriber_builder()
         .create()
         .map_err(|e| format!("cannot subscribe to {PUSHER_ESTIMATE}: {e:?}"))?;
+    // Cuts are read here, not by the I/O thread: a cut sent while a lockstep
+    // simulator is parked at tick k is taken at tick k + 1 in every run.
+    let cut_sub = poke_cut(&node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?;
     let status_ready = controller_status_ready(&node)
         .map_err(|e| e.to_string())?
         .notifier_builder()
@@ -208,6 +214,7 @@ pub fn run(
     let mut cycles_since_state = 0u64;
     let mut command_seq = 0u64;
     let mut last_command: Option<JointCommand> = None;
+    let mut last_command_wall_ns = 0u64;
     let mut status_seq = 0u64;
     let mut mode = ControllerMode::Starting;
     let mut goal: Option<Goal> = None;
@@ -277,12 +284,18 @@ pub fn run(
         }
         let Some(state) = latest else { continue };
         if config.lockstep && !fresh {
-            // The hardware re-announced a state we already answered: our
-            // command may have been sent before its subscriber connected, so
-            // send it again (same tick; the hardware ignores duplicates).
+            // The hardware re-announced a state we already answered (it does
+            // after 100 ms without a command): our command may have been sent
+            // before its subscriber connected, so send it again (same tick;
+            // the hardware ignores duplicates). A wake-up soon after the
+            // command is the state's own event, left pending when the state
+            // was taken before the wait: nothing to resend.
             if let Some(cmd) = last_command {
-                let _ = command_pub.send_copy(cmd);
-                let _ = command_ready.notify();
+                if monotonic_ns().saturating_sub(last_command_wall_ns) > RESEND_AFTER_NS {
+                    let _ = command_pub.send_copy(cmd);
+                    let _ = command_ready.notify();
+                    last_command_wall_ns = monotonic_ns();
+                }
             }
             continue;
         }
@@ -492,8 +505,12 @@ pub fn run(
                 mode = ControllerMode::Holding;
                 status_due = true;
             }
-            // A cut is taken every tick: it applies now or never.
-            let cut = shared.cut_poke.swap(0, Ordering::Relaxed);
+            // A cut is taken every tick: it applies now or never. `poke_id`
+            // u64::MAX wraps to "none" and cannot be cut.
+            let mut cut = 0u64;
+            while let Ok(Some(c)) = cut_sub.receive() {
+                cut = c.payload().poke_id.wrapping_add(1);
+            }
             let target = if let Some(ex) = poke.as_mut() {
                 tool = ex.request().tool as usize;
                 if cut != 0 && cut == ex.request().poke_id.wrapping_add(1) {
@@ -564,26 +581,8 @@ pub fn run(
         }
         faults_period |= faults;
 
-        // 5. The command for this tick.
-        let mut command = JointCommand {
-            stamp: Stamp { t_ns: state.stamp.t_ns, seq: command_seq },
-            tick: state.tick,
-            n_joints: n as u32,
-            mode: CommandMode::Velocity.code(),
-            value: [0.0; MAX_JOINTS],
-        };
-        if !config.lockstep {
-            command.stamp.t_ns = monotonic_ns();
-        }
-        for i in 0..n.min(MAX_JOINTS) {
-            command.value[i] = qdot[i];
-        }
-        command_seq += 1;
-        last_command = Some(command);
-        let _ = command_pub.send_copy(command);
-        let _ = command_ready.notify();
-
-        // 6. Status at 100 Hz and on changes.
+        // 5. Status at 100 Hz and on changes, before the command: when a
+        //    lockstep client sees the command of tick k, it has the status of k.
         if status_due || state.tick % STATUS_PERIOD == 0 {
             let tip = chains[tool].tip(&q);
             let status = ControllerStatus {
@@ -614,6 +613,26 @@ pub fn run(
             faults_period = 0;
             status_due = false;
         }
+
+        // 6. The command for this tick.
+        let mut command = JointCommand {
+            stamp: Stamp { t_ns: state.stamp.t_ns, seq: command_seq },
+            tick: state.tick,
+            n_joints: n as u32,
+            mode: CommandMode::Velocity.code(),
+            value: [0.0; MAX_JOINTS],
+        };
+        if !config.lockstep {
+            command.stamp.t_ns = monotonic_ns();
+        }
+        for i in 0..n.min(MAX_JOINTS) {
+            command.value[i] = qdot[i];
+        }
+        command_seq += 1;
+        last_command = Some(command);
+        let _ = command_pub.send_copy(command);
+        let _ = command_ready.notify();
+        last_command_wall_ns = monotonic_ns();
     }
 
     if let Some(path) = &config.latency_report {

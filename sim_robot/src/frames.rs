@@ -96,6 +96,32 @@ pub struct CameraCounters {
     pub failed: AtomicU64,
 }
 
+/// Lockstep delivery, shared by the servo loop and the camera thread: a
+/// rendered frame is held until robot time reaches its delivery tick (its
+/// exposure tick + one frame period), so perception gets it at the same tick
+/// in every run (CONTRACT.md, "Timing modes").
+pub struct Delivery {
+    /// Deliver held frames exposed at or before this tick (`u64::MAX`:
+    /// realtime, deliver at once).
+    pub release_exposed_by: AtomicU64,
+    /// Exposure tick + 1 of the newest frame delivered or dropped (0: none yet).
+    pub done_through: AtomicU64,
+    /// Sequence number of that frame, if delivered to a subscriber; `u64::MAX`
+    /// if it reached none or was not rendered.
+    pub delivered_seq: AtomicU64,
+}
+
+impl Delivery {
+    /// Delivery for lockstep (`true`: hold frames) or realtime.
+    pub fn new(lockstep: bool) -> Self {
+        Delivery {
+            release_exposed_by: AtomicU64::new(if lockstep { 0 } else { u64::MAX }),
+            done_through: AtomicU64::new(0),
+            delivered_seq: AtomicU64::new(u64::MAX),
+        }
+    }
+}
+
 /// Everything the camera thread owns.
 pub struct CameraThread {
     pub camera: Camera,
@@ -119,6 +145,8 @@ impl CameraThread {
         domain: &Domain,
         queue: &ArrayQueue<CameraSnapshot>,
         counters: &CameraCounters,
+        delivery: &Delivery,
+        servo: &std::thread::Thread,
         stop: &std::sync::atomic::AtomicBool,
     ) -> Result<(), String> {
         let node = create_node(domain, "sim_robot.camera").map_err(|e| e.to_string())?;
@@ -141,8 +169,16 @@ impl CameraThread {
                 continue;
             };
             let len = self.camera.frame_bytes();
+            // Every snapshot taken ends as delivered or dropped: the servo
+            // loop may be waiting for it.
+            let finish = |seq: u64| {
+                delivery.delivered_seq.store(seq, Ordering::SeqCst);
+                delivery.done_through.store(snap.tick + 1, Ordering::SeqCst);
+                servo.unpark();
+            };
             let Ok(sample) = publisher.loan_slice_uninit(len) else {
                 counters.failed.fetch_add(1, Ordering::Relaxed);
+                finish(u64::MAX);
                 continue;
             };
             let mut sample = sample.write_from_fn(|_| 0u8);
@@ -167,15 +203,22 @@ impl CameraThread {
                         stride,
                         format: PixelFormat::Rgb8.code(),
                     };
+                    // Lockstep: hold the frame until its delivery tick.
+                    while delivery.release_exposed_by.load(Ordering::SeqCst) < snap.tick && !stop.load(Ordering::Relaxed) {
+                        std::thread::park_timeout(std::time::Duration::from_millis(50));
+                    }
+                    let frame_seq = seq;
                     seq += 1;
-                    let _ = sample.send();
+                    let reached = sample.send().unwrap_or(0);
                     let _ = ready.notify();
                     counters.frames.fetch_add(1, Ordering::Relaxed);
+                    finish(if reached > 0 { frame_seq } else { u64::MAX });
                 }
                 Err(e) => {
                     if counters.failed.fetch_add(1, Ordering::Relaxed) < 10 {
                         eprintln!("sim_robot: camera render failed: {e}");
                     }
+                    finish(u64::MAX);
                 }
             }
         }

@@ -199,19 +199,31 @@ fn run(config: Config) -> Result<(), String> {
     let camera_queue = std::sync::Arc::new(crossbeam::queue::ArrayQueue::<frames::CameraSnapshot>::new(2));
     let camera_counters = std::sync::Arc::new(frames::CameraCounters::default());
     let camera_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let delivery = std::sync::Arc::new(frames::Delivery::new(config.lockstep));
     let camera_thread = match hw.take_camera() {
         Some(cam) => {
-            let (q, c, stop, domain) =
-                (camera_queue.clone(), camera_counters.clone(), camera_stop.clone(), config.domain.clone());
+            let (q, c, stop, domain, d) =
+                (camera_queue.clone(), camera_counters.clone(), camera_stop.clone(), config.domain.clone(), delivery.clone());
+            let servo = std::thread::current();
             Some(
                 std::thread::Builder::new()
                     .name("sim_robot.camera".into())
-                    .spawn(move || cam.run(&domain, &q, &c, &stop))
+                    .spawn(move || cam.run(&domain, &q, &c, &d, &servo, &stop))
                     .map_err(|e| format!("cannot start the camera thread: {e}"))?,
             )
         }
         None => None,
     };
+    // Lockstep: perception's "frame done", awaited before robot time passes
+    // a frame's delivery tick.
+    let done_service = frame_done(&node).map_err(|e| e.to_string())?;
+    let done_sub = done_service.subscriber_builder().create().map_err(open_err(FRAME_DONE))?;
+    let done_ready = frame_done_ready(&node)
+        .map_err(|e| e.to_string())?
+        .listener_builder()
+        .create()
+        .map_err(open_err(FRAME_DONE_READY))?;
+    let mut vision = VisionBarrier::default();
     let mut frames_dropped = 0u64;
 
     let mut counters = Counters::default();
@@ -304,7 +316,9 @@ fn run(config: Config) -> Result<(), String> {
                 if tick < permit || process::termination_requested() {
                     break;
                 }
-                let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(100));
+                // Parked: a reset sent now applies before the next tick.
+                serve_resets(&reset_server, &mut hw, &mut counters, tick);
+                let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(2));
                 heartbeat.set_counters(robot_time(tick), &counters.as_array());
                 heartbeat.tick();
             }
@@ -330,17 +344,7 @@ fn run(config: Config) -> Result<(), String> {
         counters.ticks = tick;
 
         // 4. Serve resets (sim-only) between ticks.
-        while let Ok(Some(request)) = reset_server.receive() {
-            let req = *request.payload();
-            let accepted = hw.reset_object(req.object_pose).is_ok();
-            counters.resets += accepted as u64;
-            let _ = request.send_copy(SimResetReply {
-                request_id: req.request_id,
-                accepted: accepted as u32,
-                reserved: 0,
-                tick,
-            });
-        }
+        serve_resets(&reset_server, &mut hw, &mut counters, tick);
 
         // 5. Camera frame at its rate: hand the snapshot to the camera thread.
         if let Some(thread) = &camera_thread {
@@ -365,6 +369,15 @@ fn run(config: Config) -> Result<(), String> {
         }
         counters.frames = camera_counters.frames.load(std::sync::atomic::Ordering::Relaxed);
 
+        // 5b. Lockstep: the frame exposed one period ago is delivered now,
+        //     and perception's results of it are published before this
+        //     tick's state (CONTRACT.md, "Timing modes").
+        if config.lockstep && camera_thread.is_some() && frame_period_ticks > 0 && tick % frame_period_ticks == 0 && tick >= 2 * frame_period_ticks {
+            if let Some(thread) = &camera_thread {
+                vision.deliver(tick - frame_period_ticks, &delivery, thread.thread(), &done_service, &done_sub, &done_ready);
+            }
+        }
+
         // 6. Publish the new state.
         publish(&hw, tick, &mut state_seq, &mut truth_seq);
         if tick % 100 == 0 {
@@ -374,6 +387,13 @@ fn run(config: Config) -> Result<(), String> {
     }
 
     camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    if vision.timeouts > 0 {
+        eprintln!(
+            "sim_robot: {} frame(s) delivered without perception's \"frame done\" within {} ms",
+            vision.timeouts,
+            VisionBarrier::TIMEOUT.as_millis()
+        );
+    }
     if let Some(t) = camera_thread {
         t.thread().unpark();
         match t.join() {
@@ -404,5 +424,82 @@ fn drain_commands(
 ) {
     while let Ok(Some(sample)) = sub.receive() {
         f(*sample.payload());
+    }
+}
+
+/// Serves the sim-only object resets waiting; `tick` goes into the replies.
+fn serve_resets(
+    server: &iceoryx2::port::server::Server<Ipc, SimReset, (), SimResetReply, ()>,
+    hw: &mut Hardware,
+    counters: &mut Counters,
+    tick: u64,
+) {
+    while let Ok(Some(request)) = server.receive() {
+        let req = *request.payload();
+        let accepted = hw.reset_object(req.object_pose).is_ok();
+        counters.resets += accepted as u64;
+        let _ = request.send_copy(SimResetReply { request_id: req.request_id, accepted: accepted as u32, reserved: 0, tick });
+    }
+}
+
+/// Lockstep: delivers each frame at its delivery tick and holds robot time
+/// until perception has published its results.
+#[derive(Default)]
+struct VisionBarrier {
+    /// Newest `FrameDone::frame_seq` + 1 seen (0: none).
+    done_through: u64,
+    /// Deliveries that timed out waiting for perception.
+    timeouts: u64,
+    /// Timeouts in a row: after [`Self::GIVE_UP`] the barrier stops waiting
+    /// (perception gone) until a "frame done" arrives again.
+    in_a_row: u32,
+}
+
+impl VisionBarrier {
+    /// Wall time to wait for perception's "frame done".
+    const TIMEOUT: Duration = Duration::from_millis(500);
+    const GIVE_UP: u32 = 3;
+
+    /// Releases the frame exposed at `exposed` to the camera thread, waits
+    /// until it is sent, then until perception says it is done with it (if
+    /// a perception reached it and is there to answer).
+    fn deliver(
+        &mut self,
+        exposed: u64,
+        delivery: &frames::Delivery,
+        camera: &std::thread::Thread,
+        done_service: &poke_contract::Topic<FrameDone>,
+        done_sub: &iceoryx2::port::subscriber::Subscriber<Ipc, FrameDone, ()>,
+        done_ready: &iceoryx2::port::listener::Listener<Ipc>,
+    ) {
+        use std::sync::atomic::Ordering::SeqCst;
+        delivery.release_exposed_by.store(exposed, SeqCst);
+        camera.unpark();
+        while delivery.done_through.load(SeqCst) <= exposed && !process::termination_requested() {
+            std::thread::park_timeout(Duration::from_millis(50));
+        }
+        let seq = delivery.delivered_seq.load(SeqCst);
+        let drain = |through: &mut u64| {
+            while let Ok(Some(d)) = done_sub.receive() {
+                *through = (*through).max(d.payload().frame_seq + 1);
+            }
+        };
+        drain(&mut self.done_through);
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let answering = done_service.dynamic_config().number_of_publishers() > 0;
+        if seq == u64::MAX || !answering || (self.in_a_row >= Self::GIVE_UP && self.done_through <= seq) {
+            return;
+        }
+        let start = std::time::Instant::now();
+        while self.done_through <= seq {
+            if start.elapsed() > Self::TIMEOUT || process::termination_requested() {
+                self.timeouts += 1;
+                self.in_a_row += 1;
+                return;
+            }
+            let _ = done_ready.timed_wait(|_| {}, Duration::from_millis(20));
+            drain(&mut self.done_through);
+        }
+        self.in_a_row = 0;
     }
 }
