@@ -69,7 +69,8 @@ usage: poke explore --pokes N [options]
   --retrain-every M     pokes between retrainings of the uncertainty model (default: 25)
   --candidates C        random reachable candidates scored per active poke (default: 200)
   --speed V             pusher speed during the push, m/s (default: 0.05)
-  --seed S              seed of the poke choice (default: 1)
+  --seed S              seed of the poke choice and of the simulated camera's noise and lighting
+                        (default: 1)
   --no-kinematic-error  simulation only: the simulated arm matches its nominal model (give a
                         calibration made with `poke calibrate --no-kinematic-error`)
   --truth FILE          simulation only, diagnosis: write the simulator's ground truth (object
@@ -262,6 +263,7 @@ pub fn explore(opts: &ExploreOptions) -> Result<ExploreSummary, String> {
 
     let mut set_opts = opts.set.clone();
     set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];
+    set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
     let wall = Instant::now();
     let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
     println!(

@@ -58,7 +58,9 @@ usage: poke task --task NAME|FILE --model FILE [options]
                        calibration made with `poke calibrate --no-kinematic-error`)
   --no-registration    take the task's table-frame waypoints as robot-frame ones (ignore the
                        calibration's [registration] to the table's reference marks)
-  --seed S             seed of the planner's and the online update's randomness (default: 1)
+  --seed S             seed of the simulated camera's noise and lighting and of the online
+                       update's randomness (default: 1); a paced lockstep run is otherwise the
+                       same for every seed
   --domain NAME        iceoryx2 domain (default: task)
   --data DIR           directory with robots/ objects/ config/ tasks/
 ";
@@ -558,6 +560,9 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
     set_opts
         .sim_args
         .extend(["--object-pose".to_string(), format!("{},{},{}", task.start[0], task.start[1], task.start[2])]);
+    // The seed varies the camera's pixel noise and lighting: a paced run is
+    // otherwise the same for every seed (the planner draws nothing).
+    set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
     let wall = Instant::now();
     let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
     let truth = TruthRecorder::start(&set.domain, task.polyline())?;
