@@ -12,6 +12,7 @@
 //! are compared too, and reported separately. The fit never sees them.
 
 use crate::run::CommandError;
+use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use iceoryx2::port::subscriber::Subscriber;
@@ -165,6 +166,8 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
         })
         .unwrap();
     set_opts.sim_args.extend(["--object-pose".to_string(), format!("{},{},0", far[0], far[1])]);
+    // Paced lockstep: the same frames at the same arm poses in every run.
+    set_opts.paced = set_opts.lockstep;
     let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
     // The table's reference marks, for the registration (read once).
     let table = TableDescription::load(data.join("config/table.toml"));
@@ -256,7 +259,14 @@ type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize
 
 /// The image centroids of the table's reference marks in the first frame:
 /// whole blobs of the marks' colour class, off the image border.
-fn table_mark_pixels(set: &mut RunningSet, frames: &Subscriber<Ipc, [u8], FrameHeader>, tracker: &mut Tracker, label: u8, cfg: &PerceptionConfig) -> Result<Vec<[f64; 2]>, String> {
+fn table_mark_pixels(
+    set: &mut RunningSet,
+    pacer: &mut Pacer,
+    frames: &Subscriber<Ipc, [u8], FrameHeader>,
+    tracker: &mut Tracker,
+    label: u8,
+    cfg: &PerceptionConfig,
+) -> Result<Vec<[f64; 2]>, String> {
     let start = Instant::now();
     loop {
         set.check()?;
@@ -275,7 +285,7 @@ fn table_mark_pixels(set: &mut RunningSet, frames: &Subscriber<Ipc, [u8], FrameH
         if start.elapsed() > Duration::from_secs(20) {
             return Err("no camera frame to look for the table's marks in".into());
         }
-        std::thread::sleep(Duration::from_millis(2));
+        pacer.pace(DEFAULT_FRAME_TICKS)?;
     }
 }
 
@@ -343,11 +353,12 @@ fn run_points(
     let states = joint_state(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let truth = ground_truth(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
+    let mut pacer = Pacer::new(node, set.paced, Duration::from_secs(60))?;
     let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
     let tool = &desc.tools[0];
     let mark_pixels = match table.and_then(|t| tracker.class_label(&t.marker_class)) {
         // Without a frame the calibration goes on, without a registration.
-        Some(l) => table_mark_pixels(set, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
+        Some(l) => table_mark_pixels(set, &mut pacer, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
         None => Vec::new(),
     };
     // Calibrated with tool 0: its marker's colour class is the one tracked.
@@ -386,7 +397,17 @@ fn run_points(
                 };
                 goal.points[0] = [target.x, target.y, target.z];
                 client.send_goal(&goal, Duration::from_secs(10)).map_err(|e| e.to_string())?;
-                let done = client.wait_goal(goal.goal_id, Duration::from_secs(60), |_| {}).map_err(|e| e.to_string())?;
+                let start = Instant::now();
+                let done = loop {
+                    if let Some(r) = client.poll_goal(goal.goal_id, |_| {}) {
+                        break r.map_err(|e| e.to_string())?;
+                    }
+                    set.check()?;
+                    if start.elapsed() > Duration::from_secs(60) {
+                        return Err(format!("the arm did not reach {target:?} within 60 s of wall time"));
+                    }
+                    pacer.pace(DEFAULT_FRAME_TICKS)?;
+                };
                 // Let the arm settle, then take a frame exposed after that.
                 let settle_ns = done.stamp.t_ns + 100_000_000;
                 let start = Instant::now();
@@ -426,7 +447,7 @@ fn run_points(
                     if start.elapsed() > Duration::from_secs(20) {
                         return Err(format!("no camera frame after the arm settled at {target:?}"));
                     }
-                    std::thread::sleep(Duration::from_millis(1));
+                    pacer.pace(DEFAULT_FRAME_TICKS)?;
                 }
                 let (image, marker) = got.unwrap();
                 if !image[0].is_finite() {

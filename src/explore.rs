@@ -432,7 +432,7 @@ fn campaign(
     let mut rng = SplitMix64::derived(opts.seed, &[0xE4_9105, records.len() as u64]);
     let id_base = (std::process::id() as u64) << 32;
     let mut next_id = 0u64;
-    let start_tick = p.gate.latest_state().map(|s| s.tick);
+    let start_tick = p.pacer.gate.latest_state().map(|s| s.tick);
     let mut model: Option<PokeModel> = None;
     let mut model_at = 0usize;
     let mut resets_in_a_row = 0usize;
@@ -577,7 +577,7 @@ fn campaign(
         );
     }
     summary.parks = ctx.parks;
-    if let (Some(a), Some(b)) = (start_tick, p.gate.latest_state().map(|s| s.tick)) {
+    if let (Some(a), Some(b)) = (start_tick, p.pacer.gate.latest_state().map(|s| s.tick)) {
         summary.sim_s = b.saturating_sub(a) as f64 * 1e-3;
     } else if let Some(t0) = p.poses.first_t_ns {
         summary.sim_s = p.poses.latest_t_ns.saturating_sub(t0) as f64 * 1e-9;

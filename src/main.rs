@@ -4,6 +4,7 @@ mod calibrate;
 mod demo;
 mod explore;
 mod monitor;
+mod pacer;
 mod plots;
 mod poking;
 mod run;

@@ -15,7 +15,8 @@ use iceoryx2::prelude::ZeroCopySend;
 use learner::measure::{MeasureConfig, MeasureError, PokeMeasurement, PoseSample, SettleDetector};
 use learner::poke_geometry::{PokeGeometry, PokeSetup};
 use learner::{quality, SplitMix64};
-use poke_contract::client::{ControllerClient, StepGate};
+use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
+use poke_contract::client::ControllerClient;
 use poke_contract::process;
 use poke_contract::*;
 use poke_description::{ObjectDescription, Park, RobotDescription};
@@ -152,12 +153,8 @@ pub(crate) struct Ports {
     pub(crate) cut: Publisher<Ipc, PokeCut, ()>,
     pub(crate) reset: Client<Ipc, SimReset, (), SimResetReply, ()>,
     pub(crate) controller: ControllerClient,
-    pub(crate) gate: StepGate,
+    pub(crate) pacer: Pacer,
     pub(crate) poses: PoseStream,
-    /// The simulator waits for our step permits ([`Ports::pace`]).
-    paced: bool,
-    /// The tick the simulator is parked at, once paced.
-    parked_at: u64,
 }
 
 pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Ports, String> {
@@ -176,7 +173,7 @@ pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Po
         cut,
         reset,
         controller: ControllerClient::new(node).map_err(s)?,
-        gate: StepGate::new(node).map_err(s)?,
+        pacer: Pacer::new(node, set.paced, Duration::from_secs(WALL_TIMEOUT_S))?,
         poses: PoseStream {
             sub,
             samples: Vec::new(),
@@ -187,66 +184,31 @@ pub(crate) fn open_ports(set: &RunningSet, measure: &MeasureConfig) -> Result<Po
             last_known: None,
             frame_period_ns: None,
         },
-        paced: set.paced,
-        parked_at: 0,
     })
 }
-
-/// Frame period assumed before two poses have been seen, ticks (30 Hz).
-const DEFAULT_FRAME_TICKS: u64 = 33;
 
 impl Ports {
     /// Robot time of the newest joint state (1 kHz; it advances even when no
     /// camera frame arrives), ns.
     pub(crate) fn robot_now_ns(&mut self) -> u64 {
-        self.gate.latest_state().map(|s| s.stamp.t_ns).unwrap_or(0).max(self.poses.latest_t_ns)
+        self.pacer.gate.latest_state().map(|s| s.stamp.t_ns).unwrap_or(0).max(self.poses.latest_t_ns)
     }
 
-    /// The tick of the newest joint state: paced, the tick the simulator is
-    /// parked at, after which what the client sends takes effect.
+    /// The tick of the newest joint state ([`Pacer::tick`]).
     pub(crate) fn tick(&mut self) -> u64 {
-        self.gate.latest_state().map_or(0, |s| s.tick)
+        self.pacer.tick()
     }
 
-    /// Lets time pass while a wait loop waits for something, once per loop.
-    ///
-    /// Paced (lockstep, [`RunningSet::paced`]): the simulator advances to the
-    /// next tick at which perception's results of a new frame are delivered
-    /// (a multiple of the frame period) and parks there, with the controller
-    /// done with that tick. Every wait of a session then sees the world at
-    /// the same ticks, and what it sends takes effect at the same ticks, in
-    /// every run, however busy the machine is. Unpaced: sleeps 1 ms of wall
-    /// time.
+    /// Lets time pass in a wait loop ([`Pacer::pace`]), a camera frame
+    /// period (measured from the pose stream) at a time.
     pub(crate) fn pace(&mut self) -> Result<(), String> {
-        if !self.paced {
-            std::thread::sleep(Duration::from_millis(1));
-            return Ok(());
-        }
-        let period = self.poses.frame_period_ns.map_or(DEFAULT_FRAME_TICKS, |ns| (ns / TICK_NS).max(1));
-        let next = (self.parked_at / period + 1) * period;
-        let state = self
-            .gate
-            .park_at(next, Duration::from_secs(WALL_TIMEOUT_S))
-            .map_err(|e| format!("pacing the simulator to tick {next}: {e}"))?;
-        self.parked_at = state.tick;
-        Ok(())
+        let period = self.poses.frame_period_ns.map_or(DEFAULT_FRAME_TICKS, |ns| ns / TICK_NS);
+        self.pacer.pace(period)
     }
 
-    /// Runs `work` with simulated time standing still (training, with the
-    /// CPUs given to it). Paced, time stands still anyway between
-    /// [`Ports::pace`] calls; otherwise the simulator is held at its current
-    /// tick and released after.
+    /// [`Pacer::parked`].
     pub(crate) fn parked<R>(&mut self, work: impl FnOnce() -> R) -> R {
-        if self.paced {
-            return work();
-        }
-        let tick = self.gate.latest_state().map(|s| s.tick);
-        if let Some(tick) = tick {
-            self.gate.hold_at(tick);
-        }
-        let r = work();
-        self.gate.release();
-        r
+        self.pacer.parked(work)
     }
 }
 
@@ -442,7 +404,7 @@ impl<'a> Ctx<'a> {
     /// state); before any joint state, the tool in use's from the controller
     /// status and the others unknown.
     pub(crate) fn tips(&self, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<Option<[f64; 3]>>, String> {
-        if let Some(js) = p.gate.latest_state() {
+        if let Some(js) = p.pacer.gate.latest_state() {
             let q = rt_control::joint_vector(&js);
             return Ok(self.chains.iter().map(|c| Some(c.tip(&q).position.into())).collect());
         }

@@ -216,9 +216,13 @@ fn object_pose_accuracy_after_calibration_against_ground_truth() {
 /// stick, at pushing height) and returns the true tip's distance from each
 /// after a 3 s hold (evaluation by ground truth), with or without visual
 /// servoing, and the vision offset at the last.
-fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str], targets: &[[f64; 2]]) -> (Vec<f64>, f64) {
+fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str], targets: &[[f64; 2]], seed: u64) -> (Vec<f64>, f64) {
     let desc = poke_description::RobotDescription::load(&data_dir().join("robots/hoap3.toml")).unwrap();
-    let mut sim = Proc::start_in(domain, "sim_robot", &["--lockstep", "--robot", "hoap3", "--object-pose", "0.2,0.3,0"]);
+    // Paced lockstep (the simulator parked from tick 0, advanced a camera
+    // period at a time): which frames find the arm where is the same in
+    // every run, so a run's numbers are those of its seed alone.
+    let seed = seed.to_string();
+    let mut sim = Proc::start_in(domain, "sim_robot", &["--lockstep", "--park", "--robot", "hoap3", "--object-pose", "0.2,0.3,0", "--seed", &seed]);
     let servo = !rt_flags.contains(&"--no-visual-servoing");
     let mut rt_args = vec!["--lockstep", "--robot", "hoap3"];
     rt_args.extend_from_slice(rt_flags);
@@ -234,35 +238,45 @@ fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str
     );
     let truth = ground_truth(&n).unwrap().subscriber_builder().create().unwrap();
     let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
+    let mut gate = poke_contract::client::StepGate::new(&n).unwrap();
+    // The first park after the gate exists: it sees rt_control's command.
+    let mut tick = gate.park_at(33, Duration::from_secs(30)).unwrap().tick;
     let mut errors = Vec::new();
     let mut offset = 0.0;
     for xy in targets {
         let target = [xy[0], xy[1], desc.control.pushing_height];
         let id = send_point_goal(&mut client, target, 0.05);
-        let done = client.wait_goal(id, Duration::from_secs(60), |_| {}).unwrap();
+        // A camera period at a time until the goal is done.
+        let done_tick = loop {
+            tick = gate.park_at(tick + 33, Duration::from_secs(60)).unwrap().tick;
+            let mut done = None;
+            client.poll_status(|s| {
+                if s.goal_id == id && GoalState::from_code(s.goal_state) == Some(GoalState::Done) && done.is_none() {
+                    done = Some(s.tick);
+                }
+            });
+            if let Some(t) = done {
+                break t;
+            }
+            assert!(tick < 600_000, "goal {id} to {xy:?} not done in 10 min of robot time");
+        };
         // Hold for 3 s of robot time: vision updates the offset at 30 Hz.
-        let until = done.stamp.t_ns + 3_000_000_000;
+        tick = gate.park_at(done_tick + 3000, Duration::from_secs(60)).unwrap().tick;
         let mut last = None;
-        let mut status = None;
-        let start = Instant::now();
-        while last.is_none_or(|g: GroundTruth| g.stamp.t_ns < until) {
+        while last.is_none_or(|g: GroundTruth| g.tick < tick) {
             while let Ok(Some(g)) = truth.receive() {
                 last = Some(*g.payload());
             }
-            if let Some(s) = client.latest_status() {
-                status = Some(s);
-            }
-            assert!(start.elapsed() < Duration::from_secs(60), "robot time did not advance");
-            std::thread::sleep(Duration::from_millis(5));
         }
         let g = last.unwrap();
-        let s = status.unwrap();
+        let s = client.poll_status(|_| {}).unwrap();
         errors.push(((g.pusher[0] - target[0]).powi(2) + (g.pusher[1] - target[1]).powi(2)).sqrt());
         offset = (s.vision_offset[0].powi(2) + s.vision_offset[1].powi(2)).sqrt();
         if servo {
             assert_eq!(s.vision_active, 1, "visual servoing was not active at {xy:?}:\n{}", per.log_text());
         }
     }
+    gate.release();
     (errors, offset)
 }
 
@@ -289,9 +303,9 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
             targets.push(at(fx, fy));
         }
     }
-    let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, &["--no-visual-servoing"], &targets);
-    let (marker, _) = reach_errors(&unique_domain("servo_marker"), &cal, &[], &targets);
-    let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, &["--joint-error-estimate"], &targets);
+    let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, &["--no-visual-servoing"], &targets, 1);
+    let (marker, _) = reach_errors(&unique_domain("servo_marker"), &cal, &[], &targets, 1);
+    let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, &["--joint-error-estimate"], &targets, 1);
     let mm = |v: &[f64]| v.iter().map(|e| format!("{:.2}", e * 1e3)).collect::<Vec<_>>().join(",");
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();

@@ -130,6 +130,28 @@ impl ControllerClient {
         }
     }
 
+    /// Drains the status topic, showing `each` every status; the outcome of
+    /// goal `goal_id` if a status reported it done or aborted, else `None`
+    /// (for a client that lets time pass itself, e.g. a paced lockstep one).
+    pub fn poll_goal(
+        &mut self,
+        goal_id: u64,
+        mut each: impl FnMut(&ControllerStatus),
+    ) -> Option<Result<ControllerStatus, ClientError>> {
+        let mut result = None;
+        self.poll_status(|s| {
+            each(s);
+            if s.goal_id == goal_id && result.is_none() {
+                match GoalState::from_code(s.goal_state) {
+                    Some(GoalState::Done) => result = Some(Ok(*s)),
+                    Some(GoalState::Aborted) => result = Some(Err(ClientError::Aborted { goal_id, faults: s.faults })),
+                    _ => {}
+                }
+            }
+        });
+        result
+    }
+
     /// Drains the status topic; returns every status received, oldest first.
     pub fn poll_status(&mut self, mut each: impl FnMut(&ControllerStatus)) -> Option<ControllerStatus> {
         while let Ok(Some(s)) = self.status.receive() {
@@ -154,20 +176,7 @@ impl ControllerClient {
     ) -> Result<ControllerStatus, ClientError> {
         let start = Instant::now();
         loop {
-            let mut result = None;
-            self.poll_status(|s| {
-                each(s);
-                if s.goal_id == goal_id && result.is_none() {
-                    match GoalState::from_code(s.goal_state) {
-                        Some(GoalState::Done) => result = Some(Ok(*s)),
-                        Some(GoalState::Aborted) => {
-                            result = Some(Err(ClientError::Aborted { goal_id, faults: s.faults }))
-                        }
-                        _ => {}
-                    }
-                }
-            });
-            if let Some(r) = result {
+            if let Some(r) = self.poll_goal(goal_id, &mut each) {
                 return r;
             }
             if crate::process::termination_requested() {
@@ -311,7 +320,9 @@ impl StepGate {
     /// simulator delivered by then is published (CONTRACT.md, "Timing
     /// modes"). Whatever the client then sends (a goal or poke it waits the
     /// reply of, a cut, a reset) takes effect at tick `tick + 1`, in every
-    /// run. Returns the joint state of `tick`.
+    /// run. Returns the joint state of `tick`. `tick` must lie beyond the
+    /// tick the simulator was at when the gate was created: the command topic
+    /// keeps no history.
     pub fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
         self.wait_parked(tick, true, timeout)
     }
