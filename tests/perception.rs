@@ -306,11 +306,15 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
     let (without, _) = reach_errors(&unique_domain("servo_off"), &cal, &["--no-visual-servoing"], &targets, 1);
     let (marker, _) = reach_errors(&unique_domain("servo_marker"), &cal, &[], &targets, 1);
     let (with, offset) = reach_errors(&unique_domain("servo_on"), &cal, &["--joint-error-estimate"], &targets, 1);
+    // The estimate depends on the vision samples it learns from: two more
+    // camera noise and lighting seeds.
+    let others: Vec<Vec<f64>> =
+        [2u64, 3].iter().map(|&seed| reach_errors(&unique_domain("servo_seed"), &cal, &["--joint-error-estimate"], &targets, seed).0).collect();
     let mm = |v: &[f64]| v.iter().map(|e| format!("{:.2}", e * 1e3)).collect::<Vec<_>>().join(",");
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
     println!(
-        "{{\"test\":\"visual_servoing\",\"points\":{},\"true_error_kinematics_only_mm\":[{}],\"true_error_marker_offset_only_mm\":[{}],\"true_error_visual_servoing_mm\":[{}],\"max_kinematics_only_mm\":{:.2},\"max_marker_offset_only_mm\":{:.2},\"max_visual_servoing_mm\":{:.2},\"rms_marker_offset_only_mm\":{:.2},\"rms_visual_servoing_mm\":{:.2},\"correction_mm\":{:.2}}}",
+        "{{\"test\":\"visual_servoing\",\"points\":{},\"true_error_kinematics_only_mm\":[{}],\"true_error_marker_offset_only_mm\":[{}],\"true_error_visual_servoing_mm\":[{}],\"max_kinematics_only_mm\":{:.2},\"max_marker_offset_only_mm\":{:.2},\"max_visual_servoing_mm\":{:.2},\"rms_marker_offset_only_mm\":{:.2},\"rms_visual_servoing_mm\":{:.2},\"correction_mm\":{:.2},\"max_visual_servoing_seeds_2_3_mm\":[{}]}}",
         targets.len(),
         mm(&without),
         mm(&marker),
@@ -320,20 +324,25 @@ fn visual_servoing_corrects_a_kinematic_error_that_arose_after_calibration() {
         max(&with) * 1e3,
         rms(&marker) * 1e3,
         rms(&with) * 1e3,
-        offset * 1e3
+        offset * 1e3,
+        others.iter().map(|o| format!("{:.2}", max(o) * 1e3)).collect::<Vec<_>>().join(",")
     );
     assert!(without.iter().all(|&e| e > 3e-3), "kinematics alone should miss by the arm's error, missed by {without:?} m");
-    // The target is 2 mm. On the marker's offset alone: 1.2-2.1 mm
-    // (RMS 1.71 mm), the two terms one marker cannot see (the drifted arm
-    // tilts the tool, x the 30 mm marker height; the marker sits up to
-    // 2.4 mm lower than the model says, which moves its image along the
-    // camera's line of sight). With the joint errors identified from the
-    // vision samples taken while the arm stood still: RMS 0.59-1.12 mm in
-    // ten runs, the worst point 1.35-2.44 mm (over 2 mm in one run of ten;
-    // rt_control --joint-error-estimate; runs differ in which frames find
-    // the arm still). Asserted: servoing takes at least 40 % off the kinematic
-    // error at every point, and the identified errors take the RMS below
-    // the marker offset's.
+    // The target is 2 mm. On the marker's offset alone: 1.22-2.10 mm
+    // (RMS 1.70-1.71 mm over eight camera seeds; over 2 mm at one point of
+    // ten), the two terms one marker cannot see (the drifted arm tilts the
+    // tool, x the 30 mm marker height; the marker sits up to 2.4 mm lower
+    // than the model says, which moves its image along the camera's line of
+    // sight). With the joint errors identified from the vision samples taken
+    // while the arm stood still (rt_control --joint-error-estimate): the
+    // worst point 1.15-1.64 mm, RMS 0.60-0.93 mm, over the same eight seeds.
+    // The runs are paced, so each seed's numbers repeat exactly; asserted
+    // for seeds 1-3: within 2 mm at every point with the estimate, at least
+    // 40 % off the kinematic error at every point, and the estimate's RMS
+    // below the marker offset's.
+    for errors in std::iter::once(&with).chain(&others) {
+        assert!(max(errors) <= 2e-3, "visual servoing with the joint-error estimate: {errors:?} m, the target is 2 mm");
+    }
     assert!(rms(&with) < rms(&marker), "with the joint-error estimate {with:?} m vs the marker offset alone {marker:?} m");
     for (w, k) in with.iter().zip(&without) {
         assert!(*w < 0.6 * k, "visual servoing: {with:?} m vs kinematics alone {without:?} m");
