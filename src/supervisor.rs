@@ -110,13 +110,29 @@ impl ProcessSet {
         if !path.is_file() {
             return Err(SpawnError::Missing { name, path });
         }
-        let child = Command::new(&path)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(child_stderr(name))
-            .spawn()
-            .map_err(|error| SpawnError::Os { name, error })?;
+        let mut command = Command::new(&path);
+        command.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(child_stderr(name));
+        // A child outlives a launcher that dies without stopping it (killed,
+        // or by SIGPIPE when its own output's reader went away) as an
+        // orphan: a lockstep simulator then waits for ever. The kernel sends
+        // it SIGTERM, its orderly stop, when the launching thread dies.
+        let launcher = std::process::id() as libc::pid_t;
+        // SAFETY: prctl, getppid and raise are async-signal-safe; nothing
+        // else runs between fork and exec.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            command.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The launcher died before the prctl took effect.
+                if libc::getppid() != launcher {
+                    libc::raise(libc::SIGTERM);
+                }
+                Ok(())
+            });
+        }
+        let child = command.spawn().map_err(|error| SpawnError::Os { name, error })?;
         let pid = child.id();
         self.procs.push(Supervised { name, child, exited: None });
         Ok(pid)

@@ -122,6 +122,53 @@ fn launcher_stops_cleanly_on_sigterm() {
     assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
 }
 
+/// The pids of `parent`'s live children (from /proc).
+fn children_of(parent: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        // "pid (comm) state ppid ...": comm may hold spaces, so split after ')'.
+        let fields: Vec<&str> = stat.rsplit_once(')').map_or("", |(_, r)| r).split_whitespace().collect();
+        if fields.get(1).and_then(|p| p.parse::<u32>().ok()) == Some(parent) && fields.first() != Some(&"Z") {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+/// Whether `pid` still runs (not gone, not a zombie).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| s.rsplit_once(')').is_some_and(|(_, r)| !r.trim_start().starts_with('Z')))
+}
+
+/// Regression: a launcher killed outright (or by SIGPIPE when the reader of
+/// its output went away) left its processes running as orphans; a lockstep
+/// simulator then waited for ever. They now get SIGTERM when it dies.
+#[test]
+fn a_killed_launcher_takes_its_processes_with_it() {
+    let domain = unique_domain("orphans");
+    let (mut poke, log) = poke_run(&domain, &["--duration", "0", "--no-camera"]);
+    let (lines, _reader) = read_until(&mut poke, "processes ready", Duration::from_secs(60));
+    assert!(lines.iter().any(|l| l.contains("processes ready")), "not ready: {lines:?}\n{}", std::fs::read_to_string(&log).unwrap());
+    let children = children_of(poke.id());
+    assert_eq!(children.len(), 4, "the set's four processes: {children:?}");
+    unsafe { libc::kill(poke.id() as i32, libc::SIGKILL) };
+    let _ = poke.wait();
+    let start = Instant::now();
+    while children.iter().any(|&c| alive(c)) {
+        assert!(start.elapsed() < Duration::from_secs(20), "still running after the launcher died: {:?}", children.iter().filter(|&&c| alive(c)).collect::<Vec<_>>());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // What the killed launcher's own node leaves is not asserted here: with
+    // the four processes stopping at once, each of which removes dead nodes
+    // as its own node goes, iceoryx2 0.10 left that node half removed in
+    // one run of three, and the next start could not remove the rest
+    // (`launcher_cleans_up_after_a_crashed_run` covers a killed process).
+    let _ = leftovers(&domain).iter().map(|f| std::fs::remove_file(f)).count();
+}
+
 #[test]
 fn launcher_cleans_up_after_a_crashed_run() {
     let domain = unique_domain("crashed");

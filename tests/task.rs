@@ -136,8 +136,9 @@ fn the_object_is_pushed_to_a_waypoint_with_a_trained_model_and_runs_side_by_side
             (out, child)
         })
         .collect();
-    for (out, child) in runs {
-        let o = child.wait_with_output().unwrap();
+    // Both finish before anything is asserted: no run outlives the test.
+    let runs: Vec<_> = runs.into_iter().map(|(out, child)| (out, child.wait_with_output().unwrap())).collect();
+    for (out, o) in runs {
         assert!(o.status.success(), "repeat run failed:\n{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(
             pokes_without_cpu_time(&out.join("task_one_step_pokes.csv")),

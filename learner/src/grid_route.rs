@@ -120,8 +120,66 @@ impl FreeGrid {
         (0..2).all(|k| p[k] >= self.min[k] - 1e-9 && p[k] <= self.max[k] + 1e-9)
     }
 
-    /// The free grid points nearest `p` (at most 8, nearest first).
+    /// The free grid points nearest `p` (at most 8, nearest first; ties by
+    /// index).
+    ///
+    /// Searched in square rings of cells around `p`'s nearest grid point,
+    /// until no point outside the rings can be nearer than the 8th found:
+    /// the same points as a scan of the whole grid ([`Self::nearest_by_scan`]),
+    /// for a few dozen distances instead of thousands (on the Hoap-3 the
+    /// scan was a sixth of the planning time where routes were searched).
     fn nearest(&self, p: [f64; 2]) -> Vec<usize> {
+        const K: usize = 8;
+        let n = self.n;
+        let step = [0, 1].map(|k| (self.max[k] - self.min[k]) / (n[k] - 1).max(1) as f64);
+        // p in grid units, and the grid point nearest it.
+        let f = [0, 1].map(|k| if step[k] > 0.0 { (p[k] - self.min[k]) / step[k] } else { 0.0 });
+        let c = [0, 1].map(|k| f[k].round().clamp(0.0, (n[k] - 1) as f64) as i64);
+        let d2 = |i: usize| {
+            let q = self.at(i);
+            (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)
+        };
+        let mut best: Vec<(f64, usize)> = Vec::with_capacity(4 * K);
+        let take = |ix: i64, iy: i64, best: &mut Vec<(f64, usize)>| {
+            if ix >= 0 && iy >= 0 && (ix as usize) < n[0] && (iy as usize) < n[1] {
+                let i = iy as usize * n[0] + ix as usize;
+                if self.open[i] {
+                    best.push((d2(i), i));
+                }
+            }
+        };
+        let reach = (n[0].max(n[1])) as i64;
+        for r in 0..=reach {
+            if r == 0 {
+                take(c[0], c[1], &mut best);
+            } else {
+                for d in -r..=r {
+                    take(c[0] + d, c[1] - r, &mut best);
+                    take(c[0] + d, c[1] + r, &mut best);
+                }
+                for d in (-r + 1)..r {
+                    take(c[0] - r, c[1] + d, &mut best);
+                    take(c[0] + r, c[1] + d, &mut best);
+                }
+            }
+            let by = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+            best.sort_by(by);
+            best.truncate(K);
+            if best.len() == K {
+                // Every point outside ring r lies at least this far from p.
+                let outside = [0, 1].map(|k| (r as f64 + 1.0 - (f[k] - c[k] as f64).abs()) * step[k]);
+                let bound = outside[0].min(outside[1]);
+                if best[K - 1].0.sqrt() < bound {
+                    break;
+                }
+            }
+        }
+        best.into_iter().map(|(_, i)| i).collect()
+    }
+
+    /// [`Self::nearest`] by a scan of every grid point (for the tests).
+    #[cfg(test)]
+    fn nearest_by_scan(&self, p: [f64; 2]) -> Vec<usize> {
         let d2 = |i: usize| {
             let q = self.at(i);
             (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)
@@ -309,6 +367,31 @@ mod tests {
             let p = [a[0] + e[0] * t, a[1] + e[1] * t];
             (p[0] - c[0]).hypot(p[1] - c[1]) >= r
         }
+    }
+
+    #[test]
+    fn the_ring_search_finds_the_same_nearest_free_points_as_a_scan_of_the_grid() {
+        // Discs of obstacles, points inside, on the edge and outside the
+        // box, coarse and fine grids, and a grid with fewer than 8 free points.
+        let mut seed = 7u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        let mut compared = 0;
+        for (cell, r) in [(0.004, 0.03), (0.01, 0.05), (0.02, 0.12), (0.05, 0.135)] {
+            let c = [uniform(-0.05, 0.05), uniform(-0.05, 0.05)];
+            let grid = FreeGrid::new([-0.1, -0.1], [0.1, 0.1], cell, |p| (p[0] - c[0]).hypot(p[1] - c[1]) >= r).unwrap();
+            for _ in 0..200 {
+                let p = [uniform(-0.13, 0.13), uniform(-0.13, 0.13)];
+                assert_eq!(grid.nearest(p), grid.nearest_by_scan(p), "cell {cell}, disc {c:?} r {r}, point {p:?}");
+                compared += 1;
+            }
+        }
+        let sparse = FreeGrid::new([0.0; 2], [1.0; 2], 0.25, |p| p[0] > 0.9 && p[1] > 0.4).unwrap();
+        assert_eq!(sparse.nearest([0.1, 0.1]), sparse.nearest_by_scan([0.1, 0.1]));
+        assert_eq!(sparse.nearest([0.1, 0.1]).len(), 3);
+        assert_eq!(compared, 800);
     }
 
     #[test]
