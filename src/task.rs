@@ -87,6 +87,12 @@ const CUT_MARGIN: f64 = 0.001;
 const MAX_UNSEEN_IN_A_ROW: usize = 4;
 /// Plans in a row that no allowed tool reaches (each followed by parking) before the task fails.
 const MAX_UNREACHABLE_IN_A_ROW: usize = 3;
+/// Pokes that do not bring the object [`PROGRESS_MIN`] closer to the
+/// waypoint (its perceived distance, with a heading error counted as the arc
+/// it moves the object's corners) before the task stops: the object is where
+/// no reachable poke moves it toward the waypoint.
+const MAX_POKES_WITHOUT_PROGRESS: usize = 20;
+const PROGRESS_MIN: f64 = 0.002;
 
 /// Settings of a task run.
 pub struct TaskOptions {
@@ -272,7 +278,17 @@ fn parse(argv: Vec<String>) -> Result<TaskOptions, String> {
     if a.flag("--no-kinematic-error") {
         set.sim_args.push("--no-kinematic-error".into());
     }
-    let online_update = a.flag("--online-update") || task.online_update;
+    // The online update retrains on the exploration data plus the task's
+    // pokes: without the data it would retrain on a handful of pokes.
+    let data_set = a.value("--data-set").map(PathBuf::from);
+    let online_update = match (a.flag("--online-update"), task.online_update, &data_set) {
+        (true, _, None) => return Err("--online-update needs --data-set FILE (the exploration data the model was trained on)".into()),
+        (false, true, None) => {
+            eprintln!("poke task: task {} asks for the online update; it stays off without --data-set FILE", task.name);
+            false
+        }
+        (flag, file, _) => flag || file,
+    };
     let retrain_every = a.parsed("--retrain-every", 10usize, "an integer 1..=1000", |m| (1..=1000).contains(&m)).map_err(e)?;
     let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?;
     let opts = TaskOptions {
@@ -281,7 +297,7 @@ fn parse(argv: Vec<String>) -> Result<TaskOptions, String> {
         out: PathBuf::from(a.value("--out").unwrap_or_else(|| "out/task".into())),
         online_update,
         retrain_every,
-        data_set: a.value("--data-set").map(PathBuf::from),
+        data_set,
         seed,
         registration: !a.flag("--no-registration"),
         set,
@@ -695,6 +711,8 @@ fn control_loop(
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
     let mut offset = ContactOffset::new(ContactOffsetConfig::default());
     let mut dead_at = [f64::NAN; 3];
+    // (target, its least remaining distance, pokes since that improved).
+    let mut progress = (usize::MAX, f64::INFINITY, 0usize);
     while target < task.waypoints.len() {
         keep_alive(set)?;
         let Some(pose) = wait_settled(set, &mut p, after_ns, &mut ctx)? else {
@@ -712,6 +730,21 @@ fn control_loop(
         let want_heading = task.headings.as_ref().map(|h| h[target]);
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
         let dheading = want_heading.map_or(0.0, |h| learner::angles::wrap_pi(h - pose[2]));
+        let remaining = dist.hypot(setups[0].circumradius * dheading);
+        if progress.0 != target || remaining < progress.1 - PROGRESS_MIN {
+            progress = (target, remaining, 0);
+        } else if progress.2 >= MAX_POKES_WITHOUT_PROGRESS {
+            return Err(format!(
+                "{} pokes without bringing the object {:.0} mm closer to waypoint {}: it is at [{:.3}, {:.3}], {:.1} mm away (best {:.1} mm); no reachable poke moved it there",
+                progress.2,
+                PROGRESS_MIN * 1e3,
+                target + 1,
+                pose[0],
+                pose[1],
+                remaining * 1e3,
+                progress.1 * 1e3
+            ));
+        }
         if dist <= task.tolerance && dheading.abs() <= task.heading_tolerance {
             // Evaluation: the true pose against the waypoint in the table's frame.
             let gt = truth.at(p.tick()).map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
@@ -962,6 +995,7 @@ fn control_loop(
             }
         }
         result.pokes.push(tp);
+        progress.2 += 1;
     }
     Ok(())
 }
