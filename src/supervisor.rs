@@ -115,7 +115,9 @@ impl ProcessSet {
         // A child outlives a launcher that dies without stopping it (killed,
         // or by SIGPIPE when its own output's reader went away) as an
         // orphan: a lockstep simulator then waits for ever. The kernel sends
-        // it SIGTERM, its orderly stop, when the launching thread dies.
+        // it SIGTERM, its orderly stop, when the launching thread dies (the
+        // thread, not the process: sets are started from threads that
+        // outlive them).
         let launcher = std::process::id() as libc::pid_t;
         // SAFETY: prctl, getppid and raise are async-signal-safe; nothing
         // else runs between fork and exec.
@@ -125,9 +127,11 @@ impl ProcessSet {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
-                // The launcher died before the prctl took effect.
+                // The launcher died before the prctl took effect. (Not a
+                // raise(SIGTERM): until exec the child has the launcher's
+                // handler, which only sets a flag.)
                 if libc::getppid() != launcher {
-                    libc::raise(libc::SIGTERM);
+                    libc::_exit(1);
                 }
                 Ok(())
             });

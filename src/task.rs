@@ -730,21 +730,6 @@ fn control_loop(
         let want_heading = task.headings.as_ref().map(|h| h[target]);
         let dist = (wp[0] - pose[0]).hypot(wp[1] - pose[1]);
         let dheading = want_heading.map_or(0.0, |h| learner::angles::wrap_pi(h - pose[2]));
-        let remaining = dist.hypot(setups[0].circumradius * dheading);
-        if progress.0 != target || remaining < progress.1 - PROGRESS_MIN {
-            progress = (target, remaining, 0);
-        } else if progress.2 >= MAX_POKES_WITHOUT_PROGRESS {
-            return Err(format!(
-                "{} pokes without bringing the object {:.0} mm closer to waypoint {}: it is at [{:.3}, {:.3}], {:.1} mm away (best {:.1} mm); no reachable poke moved it there",
-                progress.2,
-                PROGRESS_MIN * 1e3,
-                target + 1,
-                pose[0],
-                pose[1],
-                remaining * 1e3,
-                progress.1 * 1e3
-            ));
-        }
         if dist <= task.tolerance && dheading.abs() <= task.heading_tolerance {
             // Evaluation: the true pose against the waypoint in the table's frame.
             let gt = truth.at(p.tick()).map(|g| g.object_pose).unwrap_or([f64::NAN; 3]);
@@ -771,6 +756,21 @@ fn control_loop(
             target += 1;
             truth.next_target_from(p.tick() + 1);
             continue;
+        }
+        let remaining = dist.hypot(setups[0].circumradius * dheading);
+        if progress.0 != target || remaining < progress.1 - PROGRESS_MIN {
+            progress = (target, remaining, 0);
+        } else if progress.2 >= MAX_POKES_WITHOUT_PROGRESS {
+            return Err(format!(
+                "{} pokes without bringing the object {:.0} mm closer to waypoint {}: it is at [{:.3}, {:.3}], {:.1} mm away (best {:.1} mm); no reachable poke moved it there",
+                progress.2,
+                PROGRESS_MIN * 1e3,
+                target + 1,
+                pose[0],
+                pose[1],
+                remaining * 1e3,
+                progress.1 * 1e3
+            ));
         }
         if result.pokes.len() >= task.max_pokes {
             return Err(format!("max_pokes = {} reached before waypoint {}", task.max_pokes, target + 1));

@@ -42,10 +42,15 @@ fn start_pair(domain: &Domain, robot: &str) -> (Proc, Proc) {
 }
 
 fn start_pair_with(domain: &Domain, robot: &str, sim_extra: &[&str]) -> (Proc, Proc) {
-    let mut args = vec!["--lockstep", "--robot", robot, "--no-camera"];
+    start_pair_in_mode(domain, "--lockstep", robot, sim_extra)
+}
+
+/// The hardware and the controller in `mode` (`--lockstep` or `--realtime`).
+fn start_pair_in_mode(domain: &Domain, mode: &str, robot: &str, sim_extra: &[&str]) -> (Proc, Proc) {
+    let mut args = vec![mode, "--robot", robot, "--no-camera"];
     args.extend_from_slice(sim_extra);
     let mut sim = Proc::start_in(domain, "sim_robot", &args);
-    let mut rt = Proc::start_in(domain, "rt_control", &["--lockstep", "--robot", robot]);
+    let mut rt = Proc::start_in(domain, "rt_control", &[mode, "--robot", robot]);
     let n = node(domain);
     wait_ready(&n, &[ProcessKind::Hardware, ProcessKind::RtControl], &mut [&mut sim, &mut rt], Duration::from_secs(30));
     (sim, rt)
@@ -333,6 +338,36 @@ fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, mut cut_no
         assert!(start.elapsed() < Duration::from_secs(120), "poke did not finish: {seen:?}");
         std::thread::sleep(Duration::from_millis(2));
     }
+}
+
+/// In realtime mode rt_control's I/O thread takes the cut (in lockstep its
+/// loop does, tested above): a push cut 0.2 s of wall time after it began
+/// ends well before its planned length.
+#[test]
+fn a_realtime_push_is_cut_too() {
+    let domain = unique_domain("rt_cut");
+    let desc = RobotDescription::load(&data_dir().join("robots/pa10.toml")).unwrap();
+    let (_sim, _rt) = start_pair_in_mode(&domain, "--realtime", "pa10", &["--no-kinematic-error"]);
+    let n = node(&domain);
+    let z = desc.control.pushing_height;
+    // In free air beside the object: 5 cm at 5 cm/s is a 1 s push.
+    let req = PokeRequest {
+        poke_id: 7,
+        start: [0.0, -0.2],
+        direction: [1.0, 0.0],
+        push_length: 0.05,
+        speed: 0.05,
+        push_height: z,
+        approach_height: 0.07,
+        ..Default::default()
+    };
+    let mut pushing_since = None;
+    let st = poke_and_wait_cut(&n, req, || pushing_since.get_or_insert_with(std::time::Instant::now).elapsed() > Duration::from_millis(200));
+    let done = st.last().unwrap();
+    assert_eq!(done.phase, PokePhase::Done.code(), "{st:?}");
+    let push_s = (done.push_end_ns - done.push_start_ns) as f64 * 1e-9;
+    println!("{{\"test\":\"realtime_poke_cut\",\"push_s\":{push_s:.3},\"planned_push_s\":1.0}}");
+    assert!(push_s < 0.7, "the push was not cut: {push_s} s of a 1 s push");
 }
 
 fn latest_truth(sub: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>) -> GroundTruth {

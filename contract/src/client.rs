@@ -197,8 +197,12 @@ pub struct StepGate {
     permit_ready: iceoryx2::port::notifier::Notifier<Ipc>,
     states: Subscriber<Ipc, JointState, ()>,
     state_ready: Listener<Ipc>,
-    commands: Subscriber<Ipc, JointCommand, ()>,
-    command_ready: Listener<Ipc>,
+    /// The controller's commands, subscribed to by the first
+    /// [`park_at`](Self::park_at) only: in realtime the controller's loop
+    /// would otherwise connect to a subscriber it does not need.
+    commands: Option<(Subscriber<Ipc, JointCommand, ()>, Listener<Ipc>)>,
+    command_service: services::Topic<JointCommand>,
+    command_event: services::Event,
     seq: u64,
     latest: Option<JointState>,
     answered: Option<u64>,
@@ -225,21 +229,14 @@ impl StepGate {
             .listener_builder()
             .create()
             .map_err(|x| e(crate::JOINT_STATE_READY)(format!("{x:?}")))?;
-        let commands = services::joint_command(node)?
-            .subscriber_builder()
-            .create()
-            .map_err(|x| e(crate::JOINT_COMMAND)(format!("{x:?}")))?;
-        let command_ready = services::joint_command_ready(node)?
-            .listener_builder()
-            .create()
-            .map_err(|x| e(crate::JOINT_COMMAND_READY)(format!("{x:?}")))?;
         Ok(StepGate {
             permits,
             permit_ready,
             states,
             state_ready,
-            commands,
-            command_ready,
+            commands: None,
+            command_service: services::joint_command(node)?,
+            command_event: services::joint_command_ready(node)?,
             seq: 0,
             latest: None,
             answered: None,
@@ -298,18 +295,21 @@ impl StepGate {
             // A simulator that subscribed after our last permit gets it only
             // when we update connections (iceoryx2 delivers history then).
             let _ = self.permits.update_connections();
-            if answered {
-                let _ = self.command_ready.timed_wait(|_| {}, Duration::from_millis(20));
+            if let (true, Some((_, command_ready))) = (answered, &self.commands) {
+                let _ = command_ready.timed_wait(|_| {}, Duration::from_millis(20));
             } else {
                 let _ = self.state_ready.timed_wait(|_| {}, Duration::from_millis(20));
             }
         }
     }
 
-    /// The newest tick the controller has answered with its command.
+    /// The newest tick the controller has answered with its command, since
+    /// the first [`park_at`](Self::park_at).
     pub fn answered_tick(&mut self) -> Option<u64> {
-        while let Ok(Some(c)) = self.commands.receive() {
-            self.answered = Some(self.answered.map_or(c.tick, |a| a.max(c.tick)));
+        if let Some((commands, _)) = &self.commands {
+            while let Ok(Some(c)) = commands.receive() {
+                self.answered = Some(self.answered.map_or(c.tick, |a| a.max(c.tick)));
+            }
         }
         self.answered
     }
@@ -321,9 +321,25 @@ impl StepGate {
     /// modes"). Whatever the client then sends (a goal or poke it waits the
     /// reply of, a cut, a reset) takes effect at tick `tick + 1`, in every
     /// run. Returns the joint state of `tick`. `tick` must lie beyond the
-    /// tick the simulator was at when the gate was created: the command topic
-    /// keeps no history.
+    /// tick the simulator was at when this was first called: the command
+    /// topic keeps no history.
     pub fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        if self.commands.is_none() {
+            let sub = self.command_service.subscriber_builder().create();
+            let listener = self.command_event.listener_builder().create();
+            match (sub, listener) {
+                (Ok(s), Ok(l)) => self.commands = Some((s, l)),
+                (s, l) => {
+                    return Err(ClientError::Ipc(format!(
+                        "{}: {:?} / {}: {:?}",
+                        crate::JOINT_COMMAND,
+                        s.err(),
+                        crate::JOINT_COMMAND_READY,
+                        l.err()
+                    )))
+                }
+            }
+        }
         self.wait_parked(tick, true, timeout)
     }
 }

@@ -186,10 +186,11 @@ where
 }
 
 /// [`JOINT_STATE`]: buffer 64, history 1 (a late subscriber gets the last
-/// state). 64 ms of states: perception pairs a frame with the arm at its
-/// exposure, and a frame arrives up to a frame period after it.
+/// state). 128 ms of states: perception pairs a frame with the arm at its
+/// exposure, and a frame arrives up to a frame period after it (cameras down
+/// to 8 Hz).
 pub fn joint_state(node: &Node<Ipc>) -> Result<Topic<JointState>, ServiceOpenError> {
-    topic(node, JOINT_STATE, 64, 1, 1)
+    topic(node, JOINT_STATE, 128, 1, 1)
 }
 /// [`JOINT_STATE_READY`].
 pub fn joint_state_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
@@ -228,9 +229,11 @@ pub fn controller_status(node: &Node<Ipc>) -> Result<Topic<ControllerStatus>, Se
 pub fn controller_status_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, CONTROLLER_STATUS_READY)
 }
-/// [`GROUND_TRUTH`]: buffer 256 (evaluators read in bursts), history 1.
+/// [`GROUND_TRUTH`]: buffer 2048 (evaluators read in bursts; 2 s of ticks,
+/// so that an evaluation thread starved for a while loses no sample),
+/// history 1.
 pub fn ground_truth(node: &Node<Ipc>) -> Result<Topic<GroundTruth>, ServiceOpenError> {
-    topic(node, GROUND_TRUTH, 256, 1, 1)
+    topic(node, GROUND_TRUTH, 2048, 1, 1)
 }
 /// [`SIM_RESET`].
 pub fn sim_reset(node: &Node<Ipc>) -> Result<RequestResponse<SimReset, SimResetReply>, ServiceOpenError> {

@@ -177,7 +177,7 @@ fn run(config: Config) -> Result<(), String> {
     let states = joint_state(&node)
         .map_err(|e| e.to_string())?
         .subscriber_builder()
-        .buffer_size(64)
+        .buffer_size(128)
         .create()
         .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
     let statuses = controller_status(&node)

@@ -116,6 +116,17 @@ fn io_loop(
         .server_builder()
         .create()
         .map_err(|e| format!("cannot create the {POKE} server: {e:?}"))?;
+    // Realtime only (in lockstep the loop reads cuts itself).
+    let cuts = match config.lockstep {
+        true => None,
+        false => Some(
+            poke_cut(&node)
+                .map_err(|e| e.to_string())?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?,
+        ),
+    };
     let mut ready_sent = false;
     while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
         if !ready_sent && shared.ready.load(Ordering::SeqCst) {
@@ -168,6 +179,11 @@ fn io_loop(
                 },
             };
             let _ = request.send_copy(reply);
+        }
+        while let Some(Ok(Some(cut))) = cuts.as_ref().map(|c| c.receive()) {
+            // Taken by the loop on its next tick (`Shared::cut_poke`);
+            // `poke_id` u64::MAX wraps to "none" and cannot be cut.
+            shared.cut_poke.store(cut.payload().poke_id.wrapping_add(1), Ordering::Relaxed);
         }
         drain_log(log);
         heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());

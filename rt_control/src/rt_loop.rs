@@ -46,6 +46,10 @@ pub struct Shared {
     pub faults: AtomicU64,
     pub dropped_log: AtomicU64,
     pub max_latency_ns: AtomicU64,
+    /// Realtime mode: `poke_id + 1` of the latest `PokeCut` the I/O thread
+    /// received and the loop has not taken (0: none). (In lockstep the loop
+    /// reads the cut topic itself.)
+    pub cut_poke: AtomicU64,
 }
 
 impl Shared {
@@ -191,13 +195,20 @@ pub fn run(
         .subscriber_builder()
         .create()
         .map_err(|e| format!("cannot subscribe to {PUSHER_ESTIMATE}: {e:?}"))?;
-    // Cuts are read here, not by the I/O thread: a cut sent while a lockstep
-    // simulator is parked at tick k is taken at tick k + 1 in every run.
-    let cut_sub = poke_cut(&node)
-        .map_err(|e| e.to_string())?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?;
+    // Lockstep: cuts are read here, not by the I/O thread, so that a cut sent
+    // while the simulator is parked at tick k is taken at tick k + 1 in
+    // every run. Realtime: by the I/O thread (each new client's publisher is
+    // connected there, not in the 1 kHz loop).
+    let cut_sub = match config.lockstep {
+        true => Some(
+            poke_cut(&node)
+                .map_err(|e| e.to_string())?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?,
+        ),
+        false => None,
+    };
     let status_ready = controller_status_ready(&node)
         .map_err(|e| e.to_string())?
         .notifier_builder()
@@ -507,9 +518,11 @@ pub fn run(
             }
             // A cut is taken every tick: it applies now or never. `poke_id`
             // u64::MAX wraps to "none" and cannot be cut.
-            let mut cut = 0u64;
-            while let Ok(Some(c)) = cut_sub.receive() {
-                cut = c.payload().poke_id.wrapping_add(1);
+            let mut cut = shared.cut_poke.swap(0, Ordering::Relaxed);
+            if let Some(sub) = &cut_sub {
+                while let Ok(Some(c)) = sub.receive() {
+                    cut = c.payload().poke_id.wrapping_add(1);
+                }
             }
             let target = if let Some(ex) = poke.as_mut() {
                 tool = ex.request().tool as usize;

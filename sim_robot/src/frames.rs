@@ -169,8 +169,15 @@ impl CameraThread {
                 continue;
             };
             let len = self.camera.frame_bytes();
-            // Every snapshot taken ends as delivered or dropped: the servo
-            // loop may be waiting for it.
+            // Lockstep: a frame waits for its delivery tick.
+            let hold = || {
+                while delivery.release_exposed_by.load(Ordering::SeqCst) < snap.tick && !stop.load(Ordering::Relaxed) {
+                    std::thread::park_timeout(std::time::Duration::from_millis(50));
+                }
+            };
+            // Every snapshot taken ends, at its delivery tick, as delivered
+            // or dropped: the servo loop waits for it then, and reads the
+            // record before it releases the next one.
             let finish = |seq: u64| {
                 delivery.delivered_seq.store(seq, Ordering::SeqCst);
                 delivery.done_through.store(snap.tick + 1, Ordering::SeqCst);
@@ -178,6 +185,7 @@ impl CameraThread {
             };
             let Ok(sample) = publisher.loan_slice_uninit(len) else {
                 counters.failed.fetch_add(1, Ordering::Relaxed);
+                hold();
                 finish(u64::MAX);
                 continue;
             };
@@ -203,10 +211,7 @@ impl CameraThread {
                         stride,
                         format: PixelFormat::Rgb8.code(),
                     };
-                    // Lockstep: hold the frame until its delivery tick.
-                    while delivery.release_exposed_by.load(Ordering::SeqCst) < snap.tick && !stop.load(Ordering::Relaxed) {
-                        std::thread::park_timeout(std::time::Duration::from_millis(50));
-                    }
+                    hold();
                     let frame_seq = seq;
                     seq += 1;
                     let reached = sample.send().unwrap_or(0);
@@ -218,6 +223,7 @@ impl CameraThread {
                     if counters.failed.fetch_add(1, Ordering::Relaxed) < 10 {
                         eprintln!("sim_robot: camera render failed: {e}");
                     }
+                    hold();
                     finish(u64::MAX);
                 }
             }

@@ -223,7 +223,9 @@ fn run(config: Config) -> Result<(), String> {
         .listener_builder()
         .create()
         .map_err(open_err(FRAME_DONE_READY))?;
-    let mut vision = VisionBarrier::default();
+    // Started parked, a client paces the run for reproducibility: wait for
+    // perception as long as a stuck process plausibly recovers.
+    let mut vision = VisionBarrier::new(Duration::from_millis(if config.park { 10_000 } else { 500 }));
     let mut frames_dropped = 0u64;
 
     let mut counters = Counters::default();
@@ -316,8 +318,9 @@ fn run(config: Config) -> Result<(), String> {
                 if tick < permit || process::termination_requested() {
                     break;
                 }
-                // Parked: a reset sent now applies before the next tick.
-                serve_resets(&reset_server, &mut hw, &mut counters, tick);
+                // Parked: a reset sent now applies before the next tick,
+                // the first one that shows it.
+                serve_resets(&reset_server, &mut hw, &mut counters, tick + 1);
                 let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(2));
                 heartbeat.set_counters(robot_time(tick), &counters.as_array());
                 heartbeat.tick();
@@ -374,7 +377,7 @@ fn run(config: Config) -> Result<(), String> {
         //     tick's state (CONTRACT.md, "Timing modes").
         if config.lockstep && camera_thread.is_some() && frame_period_ticks > 0 && tick % frame_period_ticks == 0 && tick >= 2 * frame_period_ticks {
             if let Some(thread) = &camera_thread {
-                vision.deliver(tick - frame_period_ticks, &delivery, thread.thread(), &done_service, &done_sub, &done_ready);
+                vision.deliver(tick - frame_period_ticks, &delivery, thread, &done_service, &done_sub, &done_ready);
             }
         }
 
@@ -391,7 +394,7 @@ fn run(config: Config) -> Result<(), String> {
         eprintln!(
             "sim_robot: {} frame(s) delivered without perception's \"frame done\" within {} ms",
             vision.timeouts,
-            VisionBarrier::TIMEOUT.as_millis()
+            vision.timeout.as_millis()
         );
     }
     if let Some(t) = camera_thread {
@@ -427,7 +430,8 @@ fn drain_commands(
     }
 }
 
-/// Serves the sim-only object resets waiting; `tick` goes into the replies.
+/// Serves the sim-only object resets waiting; `tick`, the first tick whose
+/// state shows them, goes into the replies.
 fn serve_resets(
     server: &iceoryx2::port::server::Server<Ipc, SimReset, (), SimResetReply, ()>,
     hw: &mut Hardware,
@@ -444,38 +448,48 @@ fn serve_resets(
 
 /// Lockstep: delivers each frame at its delivery tick and holds robot time
 /// until perception has published its results.
-#[derive(Default)]
 struct VisionBarrier {
+    /// Wall time to wait for perception's "frame done" of one frame.
+    timeout: Duration,
     /// Newest `FrameDone::frame_seq` + 1 seen (0: none).
     done_through: u64,
     /// Deliveries that timed out waiting for perception.
     timeouts: u64,
     /// Timeouts in a row: after [`Self::GIVE_UP`] the barrier stops waiting
-    /// (perception gone) until a "frame done" arrives again.
+    /// (perception gone or stuck) ...
     in_a_row: u32,
+    /// ... until perception has caught up with the frame it last skipped.
+    skipped: Option<u64>,
 }
 
 impl VisionBarrier {
-    /// Wall time to wait for perception's "frame done".
-    const TIMEOUT: Duration = Duration::from_millis(500);
     const GIVE_UP: u32 = 3;
 
+    /// A barrier that waits `timeout` per frame.
+    fn new(timeout: Duration) -> Self {
+        VisionBarrier { timeout, done_through: 0, timeouts: 0, in_a_row: 0, skipped: None }
+    }
+
     /// Releases the frame exposed at `exposed` to the camera thread, waits
-    /// until it is sent, then until perception says it is done with it (if
-    /// a perception reached it and is there to answer).
+    /// until it is sent (or the camera thread is gone), then until perception
+    /// says it is done with it (if a perception reached it and is there to
+    /// answer).
     fn deliver(
         &mut self,
         exposed: u64,
         delivery: &frames::Delivery,
-        camera: &std::thread::Thread,
+        camera: &std::thread::JoinHandle<Result<(), String>>,
         done_service: &poke_contract::Topic<FrameDone>,
         done_sub: &iceoryx2::port::subscriber::Subscriber<Ipc, FrameDone, ()>,
         done_ready: &iceoryx2::port::listener::Listener<Ipc>,
     ) {
         use std::sync::atomic::Ordering::SeqCst;
         delivery.release_exposed_by.store(exposed, SeqCst);
-        camera.unpark();
+        camera.thread().unpark();
         while delivery.done_through.load(SeqCst) <= exposed && !process::termination_requested() {
+            if camera.is_finished() {
+                return;
+            }
             std::thread::park_timeout(Duration::from_millis(50));
         }
         let seq = delivery.delivered_seq.load(SeqCst);
@@ -487,14 +501,31 @@ impl VisionBarrier {
         drain(&mut self.done_through);
         use iceoryx2::service::port_factory::PortFactory as _;
         let answering = done_service.dynamic_config().number_of_publishers() > 0;
-        if seq == u64::MAX || !answering || (self.in_a_row >= Self::GIVE_UP && self.done_through <= seq) {
+        if seq == u64::MAX || !answering {
             return;
+        }
+        if self.in_a_row >= Self::GIVE_UP {
+            // Given up: wait again once perception has done the last frame skipped.
+            if self.skipped.is_some_and(|k| self.done_through > k) {
+                eprintln!("sim_robot: perception answers again; robot time waits for its results again");
+                self.in_a_row = 0;
+            } else {
+                self.skipped = Some(seq);
+                return;
+            }
         }
         let start = std::time::Instant::now();
         while self.done_through <= seq {
-            if start.elapsed() > Self::TIMEOUT || process::termination_requested() {
+            if start.elapsed() > self.timeout || process::termination_requested() {
                 self.timeouts += 1;
                 self.in_a_row += 1;
+                self.skipped = Some(seq);
+                eprintln!(
+                    "sim_robot: tick {}: perception did not finish frame {seq} within {} ms; robot time goes on without its results{}",
+                    exposed,
+                    self.timeout.as_millis(),
+                    if self.in_a_row >= Self::GIVE_UP { " (and stops waiting until perception catches up)" } else { "" }
+                );
                 return;
             }
             let _ = done_ready.timed_wait(|_| {}, Duration::from_millis(20));
