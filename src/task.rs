@@ -90,8 +90,10 @@ const MAX_UNREACHABLE_IN_A_ROW: usize = 3;
 /// Pokes that do not bring the object [`PROGRESS_MIN`] closer to the
 /// waypoint (its perceived distance, with a heading error counted as the arc
 /// it moves the object's corners) before the task stops: the object is where
-/// no reachable poke moves it toward the waypoint.
-const MAX_POKES_WITHOUT_PROGRESS: usize = 20;
+/// no reachable poke moves it toward the waypoint. (20 stopped a `square` run
+/// that stood 28 pokes at a corner by the PA-10's reach edge and then went
+/// on to reach every corner.)
+const MAX_POKES_WITHOUT_PROGRESS: usize = 40;
 const PROGRESS_MIN: f64 = 0.002;
 
 /// Settings of a task run.
