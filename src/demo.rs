@@ -121,7 +121,7 @@ fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> Result<S
     s.lockstep = true;
     // The explorations run unpaced: paced, exploring took 15-35 % longer
     // (40 pokes: 21-22 s against 16-19 s; the camera's renderer, a core's
-    // worth of work, loses its slack), and a paced demo took 335 s on a
+    // worth of work, loses its slack), and a paced demo took 348 s on a
     // slow phase of this machine, over its 5 minutes. So
     // the demo's data sets, and what follows from them, differ a little from
     // run to run; its calibrations and tasks are paced (`poke calibrate`
