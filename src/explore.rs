@@ -400,7 +400,7 @@ fn choose(
 fn retrain(p: &mut Ports, object: &str, records: &[PokeRecord], seed: u64) -> Result<(PokeModel, f64), String> {
     let t = Instant::now();
     let cfg = SearchConfig { hidden1: [1, 6], hidden2: [1, 4], ensemble_members: 4, seed, threads: 2, ..SearchConfig::default() };
-    let result = p.parked(|| search(object, records, &cfg));
+    let result = p.pacer.parked(|| search(object, records, &cfg));
     let r = result.map_err(|e| e.to_string())?;
     Ok((r.model, t.elapsed().as_secs_f64()))
 }

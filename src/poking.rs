@@ -206,10 +206,6 @@ impl Ports {
         self.pacer.pace(period)
     }
 
-    /// [`Pacer::parked`].
-    pub(crate) fn parked<R>(&mut self, work: impl FnOnce() -> R) -> R {
-        self.pacer.parked(work)
-    }
 }
 
 /// Polls the set and the ports once; fails if a process exited or on Ctrl-C.
@@ -359,18 +355,8 @@ pub(crate) fn park(
     loop {
         keep_alive(set)?;
         p.poses.poll();
-        let mut end = None;
-        p.controller.poll_status(|s| {
-            if s.goal_id == goal.goal_id && end.is_none() {
-                match GoalState::from_code(s.goal_state) {
-                    Some(GoalState::Done) => end = Some(Ok(())),
-                    Some(GoalState::Aborted) => end = Some(Err(format!("parking the pusher aborted (fault bits {:#x})", s.faults))),
-                    _ => {}
-                }
-            }
-        });
-        if let Some(r) = end {
-            return r;
+        if let Some(r) = p.controller.poll_goal(goal.goal_id, |_| {}) {
+            return r.map(|_| ()).map_err(|e| format!("parking the pusher: {e}"));
         }
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(format!("parking the pusher: not done within {WALL_TIMEOUT_S} s of wall time"));

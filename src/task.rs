@@ -985,7 +985,7 @@ fn control_loop(
                 since_retrain = 0;
                 let cfg = SearchConfig { hidden1: [1, 6], hidden2: [1, 4], ensemble_members: 0, seed: opts.seed, threads: 2, ..SearchConfig::default() };
                 let t = Instant::now();
-                let r = p.parked(|| search(&model.object, training, &cfg));
+                let r = p.pacer.parked(|| search(&model.object, training, &cfg));
                 match r {
                     Ok(r) => {
                         *model = r.model;

@@ -249,14 +249,8 @@ fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str
         // A camera period at a time until the goal is done.
         let done_tick = loop {
             tick = gate.park_at(tick + 33, Duration::from_secs(60)).unwrap().tick;
-            let mut done = None;
-            client.poll_status(|s| {
-                if s.goal_id == id && GoalState::from_code(s.goal_state) == Some(GoalState::Done) && done.is_none() {
-                    done = Some(s.tick);
-                }
-            });
-            if let Some(t) = done {
-                break t;
+            if let Some(done) = client.poll_goal(id, |_| {}) {
+                break done.unwrap_or_else(|e| panic!("goal to {xy:?}: {e}")).tick;
             }
             assert!(tick < 600_000, "goal {id} to {xy:?} not done in 10 min of robot time");
         };

@@ -306,6 +306,21 @@ fn poke_and_wait(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest) -> Vec<PokeSta
     poke_and_wait_cut(n, req, || false)
 }
 
+/// A poke from `start` along +x: 5 cm at 5 cm/s (a 1 s push) at height `z`,
+/// approaching 7 cm above the table.
+fn push_along_x(poke_id: u64, start: [f64; 2], z: f64) -> PokeRequest {
+    PokeRequest {
+        poke_id,
+        start,
+        direction: [1.0, 0.0],
+        push_length: 0.05,
+        speed: 0.05,
+        push_height: z,
+        approach_height: 0.07,
+        ..Default::default()
+    }
+}
+
 /// During the push phase, a `PokeCut` is sent once `cut_now` says so.
 fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, mut cut_now: impl FnMut() -> bool) -> Vec<PokeStatus> {
     let client = poke(n).unwrap().client_builder().create().unwrap();
@@ -351,16 +366,7 @@ fn a_realtime_push_is_cut_too() {
     let n = node(&domain);
     let z = desc.control.pushing_height;
     // In free air beside the object: 5 cm at 5 cm/s is a 1 s push.
-    let req = PokeRequest {
-        poke_id: 7,
-        start: [0.0, -0.2],
-        direction: [1.0, 0.0],
-        push_length: 0.05,
-        speed: 0.05,
-        push_height: z,
-        approach_height: 0.07,
-        ..Default::default()
-    };
+    let req = push_along_x(7, [0.0, -0.2], z);
     let mut pushing_since = None;
     let st = poke_and_wait_cut(&n, req, || pushing_since.get_or_insert_with(std::time::Instant::now).elapsed() > Duration::from_millis(200));
     let done = st.last().unwrap();
@@ -397,16 +403,7 @@ fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
     let [x, y, _] = before.object_pose;
     let z = desc.control.pushing_height;
     // Push +x through the centre of the 9 cm square: start 2 cm before its -x face.
-    let into = PokeRequest {
-        poke_id: 1,
-        start: [x - 0.045 - 0.005 - 0.02, y],
-        direction: [1.0, 0.0],
-        push_length: 0.05,
-        speed: 0.05,
-        push_height: z,
-        approach_height: 0.07,
-        ..Default::default()
-    };
+    let into = push_along_x(1, [x - 0.045 - 0.005 - 0.02, y], z);
     let into_status = poke_and_wait(&n, into);
     let phases: Vec<u32> = into_status.iter().map(|s| s.phase).collect();
     let expected: Vec<u32> =

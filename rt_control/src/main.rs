@@ -117,16 +117,7 @@ fn io_loop(
         .create()
         .map_err(|e| format!("cannot create the {POKE} server: {e:?}"))?;
     // Realtime only (in lockstep the loop reads cuts itself).
-    let cuts = match config.lockstep {
-        true => None,
-        false => Some(
-            poke_cut(&node)
-                .map_err(|e| e.to_string())?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?,
-        ),
-    };
+    let cuts = if config.lockstep { None } else { Some(rt_loop::cut_subscriber(&node)?) };
     let mut ready_sent = false;
     while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
         if !ready_sent && shared.ready.load(Ordering::SeqCst) {

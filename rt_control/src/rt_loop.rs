@@ -119,6 +119,16 @@ const STATUS_PERIOD: u64 = 10;
 /// Largest vision offset the filter follows, m (longer measurements are clamped to it).
 const VISION_OFFSET_MAX: f64 = 0.03;
 
+/// A subscriber to `PokeCut`s: the loop's in lockstep, the I/O thread's in
+/// realtime.
+pub fn cut_subscriber(node: &iceoryx2::node::Node<Ipc>) -> Result<iceoryx2::port::subscriber::Subscriber<Ipc, PokeCut, ()>, String> {
+    poke_cut(node)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))
+}
+
 /// `v`, shortened to length `max` if longer.
 fn clamp_norm(v: Vector3<f64>, max: f64) -> Vector3<f64> {
     let n = v.norm();
@@ -199,16 +209,7 @@ pub fn run(
     // while the simulator is parked at tick k is taken at tick k + 1 in
     // every run. Realtime: by the I/O thread (each new client's publisher is
     // connected there, not in the 1 kHz loop).
-    let cut_sub = match config.lockstep {
-        true => Some(
-            poke_cut(&node)
-                .map_err(|e| e.to_string())?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| format!("cannot subscribe to {POKE_CUT}: {e:?}"))?,
-        ),
-        false => None,
-    };
+    let cut_sub = if config.lockstep { Some(cut_subscriber(&node)?) } else { None };
     let status_ready = controller_status_ready(&node)
         .map_err(|e| e.to_string())?
         .notifier_builder()
