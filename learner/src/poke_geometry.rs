@@ -200,7 +200,8 @@ pub enum GeometryError {
         point: &'static str,
         /// Index of that tool.
         tool: usize,
-        /// Its least distance from the object's footprint, m.
+        /// Its distance from the object's footprint where the check found
+        /// it too close (not necessarily the least along the way), m.
         clearance: f64,
         /// The distance it needs, m.
         need: f64,
@@ -686,7 +687,8 @@ impl PokeGeometry {
             let poly = setup.polygon_world(pose);
             let need = setup.pusher_radius + cfg.min_clearance;
             for (point, a, b) in [("start", start, start), ("push", start, end)] {
-                if let Some((clearance, tool)) = setup.companion_clearance(a, b, &poly) {
+                // Exact below `need` only: the check stops at the first close pass.
+                if let Some((clearance, tool)) = setup.companion_clearance_below(a, b, &poly, need) {
                     if clearance < need {
                         return Err(GeometryError::Companion { point, tool, clearance, need });
                     }
