@@ -27,7 +27,7 @@ use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
 use learner::poke_geometry::{PokeGeometry, PokeSetup, RouteCache};
 use learner::{
-    aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig,
+    aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig, LocalCorrection, LocalCorrectionConfig,
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
     CutReason, PushWatch, TaskDescription,
 };
@@ -611,7 +611,7 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
         polyline: task.polyline(),
     };
     println!(
-        "poke task {}: set ready in {:.1} s ({} on {}, {} waypoints, tolerance {:.1} mm, W = {:?}, model of {} pokes{})",
+        "poke task {}: set ready in {:.1} s ({} on {}, {} waypoints, tolerance {:.1} mm, W = {:?}, model of {} pokes{}{})",
         task.name,
         wall.elapsed().as_secs_f64(),
         object.name(),
@@ -620,7 +620,8 @@ pub fn run_task(opts: &TaskOptions) -> Result<TaskResult, String> {
         task.tolerance * 1000.0,
         task.planner.weights,
         model_pokes,
-        if opts.online_update { ", online update on" } else { "" }
+        if opts.online_update { ", online update on" } else { "" },
+        if task.local_correction { ", local correction on" } else { "" }
     );
     let outcome = control_loop(
         &mut set,
@@ -712,6 +713,8 @@ fn control_loop(
     // The pusher meets the object later or earlier than planned where the
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
     let mut offset = ContactOffset::new(ContactOffsetConfig::default());
+    // The residuals of this task's pokes, if the task asks for them.
+    let mut local = LocalCorrection::new(LocalCorrectionConfig::default()).map_err(|e| e.to_string())?;
     let mut dead_at = [f64::NAN; 3];
     // (target, its least remaining distance, pokes since that improved).
     let mut progress = (usize::MAX, f64::INFINITY, 0usize);
@@ -802,12 +805,13 @@ fn control_loop(
         // Follow the segment from the previous waypoint (the start for the first).
         let seg_from = if target == 0 { [task.start[0], task.start[1]] } else { task.waypoints[target - 1] };
         let aim = aim_point(seg_from, wp, [pose[0], pose[1]], task.lookahead);
+        let corrected = local.corrected(&*model);
         let (mut plan, mut push) = planner
-            .plan_towards_pose(&*model, pose, aim, want_heading, |c| reach_with(&longest, c))
+            .plan_towards_pose(&corrected, pose, aim, want_heading, |c| reach_with(&longest, c))
             .map_err(|e| format!("planning: {e}"))?;
         if !plan.reachable {
             (plan, push) = planner
-                .plan_towards_pose(&*model, pose, aim, want_heading, |c| reach_with(&shortest, c))
+                .plan_towards_pose(&corrected, pose, aim, want_heading, |c| reach_with(&shortest, c))
                 .map_err(|e| format!("planning: {e}"))?;
         }
         let plan_us = (poke_contract::time::thread_cpu_ns() - cpu0) as f64 * 1e-3;
@@ -907,6 +911,10 @@ fn control_loop(
             }
             dead.push((plan.phi, plan.alpha));
         }
+        if task.local_correction && flags & quality::VALID != 0 {
+            // Against the model's own prediction: plan.predicted is corrected.
+            let _ = local.observe(plan.phi, plan.alpha, model.predict(plan.phi, plan.alpha), response);
+        }
         let tp = TaskPoke {
             t_s: status.push_start_ns as f64 * 1e-9,
             tool,
@@ -989,6 +997,7 @@ fn control_loop(
                 match r {
                     Ok(r) => {
                         *model = r.model;
+                        local.rebase(&*model);
                         result.retrainings += 1;
                         println!("  model updated online on {} pokes in {:.1} s", model.meta.n_pokes, t.elapsed().as_secs_f64());
                     }

@@ -41,7 +41,7 @@ fn write_task(path: &Path) {
     std::fs::write(
         path,
         "name = \"one_step\"\nrobot = \"pa10\"\nobject = \"square\"\nstart = [0.02, 0.0, 0.0]\n\
-         waypoints = [[-0.05, 0.02]]\ntolerance = 0.008\nmax_pokes = 15\n\
+         waypoints = [[-0.05, 0.02]]\ntolerance = 0.008\nmax_pokes = 15\nlocal_correction = true\n\
          [planner]\nmin_response = 0.3\npush_max = 0.04\npush_gain = 0.6\n",
     )
     .unwrap();

@@ -21,6 +21,7 @@
 //! weights = [1.0, 1.0, 0.0]      # W for (vx, vy, omega); omega weight in m
 //! speed = 0.05                   # pusher speed during a push, m/s
 //! online_update = false          # observed pokes update the model during the task
+//! local_correction = false       # the residuals of the task's pokes correct the model near them
 //!
 //! [planner]                      # optional: any key of PlannerConfig
 //! push_max = 0.03
@@ -73,6 +74,9 @@ pub struct TaskDescription {
     pub speed: f64,
     /// Whether observed pokes update the model during the task.
     pub online_update: bool,
+    /// Whether the residuals of the task's pokes correct the model's
+    /// predictions near them ([`crate::local_correction`]).
+    pub local_correction: bool,
     /// The planner (its `weights` are the task's `W`).
     pub planner: PlannerConfig,
 }
@@ -146,6 +150,8 @@ struct TaskFile {
     #[serde(default)]
     online_update: bool,
     #[serde(default)]
+    local_correction: bool,
+    #[serde(default)]
     planner: Option<toml::Value>,
 }
 
@@ -205,6 +211,7 @@ impl TaskDescription {
             max_pokes: f.max_pokes,
             speed: f.speed,
             online_update: f.online_update,
+            local_correction: f.local_correction,
             planner,
         };
         t.planner.weights = f.weights;
@@ -377,6 +384,7 @@ impl PushWatch {
             _ => None,
         }
     }
+
 }
 
 #[cfg(test)]
