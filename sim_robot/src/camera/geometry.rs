@@ -67,60 +67,102 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 /// [`ray_capsule`] on plain arrays: origin `o`, unit direction `d`.
 pub fn capsule_raw(o: [f64; 3], d: [f64; 3], a: &[f64; 3], b: &[f64; 3], r: f64) -> Option<(f64, [f64; 3])> {
-    let pa = *a;
-    let ba = sub(*b, pa);
-    // Quick reject with the bounding sphere.
-    let mid = [pa[0] + 0.5 * ba[0], pa[1] + 0.5 * ba[1], pa[2] + 0.5 * ba[2]];
-    let oc = sub(o, mid);
-    let baba = dot(ba, ba);
-    let big = 0.5 * baba.sqrt() + r;
-    let bq = dot(d, oc);
-    let occ = dot(oc, oc) - big * big;
-    if bq * bq - occ < 0.0 || (bq > 0.0 && occ > 0.0) {
-        return None;
-    }
-    let oa = sub(o, pa);
-    let bard = dot(ba, d);
-    let baoa = dot(ba, oa);
-    let rdoa = dot(d, oa);
-    let oaoa = dot(oa, oa);
-    let mut t_hit: Option<f64> = None;
-    // Cylinder body (Inigo Quilez's capsule intersection).
-    let aa = baba - bard * bard;
-    if aa > 1e-18 {
-        let bb = baba * rdoa - baoa * bard;
+    CapsuleFrom::new(o, a, b, r).hit(d)
+}
+
+/// A capsule (segment a–b, radius r) as met by rays from one origin `o`:
+/// the terms of the intersection that do not depend on the ray's direction,
+/// computed once (the renderer's rays all start at the camera centre).
+/// [`CapsuleFrom::hit`] computes bit for bit what [`capsule_raw`] does.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CapsuleFrom {
+    o: [f64; 3],
+    pa: [f64; 3],
+    ba: [f64; 3],
+    r: f64,
+    baba: f64,
+    /// `o` minus the midpoint of a–b (centre of the bounding sphere).
+    oc_mid: [f64; 3],
+    /// |oc_mid|² minus the bounding sphere's radius squared.
+    occ_mid: f64,
+    /// `o − a`, and the terms of the cylinder's quadratic that use only it.
+    oa: [f64; 3],
+    baoa: f64,
+    cc: f64,
+    /// Per end cap (a, b): `o` minus its centre, and |that|² − r².
+    caps: [([f64; 3], f64); 2],
+}
+
+impl CapsuleFrom {
+    /// The direction-independent terms for rays from `o`.
+    pub fn new(o: [f64; 3], a: &[f64; 3], b: &[f64; 3], r: f64) -> CapsuleFrom {
+        let pa = *a;
+        let ba = sub(*b, pa);
+        let mid = [pa[0] + 0.5 * ba[0], pa[1] + 0.5 * ba[1], pa[2] + 0.5 * ba[2]];
+        let oc_mid = sub(o, mid);
+        let baba = dot(ba, ba);
+        let big = 0.5 * baba.sqrt() + r;
+        let occ_mid = dot(oc_mid, oc_mid) - big * big;
+        let oa = sub(o, pa);
+        let baoa = dot(ba, oa);
+        let oaoa = dot(oa, oa);
         let cc = baba * oaoa - baoa * baoa - r * r * baba;
-        let h = bb * bb - aa * cc;
-        if h >= 0.0 {
-            let t = (-bb - h.sqrt()) / aa;
-            let y = baoa + t * bard;
-            if t > 0.0 && y > 0.0 && y < baba {
-                t_hit = Some(t);
-            }
-        }
-    }
-    if t_hit.is_none() {
-        // End caps: spheres at a and b.
-        for c in [pa, *b] {
+        let cap = |c: [f64; 3]| {
             let oc = sub(o, c);
-            let bq = dot(d, oc);
-            let cq = dot(oc, oc) - r * r;
-            let h = bq * bq - cq;
+            (oc, dot(oc, oc) - r * r)
+        };
+        CapsuleFrom { o, pa, ba, r, baba, oc_mid, occ_mid, oa, baoa, cc, caps: [cap(pa), cap(*b)] }
+    }
+
+    /// First intersection (t > 0) of the ray from the origin along the unit
+    /// direction `d` with the capsule, with the outward unit normal there.
+    #[inline]
+    pub fn hit(&self, d: [f64; 3]) -> Option<(f64, [f64; 3])> {
+        let (o, pa, ba, baba, r) = (self.o, self.pa, self.ba, self.baba, self.r);
+        // Quick reject with the bounding sphere.
+        let bq = dot(d, self.oc_mid);
+        let occ = self.occ_mid;
+        if bq * bq - occ < 0.0 || (bq > 0.0 && occ > 0.0) {
+            return None;
+        }
+        let bard = dot(ba, d);
+        let baoa = self.baoa;
+        let rdoa = dot(d, self.oa);
+        let mut t_hit: Option<f64> = None;
+        // Cylinder body (Inigo Quilez's capsule intersection).
+        let aa = baba - bard * bard;
+        if aa > 1e-18 {
+            let bb = baba * rdoa - baoa * bard;
+            let h = bb * bb - aa * self.cc;
             if h >= 0.0 {
-                let t = -bq - h.sqrt();
-                if t > 0.0 && t_hit.is_none_or(|best| t < best) {
+                let t = (-bb - h.sqrt()) / aa;
+                let y = baoa + t * bard;
+                if t > 0.0 && y > 0.0 && y < baba {
                     t_hit = Some(t);
                 }
             }
         }
+        if t_hit.is_none() {
+            // End caps: spheres at a and b.
+            for (oc, cq) in self.caps {
+                let bq = dot(d, oc);
+                let h = bq * bq - cq;
+                if h >= 0.0 {
+                    let t = -bq - h.sqrt();
+                    if t > 0.0 && t_hit.is_none_or(|best| t < best) {
+                        t_hit = Some(t);
+                    }
+                }
+            }
+        }
+        let t = t_hit?;
+        let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
+        let s = if baba > 0.0 { (dot(sub(p, pa), ba) / baba).clamp(0.0, 1.0) } else { 0.0 };
+        let n = [
+            (p[0] - (pa[0] + ba[0] * s)) / r,
+            (p[1] - (pa[1] + ba[1] * s)) / r,
+            (p[2] - (pa[2] + ba[2] * s)) / r,
+        ];
+        Some((t, n))
     }
-    let t = t_hit?;
-    let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-    let s = if baba > 0.0 { (dot(sub(p, pa), ba) / baba).clamp(0.0, 1.0) } else { 0.0 };
-    let n = [
-        (p[0] - (pa[0] + ba[0] * s)) / r,
-        (p[1] - (pa[1] + ba[1] * s)) / r,
-        (p[2] - (pa[2] + ba[2] * s)) / r,
-    ];
-    Some((t, n))
 }

@@ -23,13 +23,17 @@
 //! The static part (table and floor) is rendered once (and again when the
 //! table changes). Per frame the image is cut into 16 × 16 pixel tiles; a
 //! conservative test of each dynamic element (object, markers, occluder
-//! capsules) against the cone holding a tile's rays decides which elements a
-//! tile can show, and only tiles that can show one are traced, each against
-//! only those elements (the image equals tracing everything everywhere:
-//! [`Renderer::render_reference`]). All buffers are allocated in
-//! [`Renderer::new`]: [`Renderer::render`] does not allocate.
+//! capsules; the object bounded by a vertical capsule) against the cone
+//! holding a tile's rays decides which elements a tile can show, and only
+//! tiles that can show one are traced, each against only those elements (the
+//! image equals tracing everything everywhere: [`Renderer::render_reference`]).
+//! What the rays' tests share (every ray starts at the camera centre) is
+//! computed once per sub-scene ([`SceneView::seen_from`]), and the ray
+//! directions are stored tile by tile, in the order they are traced. All
+//! buffers are allocated in [`Renderer::new`]: [`Renderer::render`] does not
+//! allocate.
 
-use super::scene::{Element, SceneError, SceneView, Surface, TableView};
+use super::scene::{DiscMarker, Element, ObjectView, RayOrigin, SceneError, SceneView, Surface, TableView};
 use super::{splitmix64, Blur, CameraModel, Ray};
 use core::fmt;
 use nalgebra::Vector3;
@@ -157,6 +161,8 @@ struct Slot {
     /// Bit k set: element k of the frame's element list is in `scene`.
     mask: u32,
     scene: SceneView,
+    /// `scene` as met by rays from the camera centre.
+    origin: RayOrigin,
     /// Index in the full scene of each occluder of `scene`.
     global: [u8; super::scene::MAX_OCCLUDERS],
     /// Number of dynamic elements in `scene` (for the statistics).
@@ -203,9 +209,91 @@ impl TileCone {
     }
 }
 
+/// A vertical capsule (axis ends and radius) holding the object's prism and
+/// its markers, which lie between heights `z0` and `z1`: the axis through the
+/// mean of the polygon's vertices, the radius reaching the farthest vertex or
+/// marker edge. Tighter than the sphere around their box (a turned polygon's
+/// box is up to twice its area, and the sphere is wider still).
+fn object_capsule(ob: &ObjectView, markers: &[DiscMarker], z0: f64, z1: f64) -> ([f64; 3], [f64; 3], f64) {
+    let n = ob.vertices.len() as f64;
+    let c = ob.vertices.iter().fold([0.0, 0.0], |c, v| [c[0] + v[0] / n, c[1] + v[1] / n]);
+    let reach = |p: &[f64], extra: f64| (p[0] - c[0]).hypot(p[1] - c[1]) + extra;
+    let vertices = ob.vertices.iter().map(|v| reach(v, 0.0));
+    let r = vertices.chain(markers.iter().map(|m| reach(&m.centre, m.radius))).fold(0.0, f64::max);
+    ([c[0], c[1], z0], [c[0], c[1], z1], r)
+}
+
 #[inline(always)]
 fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The world ray directions through the pixel centres and corners (corner
+/// (i, j) is at pixel coordinate (i − 0.5, j − 0.5)), stored tile by tile:
+/// each tile's rays are contiguous, row after row, so that tracing a tile
+/// reads memory in order. The corners on a tile's border are stored with
+/// every tile that has them.
+struct RayDirs {
+    tiles_x: usize,
+    tiles_y: usize,
+    /// Per tile, its TILE × TILE pixel centres (the unused ones of the
+    /// image's partial tiles are zero).
+    centre: Vec<[f32; 3]>,
+    /// Per tile, its (TILE + 1) × (TILE + 1) corners.
+    corner: Vec<[f32; 3]>,
+}
+
+/// Corners stored per tile.
+const TILE_CORNERS: usize = (TILE + 1) * (TILE + 1);
+
+impl RayDirs {
+    /// Reorders the row-major directions through the w × h pixel centres
+    /// and the (w + 1) × (h + 1) corners.
+    fn new(w: usize, h: usize, centre_rows: &[[f32; 3]], corner_rows: &[[f32; 3]]) -> RayDirs {
+        let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        let mut centre = vec![[0.0; 3]; tiles_x * tiles_y * TILE * TILE];
+        let mut corner = vec![[0.0; 3]; tiles_x * tiles_y * TILE_CORNERS];
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                let t = ty * tiles_x + tx;
+                for j in ty * TILE..=((ty + 1) * TILE).min(h) {
+                    for i in tx * TILE..=((tx + 1) * TILE).min(w) {
+                        let (di, dj) = (i - tx * TILE, j - ty * TILE);
+                        corner[t * TILE_CORNERS + dj * (TILE + 1) + di] = corner_rows[j * (w + 1) + i];
+                        if i < w && j < h && di < TILE && dj < TILE {
+                            centre[t * TILE * TILE + dj * TILE + di] = centre_rows[j * w + i];
+                        }
+                    }
+                }
+            }
+        }
+        RayDirs { tiles_x, tiles_y, centre, corner }
+    }
+
+    /// Tile (tx, ty)'s corners of image row j (its TILE + 1 corners i from tx × TILE on).
+    #[inline(always)]
+    fn corner_row(&self, tx: usize, ty: usize, j: usize) -> &[[f32; 3]] {
+        let start = (ty * self.tiles_x + tx) * TILE_CORNERS + (j - ty * TILE) * (TILE + 1);
+        &self.corner[start..start + TILE + 1]
+    }
+
+    /// Tile (tx, ty)'s pixel centres of image row y (its TILE pixels from tx × TILE on).
+    #[inline(always)]
+    fn centre_row(&self, tx: usize, ty: usize, y: usize) -> &[[f32; 3]] {
+        let start = (ty * self.tiles_x + tx) * TILE * TILE + (y - ty * TILE) * TILE;
+        &self.centre[start..start + TILE]
+    }
+
+    /// The direction through corner (i, j), from whichever tile has it.
+    fn corner_at(&self, i: usize, j: usize) -> &[f32; 3] {
+        let (tx, ty) = ((i / TILE).min(self.tiles_x - 1), (j / TILE).min(self.tiles_y - 1));
+        &self.corner_row(tx, ty, j)[i - tx * TILE]
+    }
+
+    /// The direction through the centre of pixel (x, y).
+    fn centre_at(&self, x: usize, y: usize) -> &[f32; 3] {
+        &self.centre_row(x / TILE, y / TILE, y)[x % TILE]
+    }
 }
 
 /// Ray-traces frames of a [`SceneView`] as seen by a [`CameraModel`].
@@ -214,11 +302,8 @@ pub struct Renderer {
     gain: f32,
     w: usize,
     h: usize,
-    /// World ray directions through pixel centres, row-major w × h.
-    dir_centre: Vec<[f32; 3]>,
-    /// World ray directions through pixel corners, (w+1) × (h+1); corner (i, j)
-    /// is at pixel coordinate (i − 0.5, j − 0.5).
-    dir_corner: Vec<[f32; 3]>,
+    /// World ray directions through the pixel centres and corners.
+    dirs: RayDirs,
     /// Unblurred background (table, floor), linear f32 RGB with gain.
     bg_lin: Vec<f32>,
     /// Blurred background.
@@ -337,7 +422,13 @@ impl Renderer {
             }
         }
         let slots = (0..=MAX_SLOTS)
-            .map(|_| Slot { mask: 0, scene: SceneView::default(), global: [0; super::scene::MAX_OCCLUDERS], n_elements: 0 })
+            .map(|_| Slot {
+                mask: 0,
+                scene: SceneView::default(),
+                origin: RayOrigin::default(),
+                global: [0; super::scene::MAX_OCCLUDERS],
+                n_elements: 0,
+            })
             .collect();
         let mut seed = model.seed;
         let rng = splitmix64(&mut seed);
@@ -345,8 +436,7 @@ impl Renderer {
             gain,
             w,
             h,
-            dir_centre,
-            dir_corner,
+            dirs: RayDirs::new(w, h, &dir_centre, &dir_corner),
             bg_lin: vec![0.0; w * h * 3],
             bg_blur: vec![0.0; w * h * 3],
             frame: vec![0.0; w * h * 3],
@@ -464,13 +554,20 @@ impl Renderer {
     /// Decides per tile which dynamic elements its rays can meet (a cone
     /// test per tile and element) and builds the sub-scenes of the frame.
     fn cull_tiles(&mut self, scene: &SceneView) {
-        let o = [self.model.centre.x, self.model.centre.y, self.model.centre.z];
+        let o = self.camera_centre();
         let rel = |p: &[f64; 3]| [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
         let mut elems: heapless::Vec<(Element, Bound), MAX_ELEMENTS> = heapless::Vec::new();
         scene.for_each_dynamic_box(|lo, hi, e| {
             let bound = match e {
                 Element::Occluder(i) => match scene.occluders.get(i as usize) {
                     Some(c) => Bound::Capsule { a: rel(&c.a), b: rel(&c.b), r: c.radius },
+                    None => return,
+                },
+                Element::Object => match &scene.object {
+                    Some(ob) => {
+                        let (a, b, r) = object_capsule(ob, &scene.object_markers, lo.z, hi.z);
+                        Bound::Capsule { a: rel(&a), b: rel(&b), r }
+                    }
                     None => return,
                 },
                 _ => {
@@ -484,6 +581,7 @@ impl Renderer {
         let full = &mut self.slots[MAX_SLOTS];
         full.mask = u32::MAX;
         full.scene.clone_from(scene);
+        full.origin = scene.seen_from(o);
         for (k, g) in full.global.iter_mut().enumerate() {
             *g = k as u8;
         }
@@ -513,6 +611,7 @@ impl Renderer {
         if self.n_slots == MAX_SLOTS {
             return MAX_SLOTS as u8 + 1;
         }
+        let o = self.camera_centre();
         let slot = &mut self.slots[self.n_slots];
         slot.mask = mask;
         let sub = &mut slot.scene;
@@ -530,6 +629,7 @@ impl Renderer {
                 sub.add_element(scene, *e);
             }
         }
+        slot.origin = sub.seen_from(o);
         slot.n_elements = mask.count_ones();
         self.n_slots += 1;
         self.n_slots as u8
@@ -540,7 +640,7 @@ impl Renderer {
     #[inline(always)]
     fn shade_slot(&self, slot: usize, d: &[f32; 3]) -> ([f32; 3], Surface) {
         let s = &self.slots[slot];
-        let (c, surface) = self.shade(&s.scene, d);
+        let (c, surface) = self.shade(&s.scene, &s.origin, d);
         match surface {
             Surface::Occluder(i) => (c, Surface::Occluder(s.global[i as usize])),
             other => (c, other),
@@ -578,15 +678,17 @@ impl Renderer {
                     let slot = s as usize - 1;
                     let n_el = self.slots[slot].n_elements as u64;
                     let (xa, xb) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                    let (dir_top, dir_bottom) = (self.dirs.corner_row(tx, ty, y), self.dirs.corner_row(tx, ty, y + 1));
+                    let dir_centre = self.dirs.centre_row(tx, ty, y);
                     let mut n = 0u64;
                     for i in xa..=xb {
                         if !vtop[i] {
-                            top[i] = self.shade_slot(slot, &self.dir_corner[y * (w + 1) + i]);
+                            top[i] = self.shade_slot(slot, &dir_top[i - xa]);
                             vtop[i] = true;
                             n += 1;
                         }
                         if !vbottom[i] {
-                            bottom[i] = self.shade_slot(slot, &self.dir_corner[(y + 1) * (w + 1) + i]);
+                            bottom[i] = self.shade_slot(slot, &dir_bottom[i - xa]);
                             vbottom[i] = true;
                             n += 1;
                         }
@@ -595,7 +697,7 @@ impl Renderer {
                         let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
                         let o = (y * w + x) * 3;
                         let (px, centred) =
-                            pixel_colour([a, b, c, d], || self.shade_slot(slot, &self.dir_centre[y * w + x]).0);
+                            pixel_colour([a, b, c, d], || self.shade_slot(slot, &dir_centre[x - xa]).0);
                         dst[o..o + 3].copy_from_slice(&px);
                         centre_rays += centred as u64;
                         n += centred as u64;
@@ -644,11 +746,17 @@ impl Renderer {
         }
     }
 
-    /// Colour of one ray (linear, gain applied).
-    #[inline]
-    fn shade(&self, scene: &SceneView, d: &[f32; 3]) -> ([f32; 3], Surface) {
+    /// The camera centre, the origin of every ray.
+    fn camera_centre(&self) -> [f64; 3] {
         let c = &self.model.centre;
-        let hit = scene.first_hit_raw([c.x, c.y, c.z], [d[0] as f64, d[1] as f64, d[2] as f64]);
+        [c.x, c.y, c.z]
+    }
+
+    /// Colour of one ray (linear, gain applied) of `scene`, whose terms for
+    /// rays from the camera centre are `from`.
+    #[inline(always)]
+    fn shade(&self, scene: &SceneView, from: &RayOrigin, d: &[f32; 3]) -> ([f32; 3], Surface) {
+        let hit = scene.first_hit_from(from, [d[0] as f64, d[1] as f64, d[2] as f64]);
         let g = self.gain;
         let colour = match hit.surface {
             Surface::Background => rgb_f(self.model.background_rgb, g),
@@ -681,20 +789,21 @@ impl Renderer {
         let mut rows = core::mem::take(&mut self.corner_rows);
         let mut dst = if background_only { core::mem::take(&mut self.bg_lin) } else { core::mem::take(&mut self.work) };
         let mut centre_rays = 0u64;
+        let from = scene.seen_from(self.camera_centre());
         // Corner row y0.
         for i in r.x0..=r.x1 {
-            rows[0][i] = self.shade(scene, &self.dir_corner[r.y0 * (w + 1) + i]);
+            rows[0][i] = self.shade(scene, &from, self.dirs.corner_at(i, r.y0));
         }
         for y in r.y0..r.y1 {
             let (top, bottom) = rows.split_at_mut(1);
             let (top, bottom) = (&mut top[0], &mut bottom[0]);
             for i in r.x0..=r.x1 {
-                bottom[i] = self.shade(scene, &self.dir_corner[(y + 1) * (w + 1) + i]);
+                bottom[i] = self.shade(scene, &from, self.dirs.corner_at(i, y + 1));
             }
             for x in r.x0..r.x1 {
                 let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
                 let o = (y * w + x) * 3;
-                let (px, centred) = pixel_colour([a, b, c, d], || self.shade(scene, &self.dir_centre[y * w + x]).0);
+                let (px, centred) = pixel_colour([a, b, c, d], || self.shade(scene, &from, self.dirs.centre_at(x, y)).0);
                 dst[o..o + 3].copy_from_slice(&px);
                 centre_rays += centred as u64;
             }
@@ -853,16 +962,7 @@ fn blur_rect(src: &[f32], dst: &mut [f32], tmp: &mut [f32], w: usize, h: usize, 
     for y in ya..yb {
         let s = &src[y * row..(y + 1) * row];
         let t = &mut tmp[y * row..(y + 1) * row];
-        for x in x0..x1 {
-            let l = if x == 0 { 0 } else { x - 1 } * 3;
-            let c = x * 3;
-            let rr = if x + 1 == w { x } else { x + 1 } * 3;
-            let (sl, sc, sr) = (&s[l..l + 3], &s[c..c + 3], &s[rr..rr + 3]);
-            let o = &mut t[c..c + 3];
-            o[0] = k[0] * sl[0] + k[1] * sc[0] + k[2] * sr[0];
-            o[1] = k[0] * sl[1] + k[1] * sc[1] + k[2] * sr[1];
-            o[2] = k[0] * sl[2] + k[1] * sc[2] + k[2] * sr[2];
-        }
+        blur_row(s, t, x0, x1, k);
     }
     // Vertical pass.
     for y in y0..y1 {
@@ -875,6 +975,31 @@ fn blur_rect(src: &[f32], dst: &mut [f32], tmp: &mut [f32], w: usize, h: usize, 
         let out = &mut dst[y * row + a..y * row + b];
         for (((o, u), m), d) in out.iter_mut().zip(up).zip(mid).zip(down) {
             *o = k[0] * u + k[1] * m + k[2] * d;
+        }
+    }
+}
+
+/// One row of [`blur_rect`]'s horizontal pass: pixels x0..x1 of `t` are
+/// those of `s` (a row of `s.len() / 3` RGB pixels) filtered with the taps
+/// `k`, the end pixels repeated beyond the border. The pixels with both
+/// neighbours in the row in one loop over channels (which vectorizes), the
+/// two border pixels alone.
+fn blur_row(s: &[f32], t: &mut [f32], x0: usize, x1: usize, k: [f32; 3]) {
+    let w = s.len() / 3;
+    let tap = |l: f32, c: f32, r: f32| k[0] * l + k[1] * c + k[2] * r;
+    let (a, b) = (x0.max(1) * 3, x1.min(w.saturating_sub(1)) * 3);
+    if a < b {
+        for (((o, l), c), r) in t[a..b].iter_mut().zip(&s[a - 3..b - 3]).zip(&s[a..b]).zip(&s[a + 3..b + 3]) {
+            *o = tap(*l, *c, *r);
+        }
+    }
+    for x in [0, w.saturating_sub(1)] {
+        if x < x0 || x >= x1 {
+            continue;
+        }
+        let (l, c, r) = (x.saturating_sub(1) * 3, x * 3, (x + 1).min(w - 1) * 3);
+        for ch in 0..3 {
+            t[c + ch] = tap(s[l + ch], s[c + ch], s[r + ch]);
         }
     }
 }

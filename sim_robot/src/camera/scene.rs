@@ -1,7 +1,7 @@
 //! What the camera sees: a fixed-capacity description of the scene, rebuilt
 //! by the simulator for every frame (no heap allocation).
 
-use super::geometry::{capsule_raw, point_in_polygon, Ray};
+use super::geometry::{point_in_polygon, CapsuleFrom, Ray};
 use core::fmt;
 use nalgebra::Vector3;
 
@@ -124,6 +124,18 @@ pub struct SceneView {
     pub demonstrator_marker: Option<DiscMarker>,
     /// Occluders: arm links, the stick, the pusher body.
     pub occluders: heapless::Vec<Capsule, MAX_OCCLUDERS>,
+}
+
+/// A scene's elements as met by rays from one origin: the terms of the ray
+/// tests that do not depend on a ray's direction, computed once for all the
+/// rays from there (the renderer's all start at the camera centre). Built by
+/// [`SceneView::seen_from`]; valid for that scene as it was then.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RayOrigin {
+    /// The rays' origin, m.
+    o: [f64; 3],
+    /// The occluders, in the order of [`SceneView::occluders`].
+    occluders: heapless::Vec<CapsuleFrom, MAX_OCCLUDERS>,
 }
 
 /// What a ray hit first.
@@ -252,16 +264,34 @@ impl SceneView {
         Ok(())
     }
 
+    /// The terms of this scene's ray tests that depend only on the rays'
+    /// origin `o`, for [`SceneView::first_hit_from`] and
+    /// [`SceneView::first_solid_hit_from`].
+    pub fn seen_from(&self, o: [f64; 3]) -> RayOrigin {
+        let mut occluders = heapless::Vec::new();
+        for c in &self.occluders {
+            let _ = occluders.push(CapsuleFrom::new(o, &c.a, &c.b, c.radius));
+        }
+        RayOrigin { o, occluders }
+    }
+
     /// The first solid surface (table, object, occluders; not the flat discs)
     /// along a ray with a unit direction.
     pub fn first_solid_hit(&self, ray: &Ray) -> Hit {
         self.first_solid_hit_raw([ray.origin.x, ray.origin.y, ray.origin.z], [ray.dir.x, ray.dir.y, ray.dir.z])
     }
 
-    /// [`SceneView::first_solid_hit`] on plain arrays (the renderer's hot path:
-    /// scalar code, fast even in unoptimized builds).
-    #[inline]
+    /// [`SceneView::first_solid_hit`] on plain arrays.
     pub fn first_solid_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
+        self.first_solid_hit_from(&self.seen_from(o), d)
+    }
+
+    /// [`SceneView::first_solid_hit_raw`] for a ray from the origin of
+    /// `from` (this scene's [`SceneView::seen_from`]): the renderer's hot
+    /// path, scalar code, fast even in unoptimized builds.
+    #[inline]
+    pub fn first_solid_hit_from(&self, from: &RayOrigin, d: [f64; 3]) -> Hit {
+        let o = from.o;
         let mut best = Hit { t: f64::INFINITY, surface: Surface::Background, normal: [0.0, 0.0, 1.0] };
         let plane = |z: f64| -> Option<f64> {
             if d[2].abs() < 1e-12 {
@@ -303,8 +333,8 @@ impl SceneView {
                 }
             }
         }
-        for (i, c) in self.occluders.iter().enumerate() {
-            if let Some((t, n)) = capsule_raw(o, d, &c.a, &c.b, c.radius) {
+        for (i, c) in from.occluders.iter().enumerate() {
+            if let Some((t, n)) = c.hit(d) {
                 if t < best.t {
                     best = Hit { t, surface: Surface::Occluder(i as u8), normal: n };
                 }
@@ -321,9 +351,16 @@ impl SceneView {
     }
 
     /// [`SceneView::first_hit`] on plain arrays.
-    #[inline]
     pub fn first_hit_raw(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
-        let mut hit = self.first_solid_hit_raw(o, d);
+        self.first_hit_from(&self.seen_from(o), d)
+    }
+
+    /// [`SceneView::first_hit_raw`] for a ray from the origin of `from`
+    /// (this scene's [`SceneView::seen_from`]).
+    #[inline]
+    pub fn first_hit_from(&self, from: &RayOrigin, d: [f64; 3]) -> Hit {
+        let o = from.o;
+        let mut hit = self.first_solid_hit_from(from, d);
         let disc = |m: &DiscMarker, s: Surface, hit: &mut Hit| {
             if d[2].abs() < 1e-12 {
                 return;
