@@ -202,7 +202,7 @@ fn print_summary(s: &ExploreSummary) {
     let n = s.pokes_recorded;
     let pct = |k: usize| if n > 0 { 100.0 * k as f64 / n as f64 } else { 0.0 };
     println!(
-        "poke explore: {} pokes recorded ({} in {}), {} valid ({:.0}%), {} marker lost, {} aborted, {} chosen by uncertainty; {} resets ({:.1} per 100 pokes), {} requests refused, pusher parked out of view {} times",
+        "poke explore: {} pokes recorded ({} in {}), {} valid ({:.0}%), {} with an object marker lost during the push (valid or not), {} aborted, {} chosen by uncertainty; {} resets ({:.1} per 100 pokes), {} requests refused, pusher parked out of view {} times",
         n,
         s.pokes_before + n,
         s.data_set.display(),

@@ -28,11 +28,34 @@ pub fn data_dir() -> PathBuf {
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
-/// A domain no other test (or test run) uses.
-pub fn unique_domain(test: &str) -> Domain {
+/// A domain no other test (or test run) uses; see [`TestDomain`].
+pub fn unique_domain(test: &str) -> TestDomain {
     let n = COUNTER.fetch_add(1, Ordering::SeqCst);
     let short: String = test.chars().filter(|c| c.is_ascii_alphanumeric()).take(20).collect();
-    Domain::new(&format!("t{}_{}_{}", std::process::id(), n, short)).unwrap()
+    TestDomain(Domain::new(&format!("t{}_{}_{}", std::process::id(), n, short)).unwrap())
+}
+
+/// A test's domain. Dropped (declare it before the processes and ports of
+/// the test, so it is dropped after them), it removes iceoryx2's global
+/// segment of the domain if no node is left: processes a test starts
+/// itself ([`Proc::start_in`]) do not go through the launcher, which does
+/// that for the sets it runs, and each test run would leave one segment per
+/// domain in /dev/shm.
+pub struct TestDomain(pub Domain);
+
+impl std::ops::Deref for TestDomain {
+    type Target = Domain;
+    fn deref(&self) -> &Domain {
+        &self.0
+    }
+}
+
+impl Drop for TestDomain {
+    fn drop(&mut self) {
+        // Processes stopped by a signal leave their nodes dead.
+        let _ = poke_contract::services::cleanup_dead_nodes(&self.0);
+        let _ = poke_contract::services::remove_domain_if_unused(&self.0);
+    }
 }
 
 /// Where a test's process logs go.
