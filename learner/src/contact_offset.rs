@@ -27,7 +27,10 @@ use nalgebra::{Matrix3, Vector3};
 /// Settings of a [`ContactOffset`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactOffsetConfig {
-    /// Largest offset, m (the estimate is clamped to this length).
+    /// Largest offset, m (the estimate is clamped to this length; also
+    /// bounds the lag). At most the poke geometry's `min_clearance`: the
+    /// pusher descends that far from where it plans the object to be, so a
+    /// larger shift that is wrong puts the descent on the object.
     pub max: f64,
     /// A poke that missed the object counts as a measurement this much beyond
     /// the current estimate along its push, m.
@@ -58,7 +61,13 @@ pub struct ContactOffsetConfig {
 impl Default for ContactOffsetConfig {
     fn default() -> Self {
         ContactOffsetConfig {
-            max: 0.025,
+            // Was 0.025. Square runs wound it up to the clamp in most runs
+            // (pokes that missed pushed it a step further each); at 25 mm the
+            // pusher landed on the object during a descent elsewhere on the
+            // table and dragged it 5 cm. Five models x camera seeds 1-3 with
+            // the local correction: all targets met in 14 of 15 runs at
+            // 0.025, 15 of 15 at 0.012.
+            max: 0.012,
             miss_step: 0.008,
             miss_alpha_max: core::f64::consts::FRAC_PI_4,
             prior_sigma: 0.01,
@@ -258,7 +267,7 @@ mod tests {
     #[test]
     fn pokes_in_several_directions_recover_the_offset_and_the_lag() {
         let mut c = ContactOffset::new(ContactOffsetConfig::default());
-        let truth = [0.012, -0.008];
+        let truth = [0.008, -0.006];
         let lag = 0.004;
         let dot = |u: [f64; 2]| truth[0] * u[0] + truth[1] * u[1];
         for k in 0..12 {
@@ -287,10 +296,11 @@ mod tests {
         for _ in 0..40 {
             c.missed([1.0, 0.0], 0.0);
         }
-        assert!(c.offset()[0].hypot(c.offset()[1]) <= 0.025 + 1e-12);
-        assert!(c.lag().abs() <= 0.025);
+        let max = ContactOffsetConfig::default().max;
+        assert!(c.offset()[0].hypot(c.offset()[1]) <= max + 1e-12);
+        assert!(c.lag().abs() <= max);
         let many = c.along([1.0, 0.0]);
-        assert!(many > 2.0 * first && many <= 0.05 + 1e-9, "{:?} {}", c.offset(), c.lag());
+        assert!(many > 2.0 * first && many <= 2.0 * max + 1e-9, "{:?} {}", c.offset(), c.lag());
         c.moved([1.0, 0.0], f64::NAN, 0.02);
         assert!(c.offset()[0].is_finite());
         // Moved during the descent: not a measurement.
