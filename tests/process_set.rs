@@ -37,6 +37,22 @@ fn test_line(desc: &RobotDescription) -> (Vector3<f64>, Vector3<f64>) {
     (Vector3::new(c.x, c.y - 0.05, z), Vector3::new(c.x, c.y + 0.05, z))
 }
 
+/// The realtime test runs alone: the other tests here run lockstep
+/// processes as fast as the CPUs allow, and on two cores a 1 kHz realtime
+/// controller sharing them with three of them missed its state deadline and
+/// faulted (CI, `a_realtime_push_is_cut_too`). Each test holds this lock for
+/// its whole run (declared first, so it is dropped after its processes):
+/// shared by the lockstep tests, exclusively by the realtime one.
+static CPUS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn cpus_shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    CPUS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+fn cpus_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    CPUS.write().unwrap_or_else(|e| e.into_inner())
+}
+
 fn start_pair(domain: &Domain, robot: &str) -> (Proc, Proc) {
     start_pair_with(domain, robot, &[])
 }
@@ -58,6 +74,7 @@ fn start_pair_in_mode(domain: &Domain, mode: &str, robot: &str, sim_extra: &[&st
 
 #[test]
 fn pusher_follows_a_10cm_line_at_5cm_per_s_in_lockstep() {
+    let _cpus = cpus_shared();
     let domain = unique_domain("line");
     let desc = hoap3();
     let chain = KinematicChain::nominal(&desc, 0).unwrap();
@@ -152,6 +169,7 @@ fn reproducible_run(domain: &Domain) -> JointState {
 
 #[test]
 fn lockstep_runs_are_bitwise_reproducible() {
+    let _cpus = cpus_shared();
     let first = reproducible_run(&unique_domain("repro_a"));
     let second = reproducible_run(&unique_domain("repro_b"));
     assert_eq!(first.tick, 3000);
@@ -167,6 +185,7 @@ fn lockstep_runs_are_bitwise_reproducible() {
 
 #[test]
 fn hardware_rejects_bad_commands_and_keeps_running() {
+    let _cpus = cpus_shared();
     let domain = unique_domain("badcmd");
     let mut sim = Proc::start_in(&domain, "sim_robot", &["--lockstep", "--robot", "hoap3", "--no-camera"]);
     let n = node(&domain);
@@ -243,6 +262,7 @@ fn hardware_rejects_bad_commands_and_keeps_running() {
 
 #[test]
 fn controller_rejects_bad_goals_naming_the_reason() {
+    let _cpus = cpus_shared();
     let domain = unique_domain("badgoal");
     let desc = hoap3();
     let (_sim, _rt) = start_pair(&domain, "hoap3");
@@ -274,6 +294,7 @@ fn controller_rejects_bad_goals_naming_the_reason() {
 
 #[test]
 fn domains_are_isolated() {
+    let _cpus = cpus_shared();
     let da = unique_domain("iso_a");
     let db = unique_domain("iso_b");
     let mut sim_a = Proc::start_in(&da, "sim_robot", &["--lockstep", "--robot", "hoap3", "--no-camera"]);
@@ -360,6 +381,7 @@ fn poke_and_wait_cut(n: &iceoryx2::node::Node<Ipc>, req: PokeRequest, mut cut_no
 /// ends well before its planned length.
 #[test]
 fn a_realtime_push_is_cut_too() {
+    let _cpus = cpus_alone();
     let domain = unique_domain("rt_cut");
     let desc = RobotDescription::load(&data_dir().join("robots/pa10.toml")).unwrap();
     let (_sim, _rt) = start_pair_in_mode(&domain, "--realtime", "pa10", &["--no-kinematic-error"]);
@@ -391,6 +413,7 @@ fn latest_truth(sub: &iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, (
 
 #[test]
 fn a_poke_runs_every_phase_and_moves_the_object_only_when_pushed_into_it() {
+    let _cpus = cpus_shared();
     let domain = unique_domain("poke");
     let desc = RobotDescription::load(&data_dir().join("robots/pa10.toml")).unwrap();
     // This test aims with the simulator's truth, so the true arm must be the
