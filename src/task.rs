@@ -712,7 +712,10 @@ fn control_loop(
     let mut strayed: Vec<([f64; 3], (f64, f64))> = Vec::new();
     // The pusher meets the object later or earlier than planned where the
     // camera calibration cannot absorb the arm's error: learnt from the pokes.
-    let mut offset = ContactOffset::new(ContactOffsetConfig::default());
+    let mut ocfg = ContactOffsetConfig::default();
+    // No larger than the descent's clearance of any tool (see its docs).
+    ocfg.max = setups.iter().map(|s| s.config.min_clearance).fold(ocfg.max, f64::min);
+    let mut offset = ContactOffset::new(ocfg);
     // The residuals of this task's pokes, if the task asks for them.
     let mut local = LocalCorrection::new(LocalCorrectionConfig::default()).map_err(|e| e.to_string())?;
     let mut dead_at = [f64::NAN; 3];

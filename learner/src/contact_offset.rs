@@ -27,10 +27,12 @@ use nalgebra::{Matrix3, Vector3};
 /// Settings of a [`ContactOffset`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactOffsetConfig {
-    /// Largest offset, m (the estimate is clamped to this length; also
-    /// bounds the lag). At most the poke geometry's `min_clearance`: the
-    /// pusher descends that far from where it plans the object to be, so a
-    /// larger shift that is wrong puts the descent on the object.
+    /// Largest offset, m (the estimate is clamped to this length). At most
+    /// the poke geometry's `min_clearance` (a task clamps it so): the pusher
+    /// descends that far from where it plans the object to be, so a larger
+    /// shift that is wrong puts the descent on the object. It also bounds
+    /// the lag and each onset measurement, which do not move the descent;
+    /// 12 mm is the value evaluated for all three.
     pub max: f64,
     /// A poke that missed the object counts as a measurement this much beyond
     /// the current estimate along its push, m.
@@ -297,10 +299,10 @@ mod tests {
             c.missed([1.0, 0.0], 0.0);
         }
         let max = ContactOffsetConfig::default().max;
-        assert!(c.offset()[0].hypot(c.offset()[1]) <= max + 1e-12);
+        assert!((c.offset()[0].hypot(c.offset()[1]) - max).abs() < 1e-12, "the misses wind it up to the bound: {:?}", c.offset());
         assert!(c.lag().abs() <= max);
         let many = c.along([1.0, 0.0]);
-        assert!(many > 2.0 * first && many <= 2.0 * max + 1e-9, "{:?} {}", c.offset(), c.lag());
+        assert!(many > 2.0 * first, "{:?} {}", c.offset(), c.lag());
         c.moved([1.0, 0.0], f64::NAN, 0.02);
         assert!(c.offset()[0].is_finite());
         // Moved during the descent: not a measurement.

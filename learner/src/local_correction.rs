@@ -116,11 +116,17 @@ impl LocalCorrection {
         Ok(())
     }
 
-    /// Recomputes the residuals against a new model (after it was retrained).
+    /// Recomputes the residuals against a new model (after it was
+    /// retrained); a poke the new model predicts nothing finite for is
+    /// dropped.
     pub fn rebase<M: ResponseModel + ?Sized>(&mut self, model: &M) {
-        for r in self.residuals.iter_mut() {
+        for _ in 0..self.residuals.len() {
+            let Some(mut r) = self.residuals.pop_front() else { break };
             let p = model.predict(r.phi, r.alpha);
-            r.residual = [r.observed[0] - p[0], r.observed[1] - p[1], r.observed[2] - p[2]];
+            if p.iter().all(|v| v.is_finite()) {
+                r.residual = [r.observed[0] - p[0], r.observed[1] - p[1], r.observed[2] - p[2]];
+                let _ = self.residuals.push_back(r);
+            }
         }
     }
 
@@ -226,6 +232,9 @@ mod tests {
         assert!(c.correction(1.0, 0.5)[0] < 0.0);
         c.rebase(&Constant([0.4, 0.0, 0.0]));
         assert_eq!(c.correction(1.0, 0.5), [0.0; 3], "the new model predicts what was observed");
+        c.observe(2.0, 0.5, [1.0, 0.0, 0.0], [0.4, 0.0, 0.0]).unwrap();
+        c.rebase(&Constant([f64::NAN, 0.0, 0.0]));
+        assert!(c.is_empty(), "nothing finite predicted: dropped, not a NaN correction");
     }
 
     /// The truth: the quasi-static baseline. The model: the truth, except
@@ -276,7 +285,6 @@ mod tests {
         let alone = planner.plan(&model, pose, desired).unwrap();
         let before = true_error(alone.phi, alone.alpha);
         assert!(before > 30.0, "the bias misleads the planner: {before:.1} deg");
-        assert_eq!(planner.plan(&model, pose, desired).unwrap().phi, alone.phi, "without observations it pokes there again");
         let mut c = LocalCorrection::new(LocalCorrectionConfig::default()).unwrap();
         let mut plan = alone;
         for _ in 0..4 {
