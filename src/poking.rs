@@ -205,7 +205,6 @@ impl Ports {
         let period = self.poses.frame_period_ns.map_or(DEFAULT_FRAME_TICKS, |ns| ns / TICK_NS);
         self.pacer.pace(period)
     }
-
 }
 
 /// Polls the set and the ports once; fails if a process exited or on Ctrl-C.

@@ -218,9 +218,7 @@ impl RunningSet {
 pub fn finish(set: RunningSet, mut report: ShutdownReport) -> ShutdownReport {
     let domain = set.domain.clone();
     drop(set);
-    let (more, _) = cleanup_dead_nodes(&domain);
-    report.cleaned_nodes += more;
-    remove_domain_if_unused(&domain);
+    report.cleaned_nodes += release_domain(&domain);
     report.leftovers = leftovers(&domain);
     report
 }

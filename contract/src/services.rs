@@ -329,6 +329,16 @@ pub fn cleanup_dead_nodes(domain: &crate::Domain) -> (usize, usize) {
     (cleaned, failed)
 }
 
+/// Cleans the dead nodes of `domain`, then removes its global segment if no
+/// node is left ([`cleanup_dead_nodes`], [`remove_domain_if_unused`]): what
+/// is left to do once every process of the domain has exited. Returns the
+/// number of dead nodes cleaned.
+pub fn release_domain(domain: &crate::Domain) -> usize {
+    let (cleaned, _) = cleanup_dead_nodes(domain);
+    remove_domain_if_unused(domain);
+    cleaned
+}
+
 /// Removes the domain's last persistent resource, iceoryx2's global node
 /// counter segment, if no node of any state is left in `domain`. Returns
 /// true if the domain is now empty. Call it after every process of the

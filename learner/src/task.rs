@@ -384,7 +384,6 @@ impl PushWatch {
             _ => None,
         }
     }
-
 }
 
 #[cfg(test)]

@@ -53,8 +53,7 @@ impl std::ops::Deref for TestDomain {
 impl Drop for TestDomain {
     fn drop(&mut self) {
         // Processes stopped by a signal leave their nodes dead.
-        let _ = poke_contract::services::cleanup_dead_nodes(&self.0);
-        let _ = poke_contract::services::remove_domain_if_unused(&self.0);
+        let _ = poke_contract::services::release_domain(&self.0);
     }
 }
 
