@@ -19,8 +19,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use perception::{
     Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Registration, Tracker,
 };
-use poke_contract::client::ControllerClient;
-use poke_contract::process::{self, Args};
+use poke_runtime::client::ControllerClient;
+use poke_runtime::process::{self, Args};
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
 use rt_control::KinematicChain;

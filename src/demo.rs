@@ -19,7 +19,7 @@ use crate::set::SetOptions;
 use crate::calibrate::ensure_calibration;
 use crate::task::{load_task, print_task, run_task, TaskOptions, TaskResult};
 use learner::{json_num, json_str, PokeDataset, PokeModel};
-use poke_contract::process::{self, Args};
+use poke_runtime::process::{self, Args};
 use poke_contract::Domain;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -45,7 +45,7 @@ use crate::set::{finish, RunningSet, SetOptions};
 use learner::measure::MeasureConfig;
 use learner::poke_geometry::{GeometryError, PokeGeometry, PokeGeometryConfig, PokeSetup, MAX_VIA};
 use learner::{quality, search, PokeDataset, PokeModel, PokeRecord, SearchConfig, Source, SplitMix64};
-use poke_contract::process::{self, Args};
+use poke_runtime::process::{self, Args};
 use poke_contract::*;
 use poke_description::{ObjectDescription, RobotDescription};
 use std::f64::consts::PI;

@@ -41,7 +41,7 @@ Run `poke <command> --help` for a command's options.
 ";
 
 fn main() -> ExitCode {
-    poke_contract::process::install_termination_handler();
+    poke_runtime::process::install_termination_handler();
     let mut argv: Vec<String> = std::env::args().skip(1).collect();
     if argv.is_empty() || argv[0] == "--help" || argv[0] == "-h" || argv[0] == "help" {
         print!("{USAGE}");

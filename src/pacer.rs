@@ -2,7 +2,7 @@
 //! which ticks a client's waits look at the world (CONTRACT.md, "Timing
 //! modes").
 
-use poke_contract::client::StepGate;
+use poke_runtime::client::StepGate;
 use poke_contract::*;
 use std::time::Duration;
 

@@ -16,8 +16,8 @@ use learner::measure::{MeasureConfig, MeasureError, PokeMeasurement, PoseSample,
 use learner::poke_geometry::{PokeGeometry, PokeSetup};
 use learner::{quality, SplitMix64};
 use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
-use poke_contract::client::ControllerClient;
-use poke_contract::process;
+use poke_runtime::client::ControllerClient;
+use poke_runtime::process;
 use poke_contract::*;
 use poke_description::{ObjectDescription, Park, RobotDescription};
 use rt_control::KinematicChain;

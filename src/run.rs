@@ -2,8 +2,8 @@
 
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use poke_contract::client::{ClientError, ControllerClient, StepGate};
-use poke_contract::process::{self, Args};
+use poke_runtime::client::{ClientError, ControllerClient, StepGate};
+use poke_runtime::process::{self, Args};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use std::time::{Duration, Instant};

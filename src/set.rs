@@ -4,6 +4,7 @@ use crate::monitor::Monitor;
 use crate::supervisor::{leftovers, ProcessSet};
 use iceoryx2::node::Node;
 use poke_contract::*;
+use poke_runtime::process;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 

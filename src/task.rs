@@ -31,7 +31,7 @@ use learner::{
     quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
     CutReason, PushWatch, TaskDescription,
 };
-use poke_contract::process::{self, Args};
+use poke_runtime::process::{self, Args};
 use poke_contract::*;
 use poke_description::ObjectDescription;
 use std::io::Write as _;
@@ -785,7 +785,7 @@ fn control_loop(
         }
         let from = ctx.froms(set, &mut p)?;
         // Plan with the reachability of the allowed tools at a nominal push length.
-        let (t0, cpu0) = (Instant::now(), poke_contract::time::thread_cpu_ns());
+        let (t0, cpu0) = (Instant::now(), poke_runtime::time::thread_cpu_ns());
         let moved = (pose[0] - dead_at[0]).hypot(pose[1] - dead_at[1]) > DEAD_POKE_MOTION
             || (learner::angles::wrap_pi(pose[2] - dead_at[2])).abs() > DEAD_POKE_MOTION_RAD;
         if moved {
@@ -817,7 +817,7 @@ fn control_loop(
                 .plan_towards_pose(&corrected, pose, aim, want_heading, |c| reach_with(&shortest, c))
                 .map_err(|e| format!("planning: {e}"))?;
         }
-        let plan_us = (poke_contract::time::thread_cpu_ns() - cpu0) as f64 * 1e-3;
+        let plan_us = (poke_runtime::time::thread_cpu_ns() - cpu0) as f64 * 1e-3;
         let plan_wall_us = t0.elapsed().as_secs_f64() * 1e6;
         // The push with the expected contact delay added; if its end leaves
         // every tool's reach, the push as planned, then shorter ones down to
@@ -1071,14 +1071,14 @@ mod tests {
             let (mut cpu, mut checks, mut reachable) = (Vec::new(), 0, 0);
             for (k, pose) in poses.iter().enumerate() {
                 let from = if parked { tips(park) } else { beside(pose, k) };
-                let c0 = poke_contract::time::thread_cpu_ns();
+                let c0 = poke_runtime::time::thread_cpu_ns();
                 let caches = [RouteCache::new(*pose), RouteCache::new(*pose)];
                 let (plan, _) = planner
                     .plan_towards_pose(model, *pose, wp, None, |c| {
                         !hooked || any_tool_reaches(&longest, &allowed, *pose, &from, &caches, c)
                     })
                     .unwrap();
-                cpu.push((poke_contract::time::thread_cpu_ns() - c0) as f64 * 1e-3);
+                cpu.push((poke_runtime::time::thread_cpu_ns() - c0) as f64 * 1e-3);
                 checks += plan.reach_checks;
                 reachable += plan.reachable as usize;
             }

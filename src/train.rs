@@ -8,7 +8,7 @@ use learner::curve::LearningCurve;
 use learner::figures::{fig7_svg, learning_curve_svg, Fig7Options};
 use learner::report::{TrainReport, MOVING_THRESHOLD};
 use learner::{parse_row, DatasetError, Encoding, Footprint, PokeDataset, PokeRecord, QuasiStaticModel, SearchConfig, MAX_HIDDEN};
-use poke_contract::process::{self, ArgError, Args};
+use poke_runtime::process::{self, ArgError, Args};
 use poke_description::ObjectDescription;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

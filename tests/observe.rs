@@ -14,7 +14,7 @@
 mod common;
 
 use common::*;
-use poke_contract::client::StepGate;
+use poke_runtime::client::StepGate;
 use poke_contract::*;
 use std::f64::consts::PI;
 use std::process::Command;
@@ -134,7 +134,7 @@ fn the_learner_records_the_demonstrators_pokes_and_not_its_misses() {
     // Park the robot's pusher high in the far corner, out of the way of the
     // object and of the camera's view of it, before the first stroke.
     gate.run_until(100, Duration::from_secs(60)).unwrap();
-    let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
+    let mut client = poke_runtime::client::ControllerClient::new(&n).unwrap();
     let park = send_park_goal(&mut client);
     let first_stroke_tick = (STROKES[0].after_s * 1000.0) as u64;
     gate.run_until(first_stroke_tick - 500, Duration::from_secs(120)).unwrap();

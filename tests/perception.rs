@@ -118,7 +118,7 @@ fn pose_accuracy(kinematic_error: bool) -> (f64, f64, usize, usize, Option<f64>)
     );
     // Park the pusher high in the far corner, out of the way of the object
     // and of the camera's view of it.
-    let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
+    let mut client = poke_runtime::client::ControllerClient::new(&n).unwrap();
     let park = send_park_goal(&mut client);
     client.wait_goal(park, Duration::from_secs(60), |_| {}).unwrap();
     let reset = sim_reset(&n).unwrap().client_builder().create().unwrap();
@@ -237,8 +237,8 @@ fn reach_errors(domain: &Domain, calibration: &std::path::Path, rt_flags: &[&str
         Duration::from_secs(30),
     );
     let truth = ground_truth(&n).unwrap().subscriber_builder().create().unwrap();
-    let mut client = poke_contract::client::ControllerClient::new(&n).unwrap();
-    let mut gate = poke_contract::client::StepGate::new(&n).unwrap();
+    let mut client = poke_runtime::client::ControllerClient::new(&n).unwrap();
+    let mut gate = poke_runtime::client::StepGate::new(&n).unwrap();
     // The first park after the gate exists: it sees rt_control's command.
     let mut tick = gate.park_at(33, Duration::from_secs(30)).unwrap().tick;
     let mut errors = Vec::new();

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use nalgebra::Vector3;
-use poke_contract::client::{ClientError, ControllerClient, StepGate};
+use poke_runtime::client::{ClientError, ControllerClient, StepGate};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use rt_control::{JointVector, KinematicChain};

@@ -17,12 +17,9 @@
 
 #![deny(missing_docs)]
 
-pub mod client;
 pub mod domain;
 pub mod messages;
 pub mod services;
-pub mod process;
-pub mod time;
 
 pub use domain::{leftovers, Domain, DomainError};
 pub use messages::*;

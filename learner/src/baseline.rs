@@ -203,7 +203,7 @@ impl ResponseModel for QuasiStaticModel {
 pub(crate) mod tests {
     use super::*;
     use crate::record::{quality, PokeRecord, Source};
-    use crate::rng::SplitMix64;
+    use poke_numeric::SplitMix64;
     use core::f64::consts::{FRAC_PI_2, PI, TAU};
 
     /// `n` pokes uniform in phi and alpha, answered by the baseline (a stand-in

@@ -11,7 +11,7 @@
 //! cuts it off (and reports it), [`PokeDataset::read`] ignores it (and reports it).
 
 use crate::record::{PokeRecord, RecordError, Source};
-use crate::rng::SplitMix64;
+use poke_numeric::SplitMix64;
 use std::fmt;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};

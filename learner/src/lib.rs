@@ -30,7 +30,7 @@
 
 #![deny(missing_docs)]
 
-pub mod angles;
+pub use poke_numeric::angles;
 pub mod baseline;
 pub mod contact_offset;
 pub mod curve;
@@ -51,7 +51,6 @@ pub mod poke_geometry;
 pub mod record;
 pub mod report;
 pub mod response;
-pub mod rng;
 pub mod samples;
 pub mod search;
 pub mod task;
@@ -75,7 +74,7 @@ pub use planner::{CostMode, PlanError, Planner, PlannerConfig, PlannerConfigErro
 pub use record::{quality, PokeRecord, RecordError, Source};
 pub use report::{json_num, json_str};
 pub use response::ResponseModel;
-pub use rng::SplitMix64;
+pub use poke_numeric::SplitMix64;
 pub use samples::Samples;
 pub use task::{aim_point, CutReason, PushWatch, TaskDescription, TaskError, MAX_WAYPOINTS};
 pub use search::{

@@ -11,7 +11,7 @@
 //! the weights with the lowest validation error are kept (early stopping).
 
 use crate::mlp::{Mlp, MlpError, MAX_INPUTS};
-use crate::rng::SplitMix64;
+use poke_numeric::SplitMix64;
 use crate::samples::Samples;
 use nalgebra::{Cholesky, DMatrix, DVector};
 use serde::{Deserialize, Serialize};

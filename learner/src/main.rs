@@ -14,7 +14,7 @@ use learner::dataset::PokeDataset;
 use learner::measure::PoseSample;
 use learner::observed::{ObservedPokeDetector, ObserverConfig, StickSample};
 use learner::record::PokeRecord;
-use poke_contract::process::{self, Args, HeartbeatPublisher};
+use poke_runtime::process::{self, Args, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::ObjectDescription;
 use std::collections::VecDeque;

@@ -13,7 +13,7 @@
 //!
 //! Evaluation ([`Mlp::eval`]) uses fixed-size stack buffers only: no heap.
 
-use crate::rng::SplitMix64;
+use poke_numeric::SplitMix64;
 use crate::samples::Samples;
 use core::fmt;
 

@@ -400,7 +400,7 @@ impl ResponseModel for PokeModel {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::rng::SplitMix64;
+    use poke_numeric::SplitMix64;
 
     /// A model with random weights of the paper's architecture (tests, benchmarks).
     pub(crate) fn random_model(encoding: Encoding, members: usize, seed: u64) -> PokeModel {

@@ -972,7 +972,7 @@ mod tests {
         let s = square_setup(0.3, 0.15);
         let pose = [0.02, 0.01, 0.7];
         let r = s.pusher_radius;
-        let mut rng = crate::rng::SplitMix64::new(5);
+        let mut rng = poke_numeric::SplitMix64::new(5);
         for _ in 0..2000 {
             let phi = rng.uniform(0.0, 2.0 * PI - 1e-9);
             let alpha = rng.uniform(-PI + 1e-9, PI);
@@ -1045,7 +1045,7 @@ mod tests {
         let s = square_setup(0.3, 0.04);
         assert!(!s.lift_over);
         let need = s.pusher_radius + s.config.path_clearance;
-        let mut rng = crate::rng::SplitMix64::new(9);
+        let mut rng = poke_numeric::SplitMix64::new(9);
         let mut routed = 0;
         for _ in 0..500 {
             let pose = [rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), rng.uniform(-PI, PI)];

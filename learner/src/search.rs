@@ -19,7 +19,7 @@ use crate::lm::{fit_with_restarts, LmConfig, LmReport};
 use crate::mlp::{Mlp, MlpError, MAX_HIDDEN};
 use crate::model::{NetOutput, PokeModel, TrainingMeta};
 use crate::record::PokeRecord;
-use crate::rng::SplitMix64;
+use poke_numeric::SplitMix64;
 use crate::samples::Samples;
 use core::fmt;
 use serde::{Deserialize, Serialize};

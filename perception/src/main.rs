@@ -11,7 +11,7 @@
 //! through the calibration at the marker's height.
 
 use nalgebra::Vector3;
-use poke_contract::process::{self, Args, HeartbeatPublisher};
+use poke_runtime::process::{self, Args, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use perception::{
@@ -241,8 +241,8 @@ fn run(config: Config) -> Result<(), String> {
     let mut tools = ToolHistory { changes: heapless::Deque::new() };
     let mut c = [0u64; 7]; // heartbeat counters, CONTRACT.md order
     let mut seq = 0u64;
-    let mut times = poke_contract::time::LatencyHistogram::default();
-    let mut last_frame_wall = poke_contract::time::monotonic_ns();
+    let mut times = poke_runtime::time::LatencyHistogram::default();
+    let mut last_frame_wall = poke_runtime::time::monotonic_ns();
     let mut camera_silent_reported = false;
     let mut last_pose_error = String::new();
     while !process::termination_requested() {
@@ -263,7 +263,7 @@ fn run(config: Config) -> Result<(), String> {
             }
             let Ok(Some(frame)) = frames.receive() else { break };
             got_frame = true;
-            let t0 = poke_contract::time::monotonic_ns();
+            let t0 = poke_runtime::time::monotonic_ns();
             let h = *frame.user_header();
             // The arm and the controller's active tool at the frame's
             // exposure time: the tool's marker colour is the one tracked, its
@@ -392,9 +392,9 @@ fn run(config: Config) -> Result<(), String> {
                 let _ = publisher.send_copy(est);
             }
             frame_done(&h, true);
-            times.record(poke_contract::time::monotonic_ns() - t0);
+            times.record(poke_runtime::time::monotonic_ns() - t0);
         }
-        let now = poke_contract::time::monotonic_ns();
+        let now = poke_runtime::time::monotonic_ns();
         if got_frame {
             last_frame_wall = now;
             if camera_silent_reported {

@@ -14,7 +14,7 @@
 mod rt_loop;
 
 use crossbeam::queue::ArrayQueue;
-use poke_contract::process::{self, Args, HeartbeatPublisher};
+use poke_runtime::process::{self, Args, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use rt_loop::{LogRecord, RtConfig, Shared};

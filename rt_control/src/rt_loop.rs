@@ -8,8 +8,8 @@
 
 use crossbeam::queue::ArrayQueue;
 use nalgebra::Vector3;
-use poke_contract::process;
-use poke_contract::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
+use poke_runtime::process;
+use poke_runtime::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use rt_control::{JointErrorConfig, JointErrorEstimate, JointVector, KinematicChain, PokeExecutor, PolylineTrajectory, TaskController, TaskTarget};

@@ -2,7 +2,7 @@
 //! the true arm, and renders it into the shared-memory sample. The scene is
 //! fixed-capacity; nothing is allocated per frame.
 
-use poke_contract::time::monotonic_ns;
+use poke_runtime::time::monotonic_ns;
 use poke_description::ObjectDescription;
 use rt_control::{JointVector, KinematicChain};
 use sim_robot::arm_scene::{build_scene, ArmSceneInput, DemonstratorView};

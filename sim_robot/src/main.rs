@@ -12,8 +12,8 @@ pub use frames::Camera;
 
 use hardware::{Hardware, HardwareConfig};
 use iceoryx2::port::update_connections::UpdateConnections;
-use poke_contract::process::{self, Args, HeartbeatPublisher};
-use poke_contract::time::{monotonic_ns, PeriodicClock};
+use poke_runtime::process::{self, Args, HeartbeatPublisher};
+use poke_runtime::time::{monotonic_ns, PeriodicClock};
 use poke_contract::*;
 use std::process::ExitCode;
 use std::time::Duration;

@@ -179,12 +179,12 @@ pub use poke_contract::leftovers;
 pub const PARK_POINT: [f64; 3] = [0.18, -0.18, 0.14];
 
 /// Sends the goal that moves the pusher to [`PARK_POINT`] at 0.15 m/s; returns its id.
-pub fn send_park_goal(client: &mut poke_contract::client::ControllerClient) -> u64 {
+pub fn send_park_goal(client: &mut poke_runtime::client::ControllerClient) -> u64 {
     send_point_goal(client, PARK_POINT, 0.15)
 }
 
 /// Sends a goal that moves the pusher to `point` at `speed` (m/s); returns its id.
-pub fn send_point_goal(client: &mut poke_contract::client::ControllerClient, point: [f64; 3], speed: f64) -> u64 {
+pub fn send_point_goal(client: &mut poke_runtime::client::ControllerClient, point: [f64; 3], speed: f64) -> u64 {
     let mut goal = PusherGoal {
         goal_id: client.new_goal_id(),
         kind: GoalKind::Polyline.code(),

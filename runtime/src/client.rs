@@ -2,8 +2,8 @@
 //! controller status, wait for a goal to finish. Used by the launcher, the
 //! learner and the system tests; a user's own tool can use it too.
 
-use crate::messages::*;
-use crate::services::{self, Ipc, ServiceOpenError};
+use poke_contract::messages::*;
+use poke_contract::services::{self, Ipc, ServiceOpenError};
 use core::fmt;
 use iceoryx2::node::Node;
 use iceoryx2::port::client::Client;
@@ -77,15 +77,15 @@ impl ControllerClient {
         let client = services::pusher_goal(node)?
             .client_builder()
             .create()
-            .map_err(|x| e(crate::PUSHER_GOAL)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::PUSHER_GOAL)(format!("{x:?}")))?;
         let status = services::controller_status(node)?
             .subscriber_builder()
             .create()
-            .map_err(|x| e(crate::CONTROLLER_STATUS)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::CONTROLLER_STATUS)(format!("{x:?}")))?;
         let status_ready = services::controller_status_ready(node)?
             .listener_builder()
             .create()
-            .map_err(|x| e(crate::CONTROLLER_STATUS_READY)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::CONTROLLER_STATUS_READY)(format!("{x:?}")))?;
         // Goal ids unique per client: pid in the high bits.
         let next_goal_id = (std::process::id() as u64) << 32;
         Ok(ControllerClient { client, status, status_ready, latest: None, next_goal_id })
@@ -216,19 +216,19 @@ impl StepGate {
         let permits = services::sim_step_permit(node)?
             .publisher_builder()
             .create()
-            .map_err(|x| e(crate::SIM_STEP_PERMIT)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::SIM_STEP_PERMIT)(format!("{x:?}")))?;
         let permit_ready = services::sim_step_permit_ready(node)?
             .notifier_builder()
             .create()
-            .map_err(|x| e(crate::SIM_STEP_PERMIT_READY)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::SIM_STEP_PERMIT_READY)(format!("{x:?}")))?;
         let states = services::joint_state(node)?
             .subscriber_builder()
             .create()
-            .map_err(|x| e(crate::JOINT_STATE)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::JOINT_STATE)(format!("{x:?}")))?;
         let state_ready = services::joint_state_ready(node)?
             .listener_builder()
             .create()
-            .map_err(|x| e(crate::JOINT_STATE_READY)(format!("{x:?}")))?;
+            .map_err(|x| e(poke_contract::JOINT_STATE_READY)(format!("{x:?}")))?;
         Ok(StepGate {
             permits,
             permit_ready,
@@ -332,9 +332,9 @@ impl StepGate {
                 (s, l) => {
                     return Err(ClientError::Ipc(format!(
                         "{}: {:?} / {}: {:?}",
-                        crate::JOINT_COMMAND,
+                        poke_contract::JOINT_COMMAND,
                         s.err(),
-                        crate::JOINT_COMMAND_READY,
+                        poke_contract::JOINT_COMMAND_READY,
                         l.err()
                     )))
                 }

@@ -34,6 +34,19 @@ pub fn angle_distance(a: f64, b: f64) -> f64 {
     wrap_pi(a - b).abs()
 }
 
+/// Wraps an angle into `(-π, π]` with one `%` and one correction: the form
+/// the measurements, the pose estimator and the poke geometry use (its last
+/// bit can differ from [`wrap_pi`]'s, and recorded data sets depend on it).
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut x = a % TAU;
+    if x > PI {
+        x -= TAU;
+    } else if x <= -PI {
+        x += TAU;
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,8 +1,8 @@
 //! What every process of the set does the same way: command-line arguments,
 //! termination signals, the data directory and the heartbeat.
 
-use crate::messages::{Heartbeat, ProcessKind, ProcessState, Stamp};
-use crate::services::{Ipc, ServiceOpenError};
+use poke_contract::messages::{Heartbeat, ProcessKind, ProcessState, Stamp};
+use poke_contract::services::{Ipc, ServiceOpenError};
 use crate::time::monotonic_ns;
 use core::fmt;
 use core::sync::atomic::{AtomicBool, Ordering};
@@ -145,13 +145,13 @@ impl Args {
     }
 
     /// The validated `--domain` (default `default`).
-    pub fn domain(&mut self) -> Result<crate::Domain, ArgError> {
+    pub fn domain(&mut self) -> Result<poke_contract::Domain, ArgError> {
         match self.value("--domain") {
-            None => Ok(crate::Domain::default_domain()),
-            Some(s) => crate::Domain::new(&s).map_err(|e| ArgError::Invalid {
+            None => Ok(poke_contract::Domain::default_domain()),
+            Some(s) => poke_contract::Domain::new(&s).map_err(|e| ArgError::Invalid {
                 option: "--domain".into(),
                 value: s,
-                allowed: format!("1..={} characters of A-Z a-z 0-9 _ - ({e})", crate::Domain::MAX_LEN),
+                allowed: format!("1..={} characters of A-Z a-z 0-9 _ - ({e})", poke_contract::Domain::MAX_LEN),
             }),
         }
     }
@@ -198,11 +198,11 @@ impl HeartbeatPublisher {
 
     /// Creates the heartbeat publisher of a process (state `Starting`).
     pub fn new(node: &Node<Ipc>, process: ProcessKind) -> Result<Self, ServiceOpenError> {
-        let service = crate::services::heartbeat(node)?;
+        let service = poke_contract::services::heartbeat(node)?;
         let publisher = service
             .publisher_builder()
             .create()
-            .map_err(|e| ServiceOpenError { service: crate::HEARTBEAT, reason: format!("{e:?}") })?;
+            .map_err(|e| ServiceOpenError { service: poke_contract::HEARTBEAT, reason: format!("{e:?}") })?;
         let beat = Heartbeat {
             process: process.code(),
             pid: std::process::id(),

@@ -3,7 +3,7 @@
 
 /// Current `CLOCK_MONOTONIC` time in nanoseconds.
 ///
-/// In realtime mode every [`Stamp`](crate::Stamp) of the set is on this clock.
+/// In realtime mode every [`Stamp`](poke_contract::Stamp) of the set is on this clock.
 /// In lockstep mode robot time is simulated time (tick × 1 ms) instead.
 pub fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
