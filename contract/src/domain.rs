@@ -92,7 +92,7 @@ impl Domain {
         // Processes of a set start together and open the same services at
         // once; on a loaded machine the creator can need more than
         // iceoryx2's default 1 s, and the others must wait for it.
-        config.global.creation_timeout = core::time::Duration::from_secs(10);
+        config.global.creation_timeout = core::time::Duration::from_nanos(crate::timing::SERVICE_CREATION_TIMEOUT_NS);
         config
     }
 }

@@ -19,17 +19,25 @@
 
 pub mod domain;
 pub mod messages;
+pub mod qos;
 pub mod services;
+pub mod timing;
 
 pub use domain::{leftovers, Domain, DomainError};
 pub use messages::*;
 pub use services::*;
+pub use timing::TICK_NS;
+
+/// Version of the wire contract. Every message's iceoryx2 type name is
+/// `poke.v<CONTRACT_VERSION>.<Type>` ([`TYPE_NAME_PREFIX`]); CONTRACT.md
+/// ("Type names and versions") says which changes require a new version.
+pub const CONTRACT_VERSION: u32 = 1;
+
+/// The prefix of every message's iceoryx2 type name, `poke.v1.`.
+pub const TYPE_NAME_PREFIX: &str = "poke.v1.";
 
 /// Largest number of joints any robot in the contract may have (the PA-10 has 7).
 pub const MAX_JOINTS: usize = 7;
 
 /// Largest number of points in one pusher polyline goal.
 pub const MAX_WAYPOINTS: usize = 32;
-
-/// The servo period of the hardware process and of the controller: 1 ms.
-pub const TICK_NS: u64 = 1_000_000;

@@ -12,6 +12,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Robot time and sequence number, at the start of every message.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("poke.v1.Stamp")]
 pub struct Stamp {
     /// Robot time in ns: `CLOCK_MONOTONIC` in realtime mode, simulated time
     /// (tick × 1 ms) in lockstep mode.
@@ -48,9 +49,10 @@ code_enum! {
 
 /// Joint positions and velocities, published by the hardware process every tick.
 ///
-/// Topic [`JOINT_STATE`](crate::services::JOINT_STATE), 1 kHz.
+/// Topic [`JOINT_STATE`](crate::services::JOINT_STATE), every tick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.JointState")]
 pub struct JointState {
     /// Time of the encoder reading and sequence number.
     pub stamp: Stamp,
@@ -74,7 +76,9 @@ pub struct JointState {
 pub mod joint_flags {
     /// At least one joint is at (within 0.1° of) its limit.
     pub const AT_LIMIT: u32 = 1 << 0;
-    /// No valid command arrived in time; the servos hold (velocity 0).
+    /// No valid command was applied for more than
+    /// [`COMMAND_WATCHDOG_TICKS`](crate::timing::COMMAND_WATCHDOG_TICKS); the
+    /// servos hold (velocity 0).
     pub const COMMAND_TIMEOUT: u32 = 1 << 1;
     /// The last command was rejected or clamped.
     pub const COMMAND_REJECTED: u32 = 1 << 2;
@@ -82,9 +86,10 @@ pub mod joint_flags {
 
 /// A joint command from the controller to the hardware, once per tick.
 ///
-/// Topic [`JOINT_COMMAND`](crate::services::JOINT_COMMAND), 1 kHz.
+/// Topic [`JOINT_COMMAND`](crate::services::JOINT_COMMAND), every tick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.JointCommand")]
 pub struct JointCommand {
     /// Time the command was computed and sequence number.
     pub stamp: Stamp,
@@ -116,6 +121,7 @@ code_enum! {
 /// Request of service [`PUSHER_GOAL`](crate::services::PUSHER_GOAL); answered by a [`GoalReply`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PusherGoal")]
 pub struct PusherGoal {
     /// Chosen by the client; echoed in [`GoalReply`] and [`ControllerStatus`].
     pub goal_id: u64,
@@ -180,6 +186,7 @@ code_enum! {
 /// The controller's answer to a [`PusherGoal`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.GoalReply")]
 pub struct GoalReply {
     /// The goal's id.
     pub goal_id: u64,
@@ -229,7 +236,8 @@ code_enum! {
 
 /// Bits of [`ControllerStatus::faults`].
 pub mod controller_faults {
-    /// Joint state older than 10 ticks.
+    /// More than [`STALE_STATE_TICKS`](crate::timing::STALE_STATE_TICKS)
+    /// cycles without a joint state carrying a new tick.
     pub const STALE_STATE: u32 = 1 << 0;
     /// Joint state has a joint count different from the robot description.
     pub const JOINT_COUNT: u32 = 1 << 1;
@@ -245,10 +253,12 @@ pub mod controller_faults {
 
 /// The controller's status, for monitoring and for clients waiting on goals.
 ///
-/// Topic [`CONTROLLER_STATUS`](crate::services::CONTROLLER_STATUS), 100 Hz
-/// (every 10th tick) and on every goal state change.
+/// Topic [`CONTROLLER_STATUS`](crate::services::CONTROLLER_STATUS), on every
+/// tick that is a multiple of [`STATUS_PERIOD_TICKS`](crate::timing::STATUS_PERIOD_TICKS)
+/// and on every goal state change.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.ControllerStatus")]
 pub struct ControllerStatus {
     /// Robot time of the cycle this status describes.
     pub stamp: Stamp,
@@ -292,9 +302,10 @@ pub struct ControllerStatus {
 /// Simulation-only ground truth. Only evaluation code may read it: the
 /// learner and the controller never do.
 ///
-/// Topic [`GROUND_TRUTH`](crate::services::GROUND_TRUTH), 1 kHz, simulator only.
+/// Topic [`GROUND_TRUTH`](crate::services::GROUND_TRUTH), every tick, simulator only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.GroundTruth")]
 pub struct GroundTruth {
     /// Simulated time and sequence number.
     pub stamp: Stamp,
@@ -342,12 +353,14 @@ code_enum! {
     }
 }
 
-/// Liveness and counters of one process, 10 Hz.
+/// Liveness and counters of one process, every
+/// [`HEARTBEAT_PERIOD_NS`](crate::timing::HEARTBEAT_PERIOD_NS).
 ///
 /// Topic [`HEARTBEAT`](crate::services::HEARTBEAT); every process publishes,
 /// the launcher subscribes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.Heartbeat")]
 pub struct Heartbeat {
     /// Monotonic time (always wall clock, even in lockstep) and sequence.
     pub stamp: Stamp,
@@ -359,7 +372,14 @@ pub struct Heartbeat {
     pub state: u32,
     /// Number of used entries of `counters`.
     pub n_counters: u32,
-    /// Robot time the process has reached (its last tick × 1 ms), ns.
+    /// Robot time the process has reached, ns: the `stamp.t_ns` of the
+    /// newest robot-time message it has taken in (hardware: its latest
+    /// `JointState`; rt_control: the `JointState` of its last cycle;
+    /// perception: the newest `JointState` received; learner: the newest
+    /// perception result). In realtime that is `CLOCK_MONOTONIC`, the clock
+    /// of `stamp`, so `stamp.t_ns - robot_time_ns` is how far the process
+    /// lags; in lockstep it is simulated time (tick × [`TICK_NS`](crate::TICK_NS)).
+    /// 0 before the first such message.
     pub robot_time_ns: u64,
     /// Process-specific counters; their names are listed in CONTRACT.md.
     pub counters: [u64; 8],
@@ -405,6 +425,7 @@ impl Heartbeat {
 /// Request of service [`SIM_RESET`](crate::services::SIM_RESET), answered by [`SimResetReply`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.SimReset")]
 pub struct SimReset {
     /// Client-chosen id, echoed in the reply.
     pub request_id: u64,
@@ -415,6 +436,7 @@ pub struct SimReset {
 /// Answer to a [`SimReset`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.SimResetReply")]
 pub struct SimResetReply {
     /// The request's id.
     pub request_id: u64,
@@ -439,6 +461,7 @@ code_enum! {
 /// Topic [`CAMERA_IMAGE`](crate::services::CAMERA_IMAGE), user header of each sample.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("poke.v1.FrameHeader")]
 pub struct FrameHeader {
     /// Exposure time (middle of the exposure) and frame sequence number.
     pub stamp: Stamp,
@@ -463,6 +486,7 @@ pub struct FrameHeader {
 /// Topic [`FRAME_DONE`](crate::services::FRAME_DONE), camera rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("poke.v1.FrameDone")]
 pub struct FrameDone {
     /// The frame's exposure time (robot time) and perception's sequence number.
     pub stamp: Stamp,
@@ -479,6 +503,7 @@ pub struct FrameDone {
 /// Topic [`OBJECT_POSE`](crate::services::OBJECT_POSE), camera rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.ObjectPoseEstimate")]
 pub struct ObjectPoseEstimate {
     /// Exposure time of the frame it was measured in, and sequence number.
     pub stamp: Stamp,
@@ -501,6 +526,7 @@ pub struct ObjectPoseEstimate {
 /// Topic [`PUSHER_ESTIMATE`](crate::services::PUSHER_ESTIMATE), camera rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PusherEstimate")]
 pub struct PusherEstimate {
     /// Exposure time of the frame and sequence number.
     pub stamp: Stamp,
@@ -538,6 +564,7 @@ pub struct PusherEstimate {
 /// Topic [`SIM_STEP_PERMIT`](crate::services::SIM_STEP_PERMIT), history 1.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("poke.v1.StepPermit")]
 pub struct StepPermit {
     /// Wall-clock time and sequence number.
     pub stamp: Stamp,
@@ -555,6 +582,7 @@ pub struct StepPermit {
 /// progress on topic [`POKE_STATUS`](crate::services::POKE_STATUS).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PokeRequest")]
 pub struct PokeRequest {
     /// Client-chosen id, echoed in the reply and the status.
     pub poke_id: u64,
@@ -638,6 +666,7 @@ code_enum! {
 /// The controller's answer to a [`PokeRequest`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PokeReply")]
 pub struct PokeReply {
     /// The poke's id.
     pub poke_id: u64,
@@ -654,6 +683,7 @@ pub struct PokeReply {
 /// Progress of the current poke; published on every phase change.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PokeStatus")]
 pub struct PokeStatus {
     /// Robot time of the phase change.
     pub stamp: Stamp,
@@ -681,6 +711,7 @@ pub struct PokeStatus {
 /// be cut. Topic [`POKE_CUT`](crate::services::POKE_CUT).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("poke.v1.PokeCut")]
 pub struct PokeCut {
     /// The poke whose push ends.
     pub poke_id: u64,

@@ -5,6 +5,7 @@
 //! refuses to open a service whose settings differ from its creator's).
 
 use crate::messages::*;
+use crate::qos::{self, TopicQos};
 use core::fmt;
 use iceoryx2::node::Node;
 use iceoryx2::prelude::*;
@@ -21,11 +22,11 @@ pub type RequestResponse<Req, Resp> = request_response::PortFactory<Ipc, Req, ()
 /// The camera image topic: `[u8]` pixels with a [`FrameHeader`] user header.
 pub type ImageTopic = publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>;
 
-/// `JointState`, hardware → all, 1 kHz.
+/// `JointState`, hardware → all, every tick.
 pub const JOINT_STATE: &str = "poke/hw/joint_state";
 /// Event: the hardware published a new `JointState`.
 pub const JOINT_STATE_READY: &str = "poke/hw/joint_state_ready";
-/// `JointCommand`, rt_control → hardware, 1 kHz.
+/// `JointCommand`, rt_control → hardware, every tick.
 pub const JOINT_COMMAND: &str = "poke/ctl/joint_command";
 /// Event: rt_control published a new `JointCommand`.
 pub const JOINT_COMMAND_READY: &str = "poke/ctl/joint_command_ready";
@@ -37,11 +38,11 @@ pub const POKE: &str = "poke/ctl/poke";
 pub const POKE_STATUS: &str = "poke/ctl/poke_status";
 /// `PokeCut`, learner → rt_control: end the running poke's push now.
 pub const POKE_CUT: &str = "poke/ctl/poke_cut";
-/// `ControllerStatus`, rt_control → all, 100 Hz.
+/// `ControllerStatus`, rt_control → all, every `STATUS_PERIOD_TICKS` and on change.
 pub const CONTROLLER_STATUS: &str = "poke/ctl/status";
 /// Event: rt_control published a `ControllerStatus`.
 pub const CONTROLLER_STATUS_READY: &str = "poke/ctl/status_ready";
-/// `GroundTruth`, simulator only, 1 kHz. Evaluation code only.
+/// `GroundTruth`, simulator only, every tick. Evaluation code only.
 pub const GROUND_TRUTH: &str = "poke/sim/ground_truth";
 /// Request-response `SimReset` → `SimResetReply`, simulator only.
 pub const SIM_RESET: &str = "poke/sim/reset";
@@ -49,9 +50,9 @@ pub const SIM_RESET: &str = "poke/sim/reset";
 pub const SIM_STEP_PERMIT: &str = "poke/sim/step_permit";
 /// Event: a new `StepPermit` was published.
 pub const SIM_STEP_PERMIT_READY: &str = "poke/sim/step_permit_ready";
-/// `Heartbeat`, every process → launcher, 10 Hz.
+/// `Heartbeat`, every process → launcher, every `HEARTBEAT_PERIOD_NS`.
 pub const HEARTBEAT: &str = "poke/health/heartbeat";
-/// Camera frames, `[u8]` with `FrameHeader`, camera → perception, 30 Hz.
+/// Camera frames, `[u8]` with `FrameHeader`, camera → perception, camera rate.
 pub const CAMERA_IMAGE: &str = "poke/camera/image";
 /// Event: a camera frame was published.
 pub const CAMERA_IMAGE_READY: &str = "poke/camera/image_ready";
@@ -116,18 +117,16 @@ fn name(service: &'static str) -> Result<ServiceName, ServiceOpenError> {
     ServiceName::new(service).map_err(|e| ServiceOpenError { service, reason: format!("{e:?}") })
 }
 
-/// Maximum nodes on any service: every process has at most two nodes, and
-/// tests and tools add their own.
-const MAX_NODES: usize = 32;
-
-/// Retries `open` for up to 5 s: two processes creating the same service at
-/// once can see it "hanging in creation" or "being created" for a moment.
+/// Retries `open` for up to [`SERVICE_OPEN_RETRY_NS`](crate::timing::SERVICE_OPEN_RETRY_NS):
+/// two processes creating the same service at once can see it "hanging in
+/// creation" or "being created" for a moment.
 fn retry<R, E: fmt::Debug>(service: &'static str, mut open: impl FnMut() -> Result<R, E>) -> Result<R, ServiceOpenError> {
     let start = std::time::Instant::now();
+    let limit = std::time::Duration::from_nanos(crate::timing::SERVICE_OPEN_RETRY_NS);
     loop {
         match open() {
             Ok(r) => return Ok(r),
-            Err(e) if start.elapsed() < std::time::Duration::from_secs(5) => {
+            Err(e) if start.elapsed() < limit => {
                 let _ = e;
                 std::thread::sleep(std::time::Duration::from_millis(20));
             }
@@ -139,28 +138,38 @@ fn retry<R, E: fmt::Debug>(service: &'static str, mut open: impl FnMut() -> Resu
 fn topic<T: core::fmt::Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     service: &'static str,
-    buffer: usize,
-    history: usize,
-    max_publishers: usize,
+    q: TopicQos,
 ) -> Result<Topic<T>, ServiceOpenError> {
     let n = name(service)?;
     retry(service, || {
         node.service_builder(&n)
             .publish_subscribe::<T>()
-            .max_publishers(max_publishers)
-            .max_subscribers(16)
-            .max_nodes(MAX_NODES)
-            .subscriber_max_buffer_size(buffer)
-            .history_size(history)
-            .enable_safe_overflow(true)
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .subscriber_max_buffer_size(q.buffer)
+            .subscriber_max_borrowed_samples(q.max_borrowed_samples)
+            .history_size(q.history)
+            .enable_safe_overflow(q.safe_overflow)
             .open_or_create()
     })
 }
 
 fn event_service(node: &Node<Ipc>, service: &'static str) -> Result<Event, ServiceOpenError> {
     let n = name(service)?;
+    let q = qos::EVENT;
     retry(service, || {
-        node.service_builder(&n).event().max_nodes(MAX_NODES).max_listeners(16).max_notifiers(16).open_or_create()
+        node.service_builder(&n)
+            .event()
+            .max_nodes(q.max_nodes)
+            .max_listeners(q.max_listeners)
+            .max_notifiers(q.max_notifiers)
+            .event_id_max_value(q.event_id_max_value)
+            .disable_deadline()
+            .disable_notifier_created_event()
+            .disable_notifier_dropped_event()
+            .disable_notifier_dead_event()
+            .open_or_create()
     })
 }
 
@@ -173,124 +182,124 @@ where
     Resp: core::fmt::Debug + ZeroCopySend + 'static,
 {
     let n = name(service)?;
+    let q = qos::REQUEST_RESPONSE;
     retry(service, || {
         node.service_builder(&n)
             .request_response::<Req, Resp>()
-            .max_nodes(MAX_NODES)
-            .max_clients(16)
-            .max_servers(1)
-            .max_active_requests_per_client(4)
-            .max_response_buffer_size(4)
+            .max_nodes(q.max_nodes)
+            .max_clients(q.max_clients)
+            .max_servers(q.max_servers)
+            .max_active_requests_per_client(q.max_active_requests_per_client)
+            .max_response_buffer_size(q.max_response_buffer_size)
+            .max_loaned_requests(q.max_loaned_requests)
+            .max_borrowed_responses_per_pending_response(q.max_borrowed_responses_per_pending_response)
+            .enable_safe_overflow_for_requests(q.safe_overflow_requests)
+            .enable_safe_overflow_for_responses(q.safe_overflow_responses)
+            .enable_fire_and_forget_requests(q.fire_and_forget)
             .open_or_create()
     })
 }
 
-/// [`JOINT_STATE`]: buffer 64, history 1 (a late subscriber gets the last
-/// state). 128 ms of states: perception pairs a frame with the arm at its
-/// exposure, and a frame arrives up to a frame period after it (cameras down
-/// to 8 Hz).
+/// [`JOINT_STATE`], settings [`qos::JOINT_STATE`].
 pub fn joint_state(node: &Node<Ipc>) -> Result<Topic<JointState>, ServiceOpenError> {
-    topic(node, JOINT_STATE, 128, 1, 1)
+    topic(node, JOINT_STATE, qos::JOINT_STATE)
 }
-/// [`JOINT_STATE_READY`].
+/// [`JOINT_STATE_READY`], settings [`qos::EVENT`].
 pub fn joint_state_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, JOINT_STATE_READY)
 }
-/// [`JOINT_COMMAND`]: buffer 4, no history (a stale command must not be replayed).
+/// [`JOINT_COMMAND`], settings [`qos::JOINT_COMMAND`].
 pub fn joint_command(node: &Node<Ipc>) -> Result<Topic<JointCommand>, ServiceOpenError> {
-    topic(node, JOINT_COMMAND, 4, 0, 2)
+    topic(node, JOINT_COMMAND, qos::JOINT_COMMAND)
 }
-/// [`JOINT_COMMAND_READY`].
+/// [`JOINT_COMMAND_READY`], settings [`qos::EVENT`].
 pub fn joint_command_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, JOINT_COMMAND_READY)
 }
-/// [`PUSHER_GOAL`].
+/// [`PUSHER_GOAL`], settings [`qos::REQUEST_RESPONSE`].
 pub fn pusher_goal(node: &Node<Ipc>) -> Result<RequestResponse<PusherGoal, GoalReply>, ServiceOpenError> {
     req_resp(node, PUSHER_GOAL)
 }
-/// [`POKE`].
+/// [`POKE`], settings [`qos::REQUEST_RESPONSE`].
 pub fn poke(node: &Node<Ipc>) -> Result<RequestResponse<PokeRequest, PokeReply>, ServiceOpenError> {
     req_resp(node, POKE)
 }
-/// [`POKE_STATUS`]: buffer 64, history 1.
+/// [`POKE_STATUS`], settings [`qos::POKE_STATUS`].
 pub fn poke_status(node: &Node<Ipc>) -> Result<Topic<PokeStatus>, ServiceOpenError> {
-    topic(node, POKE_STATUS, 64, 1, 1)
+    topic(node, POKE_STATUS, qos::POKE_STATUS)
 }
-/// [`POKE_CUT`]: buffer 8, history 0 (a cut is for the push running now),
-/// up to 4 publishers.
+/// [`POKE_CUT`], settings [`qos::POKE_CUT`].
 pub fn poke_cut(node: &Node<Ipc>) -> Result<Topic<PokeCut>, ServiceOpenError> {
-    topic(node, POKE_CUT, 8, 0, 4)
+    topic(node, POKE_CUT, qos::POKE_CUT)
 }
-/// [`CONTROLLER_STATUS`]: buffer 64, history 1.
+/// [`CONTROLLER_STATUS`], settings [`qos::CONTROLLER_STATUS`].
 pub fn controller_status(node: &Node<Ipc>) -> Result<Topic<ControllerStatus>, ServiceOpenError> {
-    topic(node, CONTROLLER_STATUS, 64, 1, 1)
+    topic(node, CONTROLLER_STATUS, qos::CONTROLLER_STATUS)
 }
-/// [`CONTROLLER_STATUS_READY`].
+/// [`CONTROLLER_STATUS_READY`], settings [`qos::EVENT`].
 pub fn controller_status_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, CONTROLLER_STATUS_READY)
 }
-/// [`GROUND_TRUTH`]: buffer 2048 (evaluators read in bursts; 2 s of ticks,
-/// so that an evaluation thread starved for a while loses no sample),
-/// history 1.
+/// [`GROUND_TRUTH`], settings [`qos::GROUND_TRUTH`].
 pub fn ground_truth(node: &Node<Ipc>) -> Result<Topic<GroundTruth>, ServiceOpenError> {
-    topic(node, GROUND_TRUTH, 2048, 1, 1)
+    topic(node, GROUND_TRUTH, qos::GROUND_TRUTH)
 }
-/// [`SIM_RESET`].
+/// [`SIM_RESET`], settings [`qos::REQUEST_RESPONSE`].
 pub fn sim_reset(node: &Node<Ipc>) -> Result<RequestResponse<SimReset, SimResetReply>, ServiceOpenError> {
     req_resp(node, SIM_RESET)
 }
-/// [`SIM_STEP_PERMIT`]: buffer 8, history 1 (a simulator that starts later
-/// still gets the permit), up to 4 publishers.
+/// [`SIM_STEP_PERMIT`], settings [`qos::SIM_STEP_PERMIT`].
 pub fn sim_step_permit(node: &Node<Ipc>) -> Result<Topic<StepPermit>, ServiceOpenError> {
-    topic(node, SIM_STEP_PERMIT, 8, 1, 4)
+    topic(node, SIM_STEP_PERMIT, qos::SIM_STEP_PERMIT)
 }
-/// [`SIM_STEP_PERMIT_READY`].
+/// [`SIM_STEP_PERMIT_READY`], settings [`qos::EVENT`].
 pub fn sim_step_permit_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, SIM_STEP_PERMIT_READY)
 }
-/// [`HEARTBEAT`]: buffer 64, up to 16 publishers.
+/// [`HEARTBEAT`], settings [`qos::HEARTBEAT`].
 pub fn heartbeat(node: &Node<Ipc>) -> Result<Topic<Heartbeat>, ServiceOpenError> {
-    topic(node, HEARTBEAT, 64, 0, 16)
+    topic(node, HEARTBEAT, qos::HEARTBEAT)
 }
-/// [`CAMERA_IMAGE`]: buffer 2, no history; pixels as a `[u8]` slice.
+/// [`CAMERA_IMAGE`], settings [`qos::CAMERA_IMAGE`]: pixels as a `[u8]`
+/// slice with a [`FrameHeader`] user header.
 pub fn camera_image(node: &Node<Ipc>) -> Result<ImageTopic, ServiceOpenError> {
     let n = name(CAMERA_IMAGE)?;
+    let q = qos::CAMERA_IMAGE;
     retry(CAMERA_IMAGE, || {
         node.service_builder(&n)
             .publish_subscribe::<[u8]>()
             .user_header::<FrameHeader>()
-            .max_publishers(1)
-            .max_subscribers(8)
-            .max_nodes(MAX_NODES)
-            .subscriber_max_buffer_size(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .subscriber_max_buffer_size(q.buffer)
+            .subscriber_max_borrowed_samples(q.max_borrowed_samples)
+            .history_size(q.history)
+            .enable_safe_overflow(q.safe_overflow)
             .open_or_create()
     })
 }
-/// [`CAMERA_IMAGE_READY`].
+/// [`CAMERA_IMAGE_READY`], settings [`qos::EVENT`].
 pub fn camera_image_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, CAMERA_IMAGE_READY)
 }
-/// [`OBJECT_POSE`]: buffer 64, history 1.
+/// [`OBJECT_POSE`], settings [`qos::OBJECT_POSE`].
 pub fn object_pose(node: &Node<Ipc>) -> Result<Topic<ObjectPoseEstimate>, ServiceOpenError> {
-    topic(node, OBJECT_POSE, 64, 1, 1)
+    topic(node, OBJECT_POSE, qos::OBJECT_POSE)
 }
-/// [`PUSHER_ESTIMATE`]: buffer 64, history 1.
+/// [`PUSHER_ESTIMATE`], settings [`qos::PUSHER_ESTIMATE`].
 pub fn pusher_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
-    topic(node, PUSHER_ESTIMATE, 64, 1, 1)
+    topic(node, PUSHER_ESTIMATE, qos::PUSHER_ESTIMATE)
 }
-/// [`DEMONSTRATOR_ESTIMATE`]: buffer 64, history 1 (as [`PUSHER_ESTIMATE`]).
+/// [`DEMONSTRATOR_ESTIMATE`], settings [`qos::DEMONSTRATOR_ESTIMATE`].
 pub fn demonstrator_estimate(node: &Node<Ipc>) -> Result<Topic<PusherEstimate>, ServiceOpenError> {
-    topic(node, DEMONSTRATOR_ESTIMATE, 64, 1, 1)
+    topic(node, DEMONSTRATOR_ESTIMATE, qos::DEMONSTRATOR_ESTIMATE)
 }
-
-/// [`FRAME_DONE`]: buffer 64, no history (a late subscriber must not take
-/// an old frame's completion for a new one's).
+/// [`FRAME_DONE`], settings [`qos::FRAME_DONE`].
 pub fn frame_done(node: &Node<Ipc>) -> Result<Topic<FrameDone>, ServiceOpenError> {
-    topic(node, FRAME_DONE, 64, 0, 1)
+    topic(node, FRAME_DONE, qos::FRAME_DONE)
 }
-/// [`FRAME_DONE_READY`].
+/// [`FRAME_DONE_READY`], settings [`qos::EVENT`].
 pub fn frame_done_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError> {
     event_service(node, FRAME_DONE_READY)
 }
