@@ -1,7 +1,8 @@
 //! The message contract of the poke process set.
 //!
-//! This crate is the only place where a message type, a service name or a
-//! service's quality-of-service settings are defined. Every process of the set
+//! This crate is the only place where a message type ([`messages`]), a
+//! service name ([`services`]), a service's quality-of-service settings
+//! ([`qos`]) or a timing rule ([`timing`]) is defined. Every process of the set
 //! (`sim_robot`, `rt_control`, `perception`, `learner`, the `poke` launcher)
 //! and any bridge to the real robot depends on it. The human-readable
 //! reference is `contract/CONTRACT.md`; it and this crate change together.
