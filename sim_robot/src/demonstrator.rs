@@ -15,7 +15,6 @@
 //! [`stick_at`](DemonstratorSchedule::stick_at) is allocation-free, for the
 //! 1 kHz loop.
 
-use core::fmt;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -59,9 +58,10 @@ pub struct DemonstratorScript {
 }
 
 /// Why a demonstrator script was refused.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DemonstratorError {
     /// The file could not be read.
+    #[error("demonstrator script {path}: cannot read: {reason}")]
     Io {
         /// The path.
         path: String,
@@ -69,6 +69,7 @@ pub enum DemonstratorError {
         reason: String,
     },
     /// Not valid TOML for the format (toml's message names key and line).
+    #[error("demonstrator script {origin}: {reason}")]
     Parse {
         /// Origin (path) of the text.
         origin: String,
@@ -76,6 +77,7 @@ pub enum DemonstratorError {
         reason: String,
     },
     /// A value outside its allowed range.
+    #[error("demonstrator script {field} = {value}: must be {allowed}")]
     Value {
         /// Field path, e.g. `stroke[2].speed`.
         field: String,
@@ -86,19 +88,6 @@ pub enum DemonstratorError {
     },
 }
 
-impl fmt::Display for DemonstratorError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DemonstratorError::Io { path, reason } => write!(f, "demonstrator script {path}: cannot read: {reason}"),
-            DemonstratorError::Parse { origin, reason } => write!(f, "demonstrator script {origin}: {reason}"),
-            DemonstratorError::Value { field, value, allowed } => {
-                write!(f, "demonstrator script {field} = {value}: must be {allowed}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for DemonstratorError {}
 
 fn check(field: impl Into<String>, value: f64, ok: bool, allowed: &'static str) -> Result<(), DemonstratorError> {
     if ok && value.is_finite() {

@@ -11,6 +11,7 @@ use sim_robot::camera::{CameraModel, Renderer};
 use crossbeam::queue::ArrayQueue;
 use iceoryx2::prelude::*;
 use poke_contract::*;
+use anyhow::Context as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -22,8 +23,8 @@ pub struct Camera {
 
 impl Camera {
     /// Loads the camera model (the simulator's secret) and seeds its noise.
-    pub fn load(path: &Path, seed: u64) -> Result<Self, String> {
-        let mut model = CameraModel::load(path).map_err(|e| e.to_string())?;
+    pub fn load(path: &Path, seed: u64) -> anyhow::Result<Self> {
+        let mut model = CameraModel::load(path)?;
         model.seed = seed;
         let period_ticks = ((1000.0 / model.rate_hz).round() as u64).max(1);
         Ok(Camera { renderer: Renderer::new(model), period_ticks, scene: SceneView::default() })
@@ -50,7 +51,7 @@ impl Camera {
         table_marks: sim_robot::camera::TableMarks,
         demonstrator: Option<DemonstratorView>,
         out: &mut [u8],
-    ) -> Result<(u32, u32, u32), String> {
+    ) -> Result<(u32, u32, u32), sim_robot::camera::RenderError> {
         let input = ArmSceneInput {
             table_size,
             object,
@@ -66,7 +67,7 @@ impl Camera {
             },
         };
         build_scene(&mut self.scene, self.renderer.model(), &input);
-        let info = self.renderer.render(&self.scene, out).map_err(|e| e.to_string())?;
+        let info = self.renderer.render(&self.scene, out)?;
         Ok((info.width, info.height, info.stride))
     }
 }
@@ -148,20 +149,18 @@ impl CameraThread {
         delivery: &Delivery,
         servo: &std::thread::Thread,
         stop: &std::sync::atomic::AtomicBool,
-    ) -> Result<(), String> {
-        let node = create_node(domain, "sim_robot.camera").map_err(|e| e.to_string())?;
-        let publisher = camera_image(&node)
-            .map_err(|e| e.to_string())?
+    ) -> anyhow::Result<()> {
+        let node = create_node(domain, "sim_robot.camera")?;
+        let publisher = camera_image(&node)?
             .publisher_builder()
             .initial_max_slice_len(self.camera.frame_bytes())
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(|e| format!("cannot publish {CAMERA_IMAGE}: {e:?}"))?;
-        let ready = camera_image_ready(&node)
-            .map_err(|e| e.to_string())?
+            .with_context(|| format!("cannot publish {CAMERA_IMAGE}"))?;
+        let ready = camera_image_ready(&node)?
             .notifier_builder()
             .create()
-            .map_err(|e| format!("cannot notify {CAMERA_IMAGE_READY}: {e:?}"))?;
+            .with_context(|| format!("cannot notify {CAMERA_IMAGE_READY}"))?;
         let mut seq = 0u64;
         while !stop.load(Ordering::Relaxed) {
             let Some(snap) = queue.pop() else {

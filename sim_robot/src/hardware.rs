@@ -7,10 +7,11 @@ use poke_contract::*;
 use poke_description::{ObjectDescription, RobotDescription};
 use rt_control::{JointVector, KinematicChain};
 use sim_robot::arm_scene::DemonstratorView;
-use sim_robot::command::{CommandLimits, CommandRejection, CommandValidator};
+use poke_hardware::{CommandGate, CommandLimits, CommandOutcome, CommandRejection, CommandValidator, CommandWatchdog};
 use sim_robot::demonstrator::{DemonstratorSchedule, DemonstratorScript, STICK_TIP_Z};
-use sim_robot::servo::{JointServoParams, ServoArray, ServoCommand};
+use sim_robot::servo::{JointServoParams, ServoArray};
 use sim_robot::world::{PusherGeometry, SimConfig, TableWorld};
+use anyhow::Context as _;
 use std::path::PathBuf;
 
 /// Files and switches the hardware is built from.
@@ -38,15 +39,6 @@ struct Demonstrator {
     xy: Option<[f64; 2]>,
 }
 
-/// What happened to one tick's command.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct CommandOutcome {
-    pub applied: bool,
-    pub rejected: bool,
-    pub clamped: bool,
-    pub timed_out: bool,
-}
-
 /// Rate limit of rejection messages: the first few of each kind, then every 1000th.
 struct RejectionLog {
     count: u64,
@@ -63,15 +55,11 @@ pub struct Hardware {
     desc: RobotDescription,
     object: ObjectDescription,
     servos: ServoArray,
-    validator: CommandValidator,
+    /// Validation and the watchdog: what the servos follow each tick.
+    gate: CommandGate,
     /// The simulator's "true" arm (with the deliberate model error), one chain per tool.
     true_chains: Vec<KinematicChain>,
     world: TableWorld,
-    hold: ServoCommand,
-    last_valid_tick: Option<u64>,
-    timeout_ticks: u64,
-    flags: u32,
-    rejected_total: u64,
     log: RejectionLog,
     camera: Option<crate::Camera>,
     frame_period_ticks: u64,
@@ -81,13 +69,13 @@ pub struct Hardware {
 }
 
 impl Hardware {
-    pub fn new(config: &HardwareConfig) -> Result<Self, String> {
-        let mut desc = RobotDescription::load(&config.robot).map_err(|e| e.to_string())?;
+    pub fn new(config: &HardwareConfig) -> anyhow::Result<Self> {
+        let mut desc = RobotDescription::load(&config.robot)?;
         if !config.kinematic_error {
             desc.sim_error.enabled = false;
         }
-        let object = ObjectDescription::load(&config.object).map_err(|e| e.to_string())?;
-        let sim = SimConfig::load(&config.sim).map_err(|e| e.to_string())?;
+        let object = ObjectDescription::load(&config.object)?;
+        let sim = SimConfig::load(&config.sim)?;
         let pulses_per_rad = desc.servo.pulses_per_degree * 180.0 / core::f64::consts::PI;
         let joints: Vec<JointServoParams> = desc
             .joints
@@ -102,9 +90,12 @@ impl Hardware {
             })
             .collect();
         let initial: Vec<f64> = desc.control.ready.clone();
-        let servos = ServoArray::new(&joints, &sim.servo, &initial).map_err(|e| e.to_string())?;
-        let limits = CommandLimits::from_joints(&joints).map_err(|e| e.to_string())?;
+        let servos = ServoArray::new(&joints, &sim.servo, &initial)
+            .with_context(|| format!("servos of {} with {}", config.robot.display(), config.sim.display()))?;
+        let limits = CommandLimits::from_description(&desc)
+            .with_context(|| format!("{}: joint limits", config.robot.display()))?;
         let validator = CommandValidator::new(limits, sim.command.timing(config.lockstep));
+        let watchdog = CommandWatchdog::new(desc.servo.command_timeout_ticks as u64);
         let mut true_chains = Vec::new();
         let mut pushers = Vec::new();
         for (i, tool) in desc.tools.iter().enumerate() {
@@ -113,7 +104,7 @@ impl Hardware {
             } else {
                 KinematicChain::nominal(&desc, i)
             }
-            .map_err(|e| e.to_string())?;
+            .with_context(|| format!("{}: tool[{i}] kinematic chain", config.robot.display()))?;
             true_chains.push(chain);
             pushers.push(PusherGeometry { radius: tool.radius, length: tool.length });
         }
@@ -127,8 +118,8 @@ impl Hardware {
         };
         let demonstrator = match &config.demonstrator {
             Some(path) => {
-                let script = DemonstratorScript::load(path).map_err(|e| e.to_string())?;
-                script.check_on_table(sim.table.size).map_err(|e| e.to_string())?;
+                let script = DemonstratorScript::load(path)?;
+                script.check_on_table(sim.table.size).with_context(|| format!("{}", path.display()))?;
                 let index = pushers.len();
                 pushers.push(PusherGeometry { radius: script.stick_radius, length: script.marker_height - STICK_TIP_Z });
                 Some(Demonstrator {
@@ -147,7 +138,8 @@ impl Hardware {
             }
             None => None,
         };
-        let world = TableWorld::new(&sim.table, &object, &pushers, pose).map_err(|e| e.to_string())?;
+        let world = TableWorld::new(&sim.table, &object, &pushers, pose)
+            .with_context(|| format!("object {} on the table of {}", config.object.display(), config.sim.display()))?;
         let table_size = sim.table.size;
         let camera = match &config.camera {
             Some(path) => Some(crate::Camera::load(path, config.seed)?),
@@ -157,7 +149,7 @@ impl Hardware {
         // The table's marks, for the camera to draw (not needed without it).
         let mut table_marks = sim_robot::camera::TableMarks::default();
         if camera.is_some() {
-            let table = poke_description::TableDescription::load(&config.table).map_err(|e| e.to_string())?;
+            let table = poke_description::TableDescription::load(&config.table)?;
             table_marks = sim_robot::camera::TableMarks {
                 n: table.marks.len().min(sim_robot::camera::MAX_TABLE_MARKS),
                 radius: table.marker_radius,
@@ -168,19 +160,13 @@ impl Hardware {
                 *slot = *m;
             }
         }
-        let timeout_ticks = desc.servo.command_timeout_ticks as u64;
         let mut hw = Hardware {
             desc,
             object,
             servos,
-            validator,
+            gate: CommandGate::new(validator, watchdog),
             true_chains,
             world,
-            hold: ServoCommand::hold(),
-            last_valid_tick: None,
-            timeout_ticks,
-            flags: 0,
-            rejected_total: 0,
             log: RejectionLog { count: 0 },
             camera,
             frame_period_ticks,
@@ -211,7 +197,7 @@ impl Hardware {
         v
     }
 
-    fn place_pushers(&mut self) -> Result<(), String> {
+    fn place_pushers(&mut self) -> Result<(), sim_robot::world::WorldError> {
         let q = self.true_q();
         let mut poses: heapless::Vec<([f64; 3], [f64; 3]), 5> = heapless::Vec::new();
         for chain in self.true_chains.iter().take(4) {
@@ -227,54 +213,23 @@ impl Hardware {
                 None => TableWorld::parked_pusher(d.index),
             });
         }
-        self.world.set_pushers(&poses).map_err(|e| e.to_string())
+        self.world.set_pushers(&poses)
     }
 
     /// Checks and applies the command for `tick` (None: no command arrived).
     pub fn apply_command(&mut self, cmd: Option<&JointCommand>, tick: u64) -> CommandOutcome {
-        let mut outcome = CommandOutcome::default();
-        self.flags = 0;
-        match cmd {
-            Some(cmd) => match self.validator.check(cmd, tick) {
-                Ok(servo_cmd) => {
-                    outcome.applied = true;
-                    if self.validator.last_clamped_mask() != 0 {
-                        outcome.clamped = true;
-                        self.flags |= joint_flags::COMMAND_REJECTED;
-                    }
-                    self.hold = servo_cmd;
-                    self.last_valid_tick = Some(tick);
-                }
-                Err(rejection) => {
-                    outcome.rejected = true;
-                    self.rejected_total += 1;
-                    self.flags |= joint_flags::COMMAND_REJECTED;
-                    self.hold = ServoCommand::hold();
-                    if self.log.should_log() {
-                        log_rejection(tick, &rejection, self.rejected_total);
-                    }
-                }
-            },
-            None => {}
-        }
-        // Without a valid command for too long, the servos hold (velocity 0).
-        let stale = match self.last_valid_tick {
-            Some(t) => tick.saturating_sub(t) > self.timeout_ticks,
-            None => true,
-        };
-        if stale && !outcome.applied {
-            if self.last_valid_tick.is_some() && self.hold != ServoCommand::hold() {
-                outcome.timed_out = true;
+        let outcome = self.gate.apply(cmd, tick);
+        if let Some(rejection) = &outcome.rejection {
+            if self.log.should_log() {
+                log_rejection(tick, rejection, self.gate.rejected_total());
             }
-            self.hold = ServoCommand::hold();
-            self.flags |= joint_flags::COMMAND_TIMEOUT;
         }
         outcome
     }
 
     /// Advances servos and physics by one tick.
     pub fn step(&mut self) {
-        self.servos.step(&self.hold, 1e-3);
+        self.servos.step(self.gate.active(), 1e-3);
         // The demonstrator's stick where its script puts it at the end of this step.
         let t_end = (self.world.steps() + 1) as f64 * self.world.params().dt;
         if let Some(d) = &mut self.demonstrator {
@@ -286,18 +241,18 @@ impl Hardware {
         self.world.step();
     }
 
-    pub fn reset_object(&mut self, pose: [f64; 3]) -> Result<(), String> {
-        self.world.reset_object(pose).map_err(|e| e.to_string())
+    pub fn reset_object(&mut self, pose: [f64; 3]) -> Result<(), sim_robot::world::WorldError> {
+        self.world.reset_object(pose)
     }
 
     pub fn joint_state(&self) -> JointState {
         let n = self.n_joints();
         let enc = self.servos.encoder_positions();
         let vel = self.servos.velocities();
-        let mut s = JointState { n_joints: n as u32, rejected_commands: self.rejected_total, ..Default::default() };
+        let mut s = JointState { n_joints: n as u32, rejected_commands: self.gate.rejected_total(), ..Default::default() };
         s.position[..n].copy_from_slice(&enc[..n]);
         s.velocity[..n].copy_from_slice(&vel[..n]);
-        s.flags = self.flags | if self.servos.at_limit_mask() != 0 { joint_flags::AT_LIMIT } else { 0 };
+        s.flags = self.gate.flags() | if self.servos.at_limit_mask() != 0 { joint_flags::AT_LIMIT } else { 0 };
         s
     }
 

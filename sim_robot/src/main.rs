@@ -2,48 +2,108 @@
 //!
 //! Wiring only: it loads the robot and object descriptions, creates the
 //! contract's ports and runs the servo loop, either in lockstep (one 1 ms tick
-//! per controller command) or in realtime (wall-clock 1 kHz). The servos,
-//! command checking, physics and camera are in the library.
+//! per controller command) or in realtime (wall-clock 1 kHz). Command
+//! checking, the command watchdog and the joint ports are the hardware
+//! interface's (`poke_hardware`); the servos, physics and camera are in the
+//! library.
 
 mod frames;
 mod hardware;
 
 pub use frames::Camera;
 
+use anyhow::Context as _;
+use clap::Parser;
 use hardware::{Hardware, HardwareConfig};
 use iceoryx2::port::update_connections::UpdateConnections;
-use poke_runtime::process::{self, Args, HeartbeatPublisher};
-use poke_runtime::time::{monotonic_ns, PeriodicClock};
 use poke_contract::*;
+use poke_hardware::HardwarePorts;
+use poke_runtime::process;
+use poke_runtime::time::{monotonic_ns, PeriodicClock};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-const USAGE: &str = "\
-sim_robot: the simulated Hoap-3 / PA-10 hardware process
+/// sim_robot: the simulated Hoap-3 / PA-10 hardware process.
+///
+/// It publishes the joint state every 1 ms tick and follows the controller's
+/// joint commands, in lockstep (one tick per controller command, the
+/// default) or in realtime (wall-clock 1 kHz).
+#[derive(Debug, Parser)]
+#[command(name = "sim_robot")]
+struct Cli {
+    /// iceoryx2 domain
+    #[arg(long, value_name = "NAME", default_value = "default", value_parser = Domain::new)]
+    domain: Domain,
+    /// robot description: robots/NAME.toml or a path
+    #[arg(long, value_name = "NAME|FILE", default_value = "hoap3")]
+    robot: String,
+    /// object description: objects/NAME.toml or a path
+    #[arg(long, value_name = "NAME|FILE", default_value = "square")]
+    object: String,
+    /// simulator settings [default: DATA/config/sim.toml]
+    #[arg(long, value_name = "FILE")]
+    sim_config: Option<PathBuf>,
+    /// camera settings [default: DATA/config/camera.toml]
+    #[arg(long, value_name = "FILE")]
+    camera_config: Option<PathBuf>,
+    /// the table's reference marks the camera sees [default: DATA/config/table.toml]
+    #[arg(long, value_name = "FILE")]
+    table: Option<PathBuf>,
+    /// do not render camera frames
+    #[arg(long)]
+    no_camera: bool,
+    /// use the nominal arm (turns off the deliberate model error)
+    #[arg(long)]
+    no_kinematic_error: bool,
+    /// seed of the camera noise and lighting
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seed: u64,
+    /// initial object pose in the table frame (m, m, rad)
+    /// [default: centre of the first tool's reachable box]
+    #[arg(long, value_name = "X,Y,H", allow_hyphen_values = true, value_parser = parse_pose)]
+    object_pose: Option<ObjectPose>,
+    /// directory with robots/ objects/ config/ [default: the checkout]
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+    /// advance one tick per controller command (the default)
+    #[arg(long, conflicts_with = "realtime")]
+    lockstep: bool,
+    /// lockstep: start parked at tick 0 until a step permit arrives
+    /// (step permits exist only in simulated time)
+    #[arg(long, conflicts_with = "realtime")]
+    park: bool,
+    /// run at wall-clock 1 kHz
+    #[arg(long)]
+    realtime: bool,
+    /// a scripted external pusher (a stand-in for a human demonstrator):
+    /// see config/demonstrator.toml
+    #[arg(long, value_name = "FILE")]
+    demonstrator: Option<PathBuf>,
+}
 
-usage: sim_robot [--lockstep | --realtime] [options]
+/// `--object-pose X,Y,H`: three finite numbers.
+#[derive(Debug, Clone, Copy)]
+struct ObjectPose([f64; 3]);
 
-  --domain NAME        iceoryx2 domain (default: default)
-  --robot NAME|FILE    robot description: robots/NAME.toml or a path (default: hoap3)
-  --object NAME|FILE   object description: objects/NAME.toml or a path (default: square)
-  --sim-config FILE    simulator settings (default: config/sim.toml)
-  --camera-config FILE camera settings (default: config/camera.toml)
-  --table FILE         the table's reference marks the camera sees (default: config/table.toml)
-  --no-camera          do not render camera frames
-  --no-kinematic-error use the nominal arm (turns off the deliberate model error)
-  --seed N             seed of the camera noise and lighting (default: 1)
-  --object-pose X,Y,H  initial object pose in the table frame (m, m, rad)
-                       (default: centre of the first tool's reachable box)
-  --data DIR           directory with robots/ objects/ config/ (default: the checkout)
-  --lockstep           advance one tick per controller command (default)
-  --park               lockstep: start parked at tick 0 until a step permit arrives
-  --realtime           run at wall-clock 1 kHz
-  --demonstrator FILE  a scripted external pusher (a stand-in for a human
-                       demonstrator): see config/demonstrator.toml
-";
+fn parse_pose(v: &str) -> Result<ObjectPose, String> {
+    let parts: Vec<f64> = v.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+    if parts.len() != 3 || parts.iter().any(|x| !x.is_finite()) {
+        return Err(format!("{v:?}: allowed x,y,heading (m, m, rad), three finite numbers"));
+    }
+    Ok(ObjectPose([parts[0], parts[1], parts[2]]))
+}
 
 fn main() -> ExitCode {
-    process::process_main("sim_robot", USAGE, parse, run)
+    process::install_termination_handler();
+    let config = Config::from(Cli::parse());
+    match run(config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim_robot: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 struct Config {
@@ -53,65 +113,32 @@ struct Config {
     hardware: HardwareConfig,
 }
 
-fn parse(argv: Vec<String>) -> Result<Config, String> {
-    let mut a = Args::parse(argv, &["--lockstep", "--realtime", "--no-camera", "--no-kinematic-error", "--park"])
-        .map_err(|e| e.to_string())?;
-    let domain = a.domain().map_err(|e| e.to_string())?;
-    let lockstep_flag = a.flag("--lockstep");
-    let realtime = a.flag("--realtime");
-    if lockstep_flag && realtime {
-        return Err("--lockstep and --realtime exclude each other".into());
-    }
-    let data = process::data_root(a.value("--data"));
-    let resolve = |v: Option<String>, dir: &str, default: &str| {
-        process::data_file(&data, dir, &v.unwrap_or_else(|| default.to_string()))
-    };
-    let robot = resolve(a.value("--robot"), "robots", "hoap3");
-    let object = resolve(a.value("--object"), "objects", "square");
-    let sim = a.value("--sim-config").map(Into::into).unwrap_or_else(|| data.join("config/sim.toml"));
-    let camera =
-        a.value("--camera-config").map(Into::into).unwrap_or_else(|| data.join("config/camera.toml"));
-    let table = a.value("--table").map(Into::into).unwrap_or_else(|| data.join("config/table.toml"));
-    let no_camera = a.flag("--no-camera");
-    let park = a.flag("--park");
-    if park && realtime {
-        return Err("--park needs --lockstep (step permits exist only in simulated time)".into());
-    }
-    let kinematic_error = !a.flag("--no-kinematic-error");
-    let seed = a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(|e| e.to_string())?;
-    let object_pose = match a.value("--object-pose") {
-        None => None,
-        Some(v) => {
-            let parts: Vec<f64> = v.split(',').filter_map(|x| x.trim().parse().ok()).collect();
-            if parts.len() != 3 || parts.iter().any(|x| !x.is_finite()) {
-                return Err(format!("--object-pose {v:?}: allowed x,y,heading (m, m, rad), three finite numbers"));
-            }
-            Some([parts[0], parts[1], parts[2]])
+impl From<Cli> for Config {
+    fn from(cli: Cli) -> Self {
+        let data = process::data_root(cli.data);
+        let lockstep = !cli.realtime;
+        Config {
+            domain: cli.domain,
+            lockstep,
+            park: cli.park,
+            hardware: HardwareConfig {
+                robot: process::data_file(&data, "robots", &cli.robot),
+                object: process::data_file(&data, "objects", &cli.object),
+                sim: cli.sim_config.unwrap_or_else(|| data.join("config/sim.toml")),
+                camera: if cli.no_camera {
+                    None
+                } else {
+                    Some(cli.camera_config.unwrap_or_else(|| data.join("config/camera.toml")))
+                },
+                table: cli.table.unwrap_or_else(|| data.join("config/table.toml")),
+                kinematic_error: !cli.no_kinematic_error,
+                seed: cli.seed,
+                lockstep,
+                object_pose: cli.object_pose.map(|p| p.0),
+                demonstrator: cli.demonstrator,
+            },
         }
-    };
-    let demonstrator = a.value("--demonstrator").map(Into::into);
-    a.finish().map_err(|e| e.to_string())?;
-    Ok(Config {
-        domain,
-        lockstep: !realtime,
-        park,
-        hardware: HardwareConfig {
-            robot,
-            object,
-            sim,
-            camera: if no_camera { None } else { Some(camera) },
-            table,
-            kinematic_error,
-            seed,
-            lockstep: !realtime,
-            object_pose,
-            demonstrator,
-        },
-    })
-}
-
-fn open_err<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> String {
-    move |e| format!("cannot create port {what}: {e:?}")
+    }
 }
 
 /// Counters published in the heartbeat, in the order CONTRACT.md lists them.
@@ -142,57 +169,39 @@ impl Counters {
     }
 }
 
-fn run(config: Config) -> Result<(), String> {
+fn run(config: Config) -> anyhow::Result<()> {
     let (cleaned, _) = cleanup_dead_nodes(&config.domain);
     if cleaned > 0 {
         eprintln!("sim_robot: removed the resources of {cleaned} dead node(s) in domain {}", config.domain);
     }
-    let node = create_node(&config.domain, "sim_robot").map_err(|e| e.to_string())?;
-    let mut heartbeat =
-        HeartbeatPublisher::new(&node, ProcessKind::Hardware).map_err(|e| e.to_string())?;
-    heartbeat.set_state(ProcessState::Starting, "loading descriptions");
+    let node = create_node(&config.domain, "sim_robot")?;
+    // Every port is created before the loop: iceoryx2 connects lazily, and
+    // the loop must not pay for that.
+    let mut ports = HardwarePorts::create(&node)?;
+    ports.heartbeat().set_state(ProcessState::Starting, "loading descriptions");
 
     let mut hw = match Hardware::new(&config.hardware) {
         Ok(hw) => hw,
         Err(e) => {
-            heartbeat.set_state(ProcessState::Fault, &e);
+            ports.heartbeat().set_state(ProcessState::Fault, &format!("{e:#}"));
             return Err(e);
         }
     };
 
-    // Every port is created before the loop: iceoryx2 connects lazily, and
-    // the loop must not pay for that.
-    let state_service = joint_state(&node).map_err(|e| e.to_string())?;
-    let state_pub = state_service.publisher_builder().create().map_err(open_err(JOINT_STATE))?;
-    let state_ready = joint_state_ready(&node)
-        .map_err(|e| e.to_string())?
-        .notifier_builder()
-        .create()
-        .map_err(open_err(JOINT_STATE_READY))?;
-    let command_service = joint_command(&node).map_err(|e| e.to_string())?;
-    let command_sub = command_service.subscriber_builder().create().map_err(open_err(JOINT_COMMAND))?;
-    let command_ready = joint_command_ready(&node)
-        .map_err(|e| e.to_string())?
-        .listener_builder()
-        .create()
-        .map_err(open_err(JOINT_COMMAND_READY))?;
-    let truth_pub = ground_truth(&node)
-        .map_err(|e| e.to_string())?
+    let truth_pub = ground_truth(&node)?
         .publisher_builder()
         .create()
-        .map_err(open_err(GROUND_TRUTH))?;
+        .with_context(|| format!("cannot create port {GROUND_TRUTH}"))?;
     let reset_server =
-        sim_reset(&node).map_err(|e| e.to_string())?.server_builder().create().map_err(open_err(SIM_RESET))?;
-    let permit_sub = sim_step_permit(&node)
-        .map_err(|e| e.to_string())?
+        sim_reset(&node)?.server_builder().create().with_context(|| format!("cannot create port {SIM_RESET}"))?;
+    let permit_sub = sim_step_permit(&node)?
         .subscriber_builder()
         .create()
-        .map_err(open_err(SIM_STEP_PERMIT))?;
-    let permit_ready = sim_step_permit_ready(&node)
-        .map_err(|e| e.to_string())?
+        .with_context(|| format!("cannot create port {SIM_STEP_PERMIT}"))?;
+    let permit_ready = sim_step_permit_ready(&node)?
         .listener_builder()
         .create()
-        .map_err(open_err(SIM_STEP_PERMIT_READY))?;
+        .with_context(|| format!("cannot create port {SIM_STEP_PERMIT_READY}"))?;
     // The camera runs in its own thread (it is its own device): the servo
     // loop hands it a snapshot every frame period through a bounded queue.
     let frame_period_ticks = hw.frame_period_ticks();
@@ -209,48 +218,42 @@ fn run(config: Config) -> Result<(), String> {
                 std::thread::Builder::new()
                     .name("sim_robot.camera".into())
                     .spawn(move || cam.run(&domain, &q, &c, &d, &servo, &stop))
-                    .map_err(|e| format!("cannot start the camera thread: {e}"))?,
+                    .context("cannot start the camera thread")?,
             )
         }
         None => None,
     };
     // Lockstep: perception's "frame done", awaited before robot time passes
     // a frame's delivery tick.
-    let done_service = frame_done(&node).map_err(|e| e.to_string())?;
-    let done_sub = done_service.subscriber_builder().create().map_err(open_err(FRAME_DONE))?;
-    let done_ready = frame_done_ready(&node)
-        .map_err(|e| e.to_string())?
+    let done_service = frame_done(&node)?;
+    let done_sub = done_service.subscriber_builder().create().with_context(|| format!("cannot create port {FRAME_DONE}"))?;
+    let done_ready = frame_done_ready(&node)?
         .listener_builder()
         .create()
-        .map_err(open_err(FRAME_DONE_READY))?;
+        .with_context(|| format!("cannot create port {FRAME_DONE_READY}"))?;
     // Started parked, a client paces the run for reproducibility: wait for
     // perception as long as a stuck process plausibly recovers.
     let mut vision = VisionBarrier::new(Duration::from_millis(if config.park { 10_000 } else { 500 }));
     let mut frames_dropped = 0u64;
 
     let mut counters = Counters::default();
-    let mut state_seq = 0u64;
     let mut truth_seq = 0u64;
     let mut tick: u64 = 0;
     let start_ns = monotonic_ns();
     let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
 
-    let publish = |hw: &Hardware, tick: u64, state_seq: &mut u64, truth_seq: &mut u64| {
+    let publish = |ports: &mut HardwarePorts, hw: &Hardware, tick: u64, truth_seq: &mut u64| {
         let t = robot_time(tick);
-        let mut state = hw.joint_state();
-        state.stamp = Stamp { t_ns: t, seq: *state_seq };
-        state.tick = tick;
-        *state_seq += 1;
-        let _ = state_pub.send_copy(state);
+        ports.send_state(hw.joint_state(), tick, t);
         let mut truth = hw.ground_truth();
         truth.stamp = Stamp { t_ns: t, seq: *truth_seq };
         truth.tick = tick;
         *truth_seq += 1;
         let _ = truth_pub.send_copy(truth);
-        let _ = state_ready.notify();
+        ports.notify_state_ready();
     };
 
-    heartbeat.set_state(
+    ports.heartbeat().set_state(
         ProcessState::Ready,
         &format!("{} {} {}", hw.robot_name(), if config.lockstep { "lockstep" } else { "realtime" }, hw.object_name()),
     );
@@ -265,7 +268,7 @@ fn run(config: Config) -> Result<(), String> {
     if let Some(path) = &config.hardware.demonstrator {
         eprintln!("sim_robot: demonstrator script {} ({})", path.display(), hw.demonstrator_summary());
     }
-    publish(&hw, tick, &mut state_seq, &mut truth_seq);
+    publish(&mut ports, &hw, tick, &mut truth_seq);
 
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
@@ -279,7 +282,7 @@ fn run(config: Config) -> Result<(), String> {
             // the state every 100 ms, for a controller that connected late.
             let mut answered = false;
             while !answered && !process::termination_requested() {
-                drain_commands(&command_sub, |cmd| {
+                ports.drain_commands(|cmd| {
                     if cmd.tick == tick {
                         pending = Some(cmd);
                         answered = true;
@@ -293,21 +296,21 @@ fn run(config: Config) -> Result<(), String> {
                 if answered {
                     break;
                 }
-                match command_ready.timed_wait(|_| {}, Duration::from_millis(100)) {
+                match ports.wait_for_command(Duration::from_millis(100)) {
                     Ok(0) => {
                         // A subscriber that connected after our last send gets
                         // the history (this tick's state) only when we update
                         // connections; then announce it again.
-                        let _ = state_pub.update_connections();
+                        ports.update_connections();
                         let _ = truth_pub.update_connections();
-                        let _ = state_ready.notify();
-                        heartbeat.set_counters(robot_time(tick), &counters.as_array());
-                        heartbeat.tick();
+                        ports.notify_state_ready();
+                        ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+                        ports.heartbeat().tick();
                     }
                     Ok(_) => {}
                     // SIGINT/SIGTERM interrupt the wait: the normal way to stop.
                     Err(_) if process::termination_requested() => break,
-                    Err(e) => return Err(format!("waiting for joint commands failed: {e:?}")),
+                    Err(e) => return Err(e).context("waiting for joint commands"),
                 }
             }
             // Lockstep clients may park simulated time at a tick (StepPermit).
@@ -322,8 +325,8 @@ fn run(config: Config) -> Result<(), String> {
                 // the first one that shows it.
                 serve_resets(&reset_server, &mut hw, &mut counters, tick + 1);
                 let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(2));
-                heartbeat.set_counters(robot_time(tick), &counters.as_array());
-                heartbeat.tick();
+                ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+                ports.heartbeat().tick();
             }
             if process::termination_requested() {
                 break;
@@ -331,7 +334,9 @@ fn run(config: Config) -> Result<(), String> {
         } else {
             clock.wait();
             // The latest command wins; the validator rejects a stale one.
-            drain_commands(&command_sub, |cmd| pending = Some(cmd));
+            if let Some(cmd) = ports.take_newest_command() {
+                pending = Some(cmd);
+            }
         }
 
         // 2. Apply it (checked), or time out to a hold.
@@ -382,10 +387,10 @@ fn run(config: Config) -> Result<(), String> {
         }
 
         // 6. Publish the new state.
-        publish(&hw, tick, &mut state_seq, &mut truth_seq);
+        publish(&mut ports, &hw, tick, &mut truth_seq);
         if tick % 100 == 0 {
-            heartbeat.set_counters(robot_time(tick), &counters.as_array());
-            heartbeat.tick();
+            ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+            ports.heartbeat().tick();
         }
     }
 
@@ -406,7 +411,7 @@ fn run(config: Config) -> Result<(), String> {
         }
     }
     let render_ns = camera_counters.render_ns.load(std::sync::atomic::Ordering::Relaxed);
-    heartbeat.set_state(ProcessState::Stopping, "terminated");
+    ports.heartbeat().set_state(ProcessState::Stopping, "terminated");
     eprintln!(
         "sim_robot: stopped at tick {tick}: {} commands applied, {} rejected, {} clamped, {} stale, {} timeouts; {} camera frames ({} dropped), {:.2} ms mean render time",
         counters.commands_applied,
@@ -419,15 +424,6 @@ fn run(config: Config) -> Result<(), String> {
         if counters.frames > 0 { render_ns as f64 / counters.frames as f64 / 1e6 } else { 0.0 }
     );
     Ok(())
-}
-
-fn drain_commands(
-    sub: &iceoryx2::port::subscriber::Subscriber<Ipc, JointCommand, ()>,
-    mut f: impl FnMut(JointCommand),
-) {
-    while let Ok(Some(sample)) = sub.receive() {
-        f(*sample.payload());
-    }
 }
 
 /// Serves the sim-only object resets waiting; `tick`, the first tick whose
@@ -478,7 +474,7 @@ impl VisionBarrier {
         &mut self,
         exposed: u64,
         delivery: &frames::Delivery,
-        camera: &std::thread::JoinHandle<Result<(), String>>,
+        camera: &std::thread::JoinHandle<anyhow::Result<()>>,
         done_service: &poke_contract::Topic<FrameDone>,
         done_sub: &iceoryx2::port::subscriber::Subscriber<Ipc, FrameDone, ()>,
         done_ready: &iceoryx2::port::listener::Listener<Ipc>,

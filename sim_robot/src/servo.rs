@@ -9,11 +9,9 @@
 //! Everything here uses fixed-size arrays: [`ServoArray::step`] does not
 //! allocate, lock or log, and is meant for the 1 kHz loop.
 
-use core::fmt;
 use serde::Deserialize;
 
-/// Largest number of joints of a [`ServoArray`] (the contract's `MAX_JOINTS`).
-pub const MAX_SERVO_JOINTS: usize = poke_contract::MAX_JOINTS;
+pub use poke_hardware::{ServoCommand, ServoMode, MAX_SERVO_JOINTS};
 
 /// Hoap-3 encoder resolution: 209 pulses per degree, in pulses per radian.
 pub const HOAP3_PULSES_PER_RAD: f64 = 209.0 * 180.0 / core::f64::consts::PI;
@@ -58,58 +56,17 @@ impl Default for ServoArrayParams {
     }
 }
 
-/// How a [`ServoCommand`]'s values are to be followed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ServoMode {
-    /// Values are joint velocities, rad/s.
-    Velocity,
-    /// Values are joint positions, rad.
-    Position,
-}
-
-/// A checked command for the servos (see `command::CommandValidator`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ServoCommand {
-    /// Velocity or position mode.
-    pub mode: ServoMode,
-    /// Per joint velocity (rad/s) or position (rad); slots beyond the joint count are ignored.
-    pub value: [f64; MAX_SERVO_JOINTS],
-}
-
-impl ServoCommand {
-    /// Zero velocity on every joint: what the servos do without a valid command.
-    pub const fn hold() -> Self {
-        ServoCommand { mode: ServoMode::Velocity, value: [0.0; MAX_SERVO_JOINTS] }
-    }
-
-    /// A velocity command (rad/s); missing joints get 0, extra values are ignored.
-    pub fn velocity(v: &[f64]) -> Self {
-        let mut value = [0.0; MAX_SERVO_JOINTS];
-        for (d, s) in value.iter_mut().zip(v) {
-            *d = *s;
-        }
-        ServoCommand { mode: ServoMode::Velocity, value }
-    }
-
-    /// A position command (rad); missing joints get 0, extra values are ignored.
-    pub fn position(q: &[f64]) -> Self {
-        let mut value = [0.0; MAX_SERVO_JOINTS];
-        for (d, s) in value.iter_mut().zip(q) {
-            *d = *s;
-        }
-        ServoCommand { mode: ServoMode::Position, value }
-    }
-}
-
 /// Why servo parameters or positions were refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ServoError {
     /// The joint count is 0 or above [`MAX_SERVO_JOINTS`].
+    #[error("joint count = {n}: must be in 1..={MAX_SERVO_JOINTS}")]
     JointCount {
         /// Number of joints given.
         n: usize,
     },
     /// A joint parameter is out of its range.
+    #[error("joint[{joint}].{field} = {value} {unit}: {rule}")]
     JointParam {
         /// Joint index.
         joint: usize,
@@ -123,6 +80,7 @@ pub enum ServoError {
         rule: &'static str,
     },
     /// An array parameter is out of its range.
+    #[error("servo.{field} = {value} {unit}: {rule}")]
     ArrayParam {
         /// Parameter name.
         field: &'static str,
@@ -134,6 +92,7 @@ pub enum ServoError {
         rule: &'static str,
     },
     /// A position (initial or reset) is not finite or outside the joint limits.
+    #[error("position[{joint}] = {value} rad: must be finite and in [{min}, {max}] rad")]
     Position {
         /// Joint index.
         joint: usize,
@@ -145,6 +104,7 @@ pub enum ServoError {
         max: f64,
     },
     /// A position slice has the wrong length.
+    #[error("positions: {given} given: robot has {expected} joints")]
     PositionCount {
         /// Length given.
         given: usize,
@@ -153,29 +113,6 @@ pub enum ServoError {
     },
 }
 
-impl fmt::Display for ServoError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ServoError::JointCount { n } => {
-                write!(f, "joint count = {n}: must be in 1..={MAX_SERVO_JOINTS}")
-            }
-            ServoError::JointParam { joint, field, value, unit, rule } => {
-                write!(f, "joint[{joint}].{field} = {value} {unit}: {rule}")
-            }
-            ServoError::ArrayParam { field, value, unit, rule } => {
-                write!(f, "servo.{field} = {value} {unit}: {rule}")
-            }
-            ServoError::Position { joint, value, min, max } => {
-                write!(f, "position[{joint}] = {value} rad: must be finite and in [{min}, {max}] rad")
-            }
-            ServoError::PositionCount { given, expected } => {
-                write!(f, "positions: {given} given: robot has {expected} joints")
-            }
-        }
-    }
-}
-
-impl std::error::Error for ServoError {}
 
 impl JointServoParams {
     /// Checks the parameters of joint `joint`.

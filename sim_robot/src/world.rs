@@ -47,7 +47,7 @@
 //! Frames: `world` = table frame of the contract (origin at the table centre
 //! on its surface, z up). The table top is at z = 0.
 
-use crate::command::CommandConfig;
+use crate::command_config::CommandConfig;
 use crate::servo::ServoArrayParams;
 use core::fmt;
 use poke_description::object::ObjectDescription;
@@ -141,9 +141,10 @@ pub struct PusherGeometry {
 }
 
 /// Why a world could not be built or a call was refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum WorldError {
     /// A table parameter is out of range.
+    #[error("table.{field} = {value}: {rule}")]
     Param {
         /// Field of `[table]`.
         field: &'static str,
@@ -153,6 +154,7 @@ pub enum WorldError {
         rule: &'static str,
     },
     /// A pusher geometry value is out of range.
+    #[error("pusher[{index}].{field} = {value} m: must be finite and > 0")]
     Pusher {
         /// Pusher index.
         index: usize,
@@ -162,6 +164,7 @@ pub enum WorldError {
         value: f64,
     },
     /// `set_pushers` got a different number of poses than there are pushers.
+    #[error("pusher poses: {given} given: the world has {expected} pushers")]
     PusherCount {
         /// Poses given.
         given: usize,
@@ -169,6 +172,7 @@ pub enum WorldError {
         expected: usize,
     },
     /// A pusher pose is not finite, or its axis is (nearly) zero.
+    #[error(fmt = pusher_pose)]
     PusherPose {
         /// Pusher index.
         index: usize,
@@ -178,6 +182,7 @@ pub enum WorldError {
         value: f64,
     },
     /// An object pose component is not finite.
+    #[error("object pose {field} = {value}: must be finite")]
     PoseNotFinite {
         /// `x`, `y` or `heading`.
         field: &'static str,
@@ -185,6 +190,7 @@ pub enum WorldError {
         value: f64,
     },
     /// The object would not lie entirely on the table.
+    #[error("object vertex {vertex} at [{:.4}, {:.4}] m: must be on the table, |x| <= {} m, |y| <= {} m", .position[0], .position[1], .half_size[0], .half_size[1])]
     OffTable {
         /// A vertex of the footprint that is off the table.
         vertex: usize,
@@ -194,45 +200,24 @@ pub enum WorldError {
         half_size: [f64; 2],
     },
     /// rapier could not build the object's convex hull.
+    #[error("object vertices: rapier could not build a convex hull")]
     Shape,
 }
 
-impl fmt::Display for WorldError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            WorldError::Param { field, value, rule } => write!(f, "table.{field} = {value}: {rule}"),
-            WorldError::Pusher { index, field, value } => {
-                write!(f, "pusher[{index}].{field} = {value} m: must be finite and > 0")
-            }
-            WorldError::PusherCount { given, expected } => {
-                write!(f, "pusher poses: {given} given: the world has {expected} pushers")
-            }
-            WorldError::PusherPose { index, field, value } => {
-                if field == "axis" {
-                    write!(f, "pusher[{index}].axis: length {value}: must be finite and > 1e-6")
-                } else {
-                    write!(f, "pusher[{index}].{field} = {value}: must be finite")
-                }
-            }
-            WorldError::PoseNotFinite { field, value } => {
-                write!(f, "object pose {field} = {value}: must be finite")
-            }
-            WorldError::OffTable { vertex, position, half_size } => write!(
-                f,
-                "object vertex {vertex} at [{:.4}, {:.4}] m: must be on the table, |x| <= {} m, |y| <= {} m",
-                position[0], position[1], half_size[0], half_size[1]
-            ),
-            WorldError::Shape => write!(f, "object vertices: rapier could not build a convex hull"),
-        }
+fn pusher_pose(index: &usize, field: &&'static str, value: &f64, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+    if *field == "axis" {
+        write!(f, "pusher[{index}].axis: length {value}: must be finite and > 1e-6")
+    } else {
+        write!(f, "pusher[{index}].{field} = {value}: must be finite")
     }
 }
 
-impl std::error::Error for WorldError {}
 
 /// Why `config/sim.toml` could not be used.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
+    #[error("{origin}: cannot read: {message}")]
     Io {
         /// Path.
         origin: String,
@@ -240,6 +225,7 @@ pub enum ConfigError {
         message: String,
     },
     /// Not valid TOML for the format (syntax, missing or unknown field, type).
+    #[error("{origin}: {message}")]
     Toml {
         /// Path or origin text.
         origin: String,
@@ -247,6 +233,7 @@ pub enum ConfigError {
         message: String,
     },
     /// A `[table]` value is out of range.
+    #[error("{origin}: {error}")]
     Table {
         /// Path or origin text.
         origin: String,
@@ -254,6 +241,7 @@ pub enum ConfigError {
         error: WorldError,
     },
     /// A `[servo]` value is out of range.
+    #[error("{origin}: {error}")]
     Servo {
         /// Path or origin text.
         origin: String,
@@ -262,18 +250,6 @@ pub enum ConfigError {
     },
 }
 
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ConfigError::Io { origin, message } => write!(f, "{origin}: cannot read: {message}"),
-            ConfigError::Toml { origin, message } => write!(f, "{origin}: {message}"),
-            ConfigError::Table { origin, error } => write!(f, "{origin}: {error}"),
-            ConfigError::Servo { origin, error } => write!(f, "{origin}: {error}"),
-        }
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 impl SimConfig {
     /// Reads and validates `config/sim.toml`.

@@ -31,7 +31,6 @@ pub use scene::{
     MAX_OCCLUDERS, MAX_POLYGON_VERTICES, MAX_TABLE_MARKS, OCCLUDER_GREY,
 };
 
-use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::path::Path;
@@ -140,9 +139,10 @@ pub struct CameraModel {
 }
 
 /// Why `config/camera.toml` was refused.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CameraConfigError {
     /// The file could not be read.
+    #[error("cannot read {path}: {reason}")]
     Io {
         /// The path.
         path: String,
@@ -150,16 +150,19 @@ pub enum CameraConfigError {
         reason: String,
     },
     /// The text is not valid TOML for this schema.
+    #[error("camera config: {reason}")]
     Parse {
         /// toml's message (names the key and line).
         reason: String,
     },
     /// `version` is not [`CAMERA_CONFIG_VERSION`].
+    #[error("camera config version = {found}: this build reads version {CAMERA_CONFIG_VERSION}")]
     Version {
         /// The version found.
         found: u32,
     },
     /// A value is outside its allowed range.
+    #[error("camera config {field} = {value}: must be {allowed}")]
     Value {
         /// Dotted field name, e.g. `intrinsics.fx`.
         field: &'static str,
@@ -169,39 +172,19 @@ pub enum CameraConfigError {
         allowed: &'static str,
     },
     /// `imaging.blur` is not one of `none`, `box3`, `gauss3`.
+    #[error("camera config imaging.blur = {found:?}: must be \"none\", \"box3\" or \"gauss3\"")]
     Blur {
         /// The value found.
         found: String,
     },
     /// The pose is degenerate (look_at = position, or looking along `up`).
+    #[error("camera config pose: {reason}")]
     Pose {
         /// What is wrong.
         reason: &'static str,
     },
 }
 
-impl fmt::Display for CameraConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CameraConfigError::Io { path, reason } => write!(f, "cannot read {path}: {reason}"),
-            CameraConfigError::Parse { reason } => write!(f, "camera config: {reason}"),
-            CameraConfigError::Version { found } => write!(
-                f,
-                "camera config version = {found}: this build reads version {CAMERA_CONFIG_VERSION}"
-            ),
-            CameraConfigError::Value { field, value, allowed } => {
-                write!(f, "camera config {field} = {value}: must be {allowed}")
-            }
-            CameraConfigError::Blur { found } => write!(
-                f,
-                "camera config imaging.blur = {found:?}: must be \"none\", \"box3\" or \"gauss3\""
-            ),
-            CameraConfigError::Pose { reason } => write!(f, "camera config pose: {reason}"),
-        }
-    }
-}
-
-impl std::error::Error for CameraConfigError {}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -35,7 +35,6 @@
 
 use super::scene::{DiscMarker, Element, ObjectView, RayOrigin, SceneError, SceneView, Surface, TableView};
 use super::{splitmix64, Blur, CameraModel, Ray};
-use core::fmt;
 use nalgebra::Vector3;
 use poke_contract::{FrameHeader, PixelFormat, Stamp};
 
@@ -58,9 +57,10 @@ pub struct FrameInfo {
 }
 
 /// Why a frame could not be rendered.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RenderError {
     /// The output buffer is smaller than width × height × 3 bytes.
+    #[error("output buffer length = {len} bytes: must be >= {required} (width x height x 3)")]
     OutputBuffer {
         /// Length of the buffer given, bytes.
         len: usize,
@@ -68,22 +68,10 @@ pub enum RenderError {
         required: usize,
     },
     /// The scene holds an invalid value.
+    #[error(transparent)]
     Scene(SceneError),
 }
 
-impl fmt::Display for RenderError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            RenderError::OutputBuffer { len, required } => write!(
-                f,
-                "output buffer length = {len} bytes: must be >= {required} (width x height x 3)"
-            ),
-            RenderError::Scene(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl std::error::Error for RenderError {}
 
 /// Where the time of the last [`Renderer::render`] went (for benchmarks).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
