@@ -57,7 +57,7 @@ struct Cli {
     #[arg(long)]
     no_kinematic_error: bool,
     /// seed of the camera noise and lighting
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = 1, allow_hyphen_values = true)]
     seed: u64,
     /// initial object pose in the table frame (m, m, rad)
     /// [default: centre of the first tool's reachable box]
