@@ -32,6 +32,7 @@
 //! in the world is the pose of this frame; its x axis is the reference of the
 //! paper's "point of contact" angle ([`ObjectDescription::boundary_point`]).
 
+use crate::config_error::{parse_toml, read_toml_text, ConfigError};
 use core::fmt;
 use serde::Deserialize;
 use std::path::Path;
@@ -114,22 +115,10 @@ pub struct ObjectDescription {
 /// origin text given to [`ObjectDescription::from_toml_str`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ObjectError {
-    /// The file could not be read.
-    Io {
-        /// Path of the file.
-        origin: String,
-        /// The operating system's message.
-        message: String,
-    },
-    /// The text is not valid TOML for this format (syntax, a missing or
-    /// unknown field, a wrong type, an unknown `support` name, a colour
-    /// component outside 0..=255).
-    Toml {
-        /// File path or origin text.
-        origin: String,
-        /// The TOML parser's message (with line and column).
-        message: String,
-    },
+    /// The file could not be read, or its text is not valid TOML for this
+    /// format (syntax, a missing or unknown field, a wrong type, an unknown
+    /// `support` name, a colour component outside 0..=255).
+    File(ConfigError),
     /// `name` is empty.
     EmptyName {
         /// File path or origin text.
@@ -230,8 +219,7 @@ pub enum ObjectError {
 impl fmt::Display for ObjectError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ObjectError::Io { origin, message } => write!(f, "{origin}: cannot read: {message}"),
-            ObjectError::Toml { origin, message } => write!(f, "{origin}: {message}"),
+            ObjectError::File(e) => write!(f, "{e}"),
             ObjectError::EmptyName { origin } => write!(f, "{origin}: name = \"\": must not be empty"),
             ObjectError::TooFewVertices { origin, count } => {
                 write!(f, "{origin}: vertices: {count} given: a polygon needs >= 3")
@@ -278,6 +266,12 @@ impl fmt::Display for ObjectError {
 }
 
 impl std::error::Error for ObjectError {}
+
+impl From<ConfigError> for ObjectError {
+    fn from(e: ConfigError) -> Self {
+        ObjectError::File(e)
+    }
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -339,18 +333,14 @@ fn area_centroid(v: &[[f64; 2]]) -> (f64, [f64; 2]) {
 impl ObjectDescription {
     /// Reads and validates an object file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ObjectError> {
-        let path = path.as_ref();
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ObjectError::Io { origin: origin.clone(), message: e.to_string() })?;
+        let (text, origin) = read_toml_text(path.as_ref())?;
         Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and validates an object description from TOML text; `origin`
     /// names the source in error messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ObjectError> {
-        let file: ObjectFile = toml::from_str(text)
-            .map_err(|e| ObjectError::Toml { origin: origin.into(), message: e.to_string() })?;
+        let file: ObjectFile = parse_toml(text, origin)?;
         Self::validate(file, origin)
     }
 
@@ -855,7 +845,7 @@ colour = [40, 70, 220]
         let e = ObjectDescription::from_toml_str(&with(SQUARE, "[[0.0, 0.0], [0.09, 0.0],", "[[0.0, 0.0], [0.0, 0.0], [0.09, 0.0],"), "f").unwrap_err();
         assert!(matches!(e, ObjectError::ShortEdge { index: 0, .. }), "{e}");
         let e = ObjectDescription::from_toml_str(&with(SQUARE, "support = \"uniform\"", "support = \"legs\""), "f").unwrap_err();
-        assert!(matches!(e, ObjectError::Toml { .. }));
+        assert!(matches!(e, ObjectError::File(ConfigError::Parse { .. })));
         assert!(e.to_string().contains("legs") && e.to_string().contains("corners"), "{e}");
         let e = ObjectDescription::from_toml_str(&with(SQUARE, "mass = 0.08", "mass = 0.08\nmasss = 1.0"), "f").unwrap_err();
         assert!(e.to_string().contains("masss"), "{e}");
@@ -873,7 +863,7 @@ colour = [40, 70, 220]
         let e = ObjectDescription::from_toml_str(&with(SQUARE, "colour = [40, 70, 220]", "colour = [220, 40, 40]"), "f").unwrap_err();
         assert!(matches!(e, ObjectError::SameMarkerColour { .. }), "{e}");
         let e = ObjectDescription::from_toml_str(&with(SQUARE, "colour = [40, 70, 220]", "colour = [40, 300, 220]"), "f").unwrap_err();
-        assert!(matches!(e, ObjectError::Toml { .. }), "{e}");
+        assert!(matches!(e, ObjectError::File(ConfigError::Parse { .. })), "{e}");
     }
 
     #[test]
@@ -960,6 +950,6 @@ colour = [40, 70, 220]
         let ss = ObjectDescription::load(format!("{dir}/small_square.toml")).unwrap();
         assert!((ss.area() - 0.0036).abs() < 1e-9);
         let e = ObjectDescription::load(format!("{dir}/no_such.toml")).unwrap_err();
-        assert!(matches!(e, ObjectError::Io { .. }));
+        assert!(matches!(e, ObjectError::File(ConfigError::Io { .. })));
     }
 }

@@ -28,6 +28,7 @@
 //! In both, `theta_i = q_i + theta_offset_i`. The chain is
 //! `T_world_tip = Base(xyz, rpy) · FixedDH · T_01(q1) ⋯ T_{n-1,n}(qn) · Tool(xyz, rpy)`.
 
+use crate::config_error::{parse_toml, read_toml_text, ConfigError};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::fmt;
@@ -43,56 +44,6 @@ pub const MAX_SIM_LENGTH_ERROR: f64 = 0.02;
 /// Largest accepted |delta| of a simulated joint-zero error, degrees.
 pub const MAX_SIM_ANGLE_ERROR_DEG: f64 = 10.0;
 
-/// A robot description could not be loaded: which file, which field, what
-/// value, and what would have been allowed.
-#[derive(Debug, Clone, PartialEq)]
-pub enum DescriptionError {
-    /// The file could not be read.
-    Io {
-        /// The file (or other origin) of the description.
-        origin: String,
-        /// The operating system's error text.
-        reason: String,
-    },
-    /// The text is not valid TOML for a description (syntax error, missing
-    /// or unknown field, wrong type).
-    Parse {
-        /// The file (or other origin) of the description.
-        origin: String,
-        /// The TOML parser's message (it names the line and field).
-        reason: String,
-    },
-    /// A field has a value outside its allowed range.
-    Invalid {
-        /// The file (or other origin) of the description.
-        origin: String,
-        /// Path of the field, e.g. `joint[2].max_velocity_deg_s`.
-        field: String,
-        /// The offending value as written (in the file's units).
-        value: String,
-        /// The allowed range, e.g. `must be > 0`.
-        allowed: String,
-    },
-}
-
-impl fmt::Display for DescriptionError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DescriptionError::Io { origin, reason } => write!(f, "{origin}: cannot read: {reason}"),
-            DescriptionError::Parse { origin, reason } => write!(f, "{origin}: invalid robot description: {reason}"),
-            DescriptionError::Invalid {
-                origin,
-                field,
-                value,
-                allowed,
-            } => {
-                write!(f, "{origin}: {field} = {value}: {allowed}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for DescriptionError {}
 
 /// Which Denavit–Hartenberg convention the rows of a description use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -441,16 +392,11 @@ struct Checker<'a> {
 }
 
 impl Checker<'_> {
-    fn invalid(&self, field: &str, value: impl fmt::Display, allowed: impl fmt::Display) -> DescriptionError {
-        DescriptionError::Invalid {
-            origin: self.origin.to_string(),
-            field: field.to_string(),
-            value: value.to_string(),
-            allowed: allowed.to_string(),
-        }
+    fn invalid(&self, field: &str, value: impl fmt::Display, allowed: impl fmt::Display) -> ConfigError {
+        ConfigError::value(self.origin, field, value, allowed.to_string())
     }
 
-    fn finite(&self, field: &str, v: f64) -> Result<f64, DescriptionError> {
+    fn finite(&self, field: &str, v: f64) -> Result<f64, ConfigError> {
         if v.is_finite() {
             Ok(v)
         } else {
@@ -458,14 +404,14 @@ impl Checker<'_> {
         }
     }
 
-    fn finite3(&self, field: &str, v: [f64; 3]) -> Result<[f64; 3], DescriptionError> {
+    fn finite3(&self, field: &str, v: [f64; 3]) -> Result<[f64; 3], ConfigError> {
         for (i, x) in v.iter().enumerate() {
             self.finite(&format!("{field}[{i}]"), *x)?;
         }
         Ok(v)
     }
 
-    fn positive(&self, field: &str, v: f64) -> Result<f64, DescriptionError> {
+    fn positive(&self, field: &str, v: f64) -> Result<f64, ConfigError> {
         if v.is_finite() && v > 0.0 {
             Ok(v)
         } else {
@@ -473,7 +419,7 @@ impl Checker<'_> {
         }
     }
 
-    fn non_negative(&self, field: &str, v: f64) -> Result<f64, DescriptionError> {
+    fn non_negative(&self, field: &str, v: f64) -> Result<f64, ConfigError> {
         if v.is_finite() && v >= 0.0 {
             Ok(v)
         } else {
@@ -481,7 +427,7 @@ impl Checker<'_> {
         }
     }
 
-    fn within(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, DescriptionError> {
+    fn within(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ConfigError> {
         if v.is_finite() && v >= lo && v <= hi {
             Ok(v)
         } else {
@@ -489,7 +435,7 @@ impl Checker<'_> {
         }
     }
 
-    fn box3(&self, field_min: &str, field_max: &str, lo: [f64; 3], hi: [f64; 3]) -> Result<(), DescriptionError> {
+    fn box3(&self, field_min: &str, field_max: &str, lo: [f64; 3], hi: [f64; 3]) -> Result<(), ConfigError> {
         self.finite3(field_min, lo)?;
         self.finite3(field_max, hi)?;
         for i in 0..3 {
@@ -504,7 +450,7 @@ impl Checker<'_> {
         Ok(())
     }
 
-    fn name(&self, field: &str, v: &str) -> Result<String, DescriptionError> {
+    fn name(&self, field: &str, v: &str) -> Result<String, ConfigError> {
         if v.trim().is_empty() {
             Err(self.invalid(field, format!("{v:?}"), "must not be empty"))
         } else {
@@ -512,7 +458,7 @@ impl Checker<'_> {
         }
     }
 
-    fn per_joint(&self, field: &str, len: usize, n: usize) -> Result<(), DescriptionError> {
+    fn per_joint(&self, field: &str, len: usize, n: usize) -> Result<(), ConfigError> {
         if len == n {
             Ok(())
         } else {
@@ -525,7 +471,7 @@ impl Checker<'_> {
     }
 }
 
-fn pose_from(c: &Checker, field: &str, xyz: [f64; 3], rpy_deg: [f64; 3]) -> Result<Pose, DescriptionError> {
+fn pose_from(c: &Checker, field: &str, xyz: [f64; 3], rpy_deg: [f64; 3]) -> Result<Pose, ConfigError> {
     let xyz = c.finite3(&format!("{field}.xyz"), xyz)?;
     let rpy_deg = c.finite3(&format!("{field}.rpy_deg"), rpy_deg)?;
     Ok(Pose {
@@ -536,26 +482,19 @@ fn pose_from(c: &Checker, field: &str, xyz: [f64; 3], rpy_deg: [f64; 3]) -> Resu
 
 impl RobotDescription {
     /// Reads and validates a robot description file.
-    pub fn load(path: &Path) -> Result<Self, DescriptionError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| DescriptionError::Io {
-            origin: origin.clone(),
-            reason: e.to_string(),
-        })?;
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let (text, origin) = read_toml_text(path)?;
         Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and validates a description from TOML text; `origin` names the
     /// text's source in error messages (and is kept in [`RobotDescription::origin`]).
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DescriptionError> {
-        let raw: RawRobot = toml::from_str(text).map_err(|e| DescriptionError::Parse {
-            origin: origin.to_string(),
-            reason: e.to_string(),
-        })?;
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let raw: RawRobot = parse_toml(text, origin)?;
         Self::from_raw(raw, origin)
     }
 
-    fn from_raw(raw: RawRobot, origin: &str) -> Result<Self, DescriptionError> {
+    fn from_raw(raw: RawRobot, origin: &str) -> Result<Self, ConfigError> {
         let c = Checker { origin };
         let name = c.name("name", &raw.name)?;
         let convention = match raw.convention.as_str() {
@@ -883,7 +822,7 @@ ready_deg = [10.0, 20.0]
         .to_string()
     }
 
-    fn err_of(t: &str) -> DescriptionError {
+    fn err_of(t: &str) -> ConfigError {
         RobotDescription::from_toml_str(t, "test.toml").unwrap_err()
     }
 
@@ -949,7 +888,7 @@ ready_deg = [10.0, 20.0]
     #[test]
     fn unknown_field_is_a_parse_error() {
         let e = err_of(&text().replace("radius = 0.005", "radius = 0.005\nradiuss = 1.0"));
-        assert!(matches!(e, DescriptionError::Parse { .. }), "{e}");
+        assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
         assert!(e.to_string().contains("radiuss"), "{e}");
     }
 
@@ -983,7 +922,7 @@ ready_deg = [10.0, 20.0]
     #[test]
     fn missing_file_is_an_io_error() {
         let e = RobotDescription::load(Path::new("/nonexistent/robot.toml")).unwrap_err();
-        assert!(matches!(e, DescriptionError::Io { .. }));
+        assert!(matches!(e, ConfigError::Io { .. }));
         assert!(e.to_string().starts_with("/nonexistent/robot.toml: cannot read"));
     }
 

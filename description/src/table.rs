@@ -14,7 +14,7 @@
 //! marks = [[0.25, -0.18], [0.25, 0.18]]   # x, y in the table frame, m
 //! ```
 
-use core::fmt;
+use crate::config_error::{parse_toml, read_toml_text, ConfigError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -36,47 +36,6 @@ pub struct TableDescription {
     pub marks: Vec<[f64; 2]>,
 }
 
-/// A table description that cannot be used.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TableError {
-    /// The file cannot be read.
-    Io {
-        /// The path.
-        path: String,
-        /// The reason.
-        reason: String,
-    },
-    /// The text is not valid TOML of this format.
-    Parse {
-        /// Where from.
-        origin: String,
-        /// The parser's message.
-        reason: String,
-    },
-    /// A field has a value outside its range.
-    Invalid {
-        /// Where from.
-        origin: String,
-        /// The field.
-        field: String,
-        /// Its value.
-        value: String,
-        /// What is allowed.
-        allowed: String,
-    },
-}
-
-impl fmt::Display for TableError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TableError::Io { path, reason } => write!(f, "cannot read table description {path}: {reason}"),
-            TableError::Parse { origin, reason } => write!(f, "{origin}: {reason}"),
-            TableError::Invalid { origin, field, value, allowed } => write!(f, "{origin}: {field} = {value}: must be {allowed}"),
-        }
-    }
-}
-
-impl std::error::Error for TableError {}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -89,22 +48,16 @@ struct RawTable {
 
 impl TableDescription {
     /// Reads and checks a table description file.
-    pub fn load(path: impl AsRef<Path>) -> Result<Self, TableError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| TableError::Io { path: path.display().to_string(), reason: e.to_string() })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let (text, origin) = read_toml_text(path.as_ref())?;
+        Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and checks a table description; `origin` names it in messages.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, TableError> {
-        let raw: RawTable =
-            toml::from_str(text).map_err(|e| TableError::Parse { origin: origin.to_string(), reason: e.to_string() })?;
-        let invalid = |field: &str, value: String, allowed: &str| TableError::Invalid {
-            origin: origin.to_string(),
-            field: field.to_string(),
-            value,
-            allowed: allowed.to_string(),
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let raw: RawTable = parse_toml(text, origin)?;
+        let invalid = |field: &str, value: String, allowed: &str| {
+            ConfigError::value(origin, field, value, format!("must be {allowed}"))
         };
         if !(raw.marker_radius.is_finite() && (0.002..=0.05).contains(&raw.marker_radius)) {
             return Err(invalid("marker_radius", format!("{} m", raw.marker_radius), "in 0.002..=0.05 m"));

@@ -60,22 +60,10 @@ pub struct DemonstratorScript {
 /// Why a demonstrator script was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DemonstratorError {
-    /// The file could not be read.
-    #[error("demonstrator script {path}: cannot read: {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The operating system's message.
-        reason: String,
-    },
-    /// Not valid TOML for the format (toml's message names key and line).
-    #[error("demonstrator script {origin}: {reason}")]
-    Parse {
-        /// Origin (path) of the text.
-        origin: String,
-        /// toml's message.
-        reason: String,
-    },
+    /// The file could not be read, or is not valid TOML for the format
+    /// (toml's message names key and line).
+    #[error("demonstrator script {0}")]
+    File(#[from] poke_description::ConfigError),
     /// A value outside its allowed range.
     #[error("demonstrator script {field} = {value}: must be {allowed}")]
     Value {
@@ -100,16 +88,13 @@ fn check(field: impl Into<String>, value: f64, ok: bool, allowed: &'static str) 
 impl DemonstratorScript {
     /// Reads and validates a script file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, DemonstratorError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| DemonstratorError::Io { path: path.display().to_string(), reason: e.to_string() })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        let (text, origin) = poke_description::read_toml_text(path.as_ref())?;
+        Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and validates a script from TOML text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DemonstratorError> {
-        let s: DemonstratorScript = toml::from_str(text)
-            .map_err(|e| DemonstratorError::Parse { origin: origin.into(), reason: e.to_string() })?;
+        let s: DemonstratorScript = poke_description::parse_toml(text, origin)?;
         s.validate()?;
         Ok(s)
     }
@@ -267,7 +252,7 @@ after_s = 0.5
         let e = DemonstratorScript::from_toml_str(&bad, "x").unwrap_err();
         assert!(e.to_string().contains("stick_radius = NaN"), "{e}");
         let bad = SCRIPT.replace("marker_rgb = [230, 200, 40]", "marker_rgb = [230, 300, 40]");
-        assert!(matches!(DemonstratorScript::from_toml_str(&bad, "x"), Err(DemonstratorError::Parse { .. })));
+        assert!(matches!(DemonstratorScript::from_toml_str(&bad, "x"), Err(DemonstratorError::File(poke_description::ConfigError::Parse { .. }))));
         let s = DemonstratorScript::from_toml_str(SCRIPT, "x").unwrap();
         let e = s.check_on_table([0.1, 0.8]).unwrap_err();
         assert!(e.to_string().starts_with("demonstrator script stroke[0].start[0] = -0.1: must be on the table"), "{e}");

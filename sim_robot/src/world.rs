@@ -216,22 +216,10 @@ fn pusher_pose(index: &usize, field: &&'static str, value: &f64, f: &mut fmt::Fo
 /// Why `config/sim.toml` could not be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{origin}: cannot read: {message}")]
-    Io {
-        /// Path.
-        origin: String,
-        /// The operating system's message.
-        message: String,
-    },
-    /// Not valid TOML for the format (syntax, missing or unknown field, type).
-    #[error("{origin}: {message}")]
-    Toml {
-        /// Path or origin text.
-        origin: String,
-        /// Parser message with line and column.
-        message: String,
-    },
+    /// The file could not be read, or is not valid TOML for the format
+    /// (syntax, missing or unknown field, type).
+    #[error(transparent)]
+    File(#[from] poke_description::ConfigError),
     /// A `[table]` value is out of range.
     #[error("{origin}: {error}")]
     Table {
@@ -254,17 +242,13 @@ pub enum ConfigError {
 impl SimConfig {
     /// Reads and validates `config/sim.toml`.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref();
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Io { origin: origin.clone(), message: e.to_string() })?;
+        let (text, origin) = poke_description::read_toml_text(path.as_ref())?;
         Self::from_toml_str(&text, &origin)
     }
 
     /// Parses and validates the configuration from TOML text.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let c: SimConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Toml { origin: origin.into(), message: e.to_string() })?;
+        let c: SimConfig = poke_description::parse_toml(text, origin)?;
         c.table.validate().map_err(|error| ConfigError::Table { origin: origin.into(), error })?;
         c.servo.validate().map_err(|error| ConfigError::Servo { origin: origin.into(), error })?;
         Ok(c)
@@ -962,6 +946,6 @@ colour = [40, 70, 220]
         let c = SimConfig::load(path).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(c.table.dt, 0.001);
         let bad = "[table]\nsize = [0.6, 0.8]\n";
-        assert!(matches!(SimConfig::from_toml_str(bad, "x"), Err(ConfigError::Toml { .. })));
+        assert!(matches!(SimConfig::from_toml_str(bad, "x"), Err(ConfigError::File(poke_description::ConfigError::Parse { .. }))));
     }
 }
