@@ -21,209 +21,12 @@
 //! may be up to `max_age_ticks` old. In both modes a tick from the future is
 //! rejected (no process can answer a state that was not published yet).
 
-use crate::servo::{JointServoParams, ServoCommand, ServoError, ServoMode, MAX_SERVO_JOINTS};
-use core::fmt;
+use crate::command_limits::CommandLimits;
+use crate::command_rejection::CommandRejection;
+use crate::rejection_counters::RejectionCounters;
+use crate::servo_command::{ServoCommand, ServoMode, MAX_SERVO_JOINTS};
+use crate::timing_mode::TimingMode;
 use poke_contract::{CommandMode, JointCommand};
-use serde::Deserialize;
-
-/// How command ticks are checked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TimingMode {
-    /// The command must answer the current tick exactly.
-    Lockstep,
-    /// The command may answer a tick up to `max_age_ticks` older than the current one.
-    Realtime {
-        /// Largest accepted `current_tick - command.tick`.
-        max_age_ticks: u64,
-    },
-}
-
-/// The `[command]` section of `config/sim.toml`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommandConfig {
-    /// Realtime mode: largest accepted command age, ticks.
-    pub realtime_max_age_ticks: u64,
-}
-
-impl Default for CommandConfig {
-    fn default() -> Self {
-        CommandConfig { realtime_max_age_ticks: 5 }
-    }
-}
-
-impl CommandConfig {
-    /// The timing mode for a lockstep (`true`) or realtime (`false`) run.
-    pub fn timing(&self, lockstep: bool) -> TimingMode {
-        if lockstep {
-            TimingMode::Lockstep
-        } else {
-            TimingMode::Realtime { max_age_ticks: self.realtime_max_age_ticks }
-        }
-    }
-}
-
-/// The joint limits a command is checked against.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandLimits {
-    n_joints: usize,
-    min: [f64; MAX_SERVO_JOINTS],
-    max: [f64; MAX_SERVO_JOINTS],
-    max_velocity: [f64; MAX_SERVO_JOINTS],
-}
-
-impl CommandLimits {
-    /// Limits from the servo parameters of each joint (validated).
-    pub fn from_joints(joints: &[JointServoParams]) -> Result<Self, ServoError> {
-        let n = joints.len();
-        if n == 0 || n > MAX_SERVO_JOINTS {
-            return Err(ServoError::JointCount { n });
-        }
-        let mut l = CommandLimits {
-            n_joints: n,
-            min: [0.0; MAX_SERVO_JOINTS],
-            max: [0.0; MAX_SERVO_JOINTS],
-            max_velocity: [0.0; MAX_SERVO_JOINTS],
-        };
-        for (i, j) in joints.iter().enumerate() {
-            j.validate(i)?;
-            l.min[i] = j.min;
-            l.max[i] = j.max;
-            l.max_velocity[i] = j.max_velocity;
-        }
-        Ok(l)
-    }
-
-    /// Number of joints of the robot.
-    pub fn n_joints(&self) -> usize {
-        self.n_joints
-    }
-}
-
-/// Why a command was rejected. Display names the field, the value and the allowed range.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum CommandRejection {
-    /// `mode` is not a known [`CommandMode`] code.
-    UnknownMode {
-        /// The code received.
-        code: u32,
-    },
-    /// `n_joints` differs from the robot's joint count.
-    JointCount {
-        /// Value received.
-        got: u32,
-        /// The robot's joint count.
-        expected: usize,
-    },
-    /// The command answers a tick that is too old.
-    StaleTick {
-        /// The command's tick.
-        tick: u64,
-        /// The current tick.
-        current: u64,
-        /// The largest accepted age (0 in lockstep).
-        max_age: u64,
-    },
-    /// The command answers a tick that has not happened yet.
-    FutureTick {
-        /// The command's tick.
-        tick: u64,
-        /// The current tick.
-        current: u64,
-    },
-    /// A used value is NaN or infinite.
-    NotFinite {
-        /// Joint index.
-        joint: usize,
-        /// The value.
-        value: f64,
-    },
-    /// Position mode: a position outside the joint limits.
-    PositionLimit {
-        /// Joint index.
-        joint: usize,
-        /// The position, rad.
-        value: f64,
-        /// Lower limit, rad.
-        min: f64,
-        /// Upper limit, rad.
-        max: f64,
-    },
-}
-
-impl fmt::Display for CommandRejection {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            CommandRejection::UnknownMode { code } => {
-                write!(f, "mode = {code}: must be 0 (velocity) or 1 (position)")
-            }
-            CommandRejection::JointCount { got, expected } => {
-                write!(f, "n_joints = {got}: robot has {expected} joints")
-            }
-            CommandRejection::StaleTick { tick, current, max_age } => {
-                if max_age == 0 {
-                    write!(f, "tick = {tick}: stale: must equal the current tick {current} (lockstep)")
-                } else {
-                    write!(
-                        f,
-                        "tick = {tick}: stale: must be in {}..={current} (current tick {current}, max age {max_age} ticks)",
-                        current.saturating_sub(max_age)
-                    )
-                }
-            }
-            CommandRejection::FutureTick { tick, current } => {
-                write!(f, "tick = {tick}: in the future: must be <= the current tick {current}")
-            }
-            CommandRejection::NotFinite { joint, value } => {
-                write!(f, "value[{joint}] = {value}: must be finite")
-            }
-            CommandRejection::PositionLimit { joint, value, min, max } => {
-                write!(f, "value[{joint}] = {value} rad: must be in [{min}, {max}] rad (joint limits)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for CommandRejection {}
-
-/// Counts of rejected, clamped and accepted commands since start.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct RejectionCounters {
-    /// Accepted commands (including clamped ones).
-    pub accepted: u64,
-    /// Accepted commands with at least one velocity clamped.
-    pub velocity_clamped: u64,
-    /// Rejected: unknown mode code.
-    pub unknown_mode: u64,
-    /// Rejected: wrong joint count.
-    pub joint_count: u64,
-    /// Rejected: stale tick.
-    pub stale_tick: u64,
-    /// Rejected: future tick.
-    pub future_tick: u64,
-    /// Rejected: NaN or infinite value.
-    pub not_finite: u64,
-    /// Rejected: position outside the joint limits.
-    pub position_limit: u64,
-}
-
-impl RejectionCounters {
-    /// Total rejected commands (clamped ones are accepted, not counted here).
-    pub fn total_rejected(&self) -> u64 {
-        self.unknown_mode + self.joint_count + self.stale_tick + self.future_tick + self.not_finite + self.position_limit
-    }
-
-    fn count(&mut self, r: &CommandRejection) {
-        match r {
-            CommandRejection::UnknownMode { .. } => self.unknown_mode += 1,
-            CommandRejection::JointCount { .. } => self.joint_count += 1,
-            CommandRejection::StaleTick { .. } => self.stale_tick += 1,
-            CommandRejection::FutureTick { .. } => self.future_tick += 1,
-            CommandRejection::NotFinite { .. } => self.not_finite += 1,
-            CommandRejection::PositionLimit { .. } => self.position_limit += 1,
-        }
-    }
-}
 
 /// Checks [`JointCommand`]s against the robot's joint count and limits and the tick timing.
 #[derive(Debug, Clone)]
@@ -266,17 +69,14 @@ impl CommandValidator {
             Some(CommandMode::Position) => ServoMode::Position,
             None => return Err(CommandRejection::UnknownMode { code: cmd.mode }),
         };
-        let n = self.limits.n_joints;
+        let n = self.limits.n_joints();
         if cmd.n_joints as usize != n {
             return Err(CommandRejection::JointCount { got: cmd.n_joints, expected: n });
         }
         if cmd.tick > current {
             return Err(CommandRejection::FutureTick { tick: cmd.tick, current });
         }
-        let max_age = match self.timing {
-            TimingMode::Lockstep => 0,
-            TimingMode::Realtime { max_age_ticks } => max_age_ticks,
-        };
+        let max_age = self.timing.max_age_ticks();
         if current - cmd.tick > max_age {
             return Err(CommandRejection::StaleTick { tick: cmd.tick, current, max_age });
         }
@@ -291,14 +91,15 @@ impl CommandValidator {
             let v = cmd.value[i];
             match mode {
                 ServoMode::Position => {
-                    let (lo, hi) = (self.limits.min[i], self.limits.max[i]);
+                    let j = self.limits.joint(i);
+                    let (lo, hi) = (j.min, j.max);
                     if v < lo || v > hi {
                         return Err(CommandRejection::PositionLimit { joint: i, value: v, min: lo, max: hi });
                     }
                     out.value[i] = v;
                 }
                 ServoMode::Velocity => {
-                    let vm = self.limits.max_velocity[i];
+                    let vm = self.limits.joint(i).max_velocity;
                     if v.abs() > vm {
                         self.last_clamped_mask |= 1 << i;
                     }
@@ -334,22 +135,12 @@ impl CommandValidator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::servo::HOAP3_PULSES_PER_RAD;
-
-    fn joints() -> [JointServoParams; 5] {
-        let j = JointServoParams {
-            min: -1.0,
-            max: 1.0,
-            max_velocity: 2.0,
-            max_acceleration: 20.0,
-            time_constant_s: 0.01,
-            pulses_per_rad: HOAP3_PULSES_PER_RAD,
-        };
-        [j; 5]
-    }
+    use crate::command_limits::JointLimits;
+    use poke_numeric::SplitMix64;
 
     fn validator(timing: TimingMode) -> CommandValidator {
-        CommandValidator::new(CommandLimits::from_joints(&joints()).unwrap(), timing)
+        let j = JointLimits { min: -1.0, max: 1.0, max_velocity: 2.0 };
+        CommandValidator::new(CommandLimits::new(&[j; 5]).unwrap(), timing)
     }
 
     fn cmd(tick: u64, mode: u32, v: &[f64]) -> JointCommand {
@@ -429,7 +220,7 @@ mod tests {
 
     #[test]
     fn realtime_accepts_recent_and_rejects_old_ticks() {
-        let mut val = validator(CommandConfig { realtime_max_age_ticks: 5 }.timing(false));
+        let mut val = validator(TimingMode::Realtime { max_age_ticks: 5 });
         assert!(val.check(&cmd(15, 0, &[]), 20).is_ok());
         let e = val.check(&cmd(14, 0, &[]), 20).unwrap_err();
         assert_eq!(e.to_string(), "tick = 14: stale: must be in 15..=20 (current tick 20, max age 5 ticks)");
@@ -450,20 +241,9 @@ mod tests {
         assert_eq!(out.value[6], 0.0);
     }
 
-    /// xorshift64*: deterministic pseudo-random bits for the fuzz test.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-        }
-    }
-
     #[test]
     fn fuzz_random_bytes_never_panic_and_accepted_commands_are_safe() {
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let mut rng = SplitMix64::new(0x9E37_79B9_7F4A_7C15);
         for timing in [TimingMode::Lockstep, TimingMode::Realtime { max_age_ticks: 3 }] {
             let mut val = validator(timing);
             let mut accepted = 0;
@@ -472,19 +252,19 @@ mod tests {
                 // every check is reached.
                 let near = k % 2 == 0;
                 let mut c = JointCommand::default();
-                c.stamp.t_ns = rng.next();
-                c.stamp.seq = rng.next();
-                let current = if near { 1000 } else { rng.next() };
-                c.tick = if near { 1000 - (rng.next() % 5) + (rng.next() % 2) } else { rng.next() };
-                c.n_joints = if near { 4 + (rng.next() % 3) as u32 } else { rng.next() as u32 };
-                c.mode = if near { (rng.next() % 3) as u32 } else { rng.next() as u32 };
+                c.stamp.t_ns = rng.next_u64();
+                c.stamp.seq = rng.next_u64();
+                let current = if near { 1000 } else { rng.next_u64() };
+                c.tick = if near { 1000 - (rng.next_u64() % 5) + (rng.next_u64() % 2) } else { rng.next_u64() };
+                c.n_joints = if near { 4 + (rng.next_u64() % 3) as u32 } else { rng.next_u64() as u32 };
+                c.mode = if near { (rng.next_u64() % 3) as u32 } else { rng.next_u64() as u32 };
                 const SPECIAL: [f64; 7] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -0.0, 5e-324, -3.0];
                 for v in c.value.iter_mut() {
-                    *v = match (near, rng.next() % 64) {
-                        (true, 0) => SPECIAL[(rng.next() % 7) as usize],
-                        (true, 1..=7) => f64::from_bits(rng.next()),
-                        (true, _) => ((rng.next() % 4001) as f64 - 2000.0) / 1000.0,
-                        (false, _) => f64::from_bits(rng.next()),
+                    *v = match (near, rng.next_u64() % 64) {
+                        (true, 0) => SPECIAL[(rng.next_u64() % 7) as usize],
+                        (true, 1..=7) => f64::from_bits(rng.next_u64()),
+                        (true, _) => ((rng.next_u64() % 4001) as f64 - 2000.0) / 1000.0,
+                        (false, _) => f64::from_bits(rng.next_u64()),
                     };
                 }
                 if let Ok(out) = val.check(&c, current) {
