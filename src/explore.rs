@@ -31,7 +31,7 @@
 //!    uncertainty among `--candidates` random ones. Pokes that point away from
 //!    the object (`|alpha| > pi/2`) are drawn too; the learner is not told
 //!    that they leave the object still;
-//! 3. plan the geometry ([`learner::poke_geometry`]) and send the poke to
+//! 3. plan the geometry ([`poke_planning::poke_geometry`]) and send the poke to
 //!    rt_control (`poke/ctl/poke`), follow its phases (`poke/ctl/poke_status`);
 //! 4. measure the response from the poses before the push start and after the
 //!    push end ([`learner::measure`]) and append the record (fsynced) before
@@ -43,7 +43,7 @@ use crate::poking::*;
 use crate::run::{load_robot, CommandError};
 use crate::set::{finish, RunningSet, SetOptions};
 use learner::measure::MeasureConfig;
-use learner::poke_geometry::{GeometryError, PokeGeometry, PokeGeometryConfig, PokeSetup, MAX_VIA};
+use poke_planning::{GeometryError, PokeGeometry, PokeGeometryConfig, PokeSetup, MAX_VIA};
 use learner::{quality, search, PokeDataset, PokeModel, PokeRecord, SearchConfig, Source, SplitMix64};
 use poke_runtime::process::{self, Args};
 use poke_contract::*;

@@ -13,7 +13,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
 use learner::measure::{MeasureConfig, MeasureError, PokeMeasurement, PoseSample, SettleDetector};
-use learner::poke_geometry::{PokeGeometry, PokeSetup};
+use poke_planning::{PokeGeometry, PokeSetup};
 use learner::{quality, SplitMix64};
 use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
 use poke_runtime::client::ControllerClient;

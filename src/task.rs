@@ -5,7 +5,7 @@
 //! 2. if the centre is within the task's tolerance of the waypoint being
 //!    approached, the waypoint is reached: go on to the next;
 //! 3. otherwise plan the poke `(phi, alpha)` whose predicted motion points
-//!    from the pose to the waypoint ([`learner::Planner`], several local
+//!    from the pose to the waypoint ([`poke_planning::Planner`], several local
 //!    starts), with the push length shrinking near the waypoint; choose the
 //!    tool that can make it (the one in use if both can);
 //! 4. poke, measure the response; with online update on, the observed poke
@@ -25,11 +25,10 @@ use crate::run::{load_robot, CommandError};
 use crate::set::{finish, RunningSet, SetOptions};
 use crate::task_metrics::TaskMetrics;
 use learner::measure::MeasureConfig;
-use learner::poke_geometry::{PokeGeometry, PokeSetup, RouteCache};
-use learner::{
-    aim_point, json_num, json_str, ContactOffset, ContactOffsetConfig, LocalCorrection, LocalCorrectionConfig,
-    quality, search, Footprint, PokeCandidate, PokeDataset, PokeModel, PokePlan, PokeRecord, Planner, SearchConfig, Source,
-    CutReason, PushWatch, TaskDescription,
+use learner::{json_num, json_str, quality, search, Footprint, PokeDataset, PokeModel, PokeRecord, SearchConfig, Source};
+use poke_planning::{
+    aim_point, ContactOffset, ContactOffsetConfig, CutReason, LocalCorrection, LocalCorrectionConfig, PokeCandidate,
+    PokeGeometry, PokePlan, PokeSetup, Planner, PushWatch, RouteCache, TaskDescription,
 };
 use poke_runtime::process::{self, Args};
 use poke_contract::*;

@@ -11,7 +11,7 @@
 //!   being approached, sampled at camera rate; mean and max over the run;
 //! - the true heading along the way (the paper's Fig. 10).
 
-pub use learner::poke_geometry::point_segment_distance;
+pub use poke_numeric::point_segment_distance;
 
 /// One ground-truth sample of the run.
 #[derive(Debug, Clone, Copy, PartialEq)]

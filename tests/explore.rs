@@ -1,7 +1,7 @@
 //! System tests of `poke explore`: the real process set in lockstep, the
 //! robot-driven calibration, pokes, the data set and its continuation.
 //! (The geometry and the measurement are unit-tested in the learner crate:
-//! `learner::poke_geometry` and `learner::measure`.)
+//! `poke_planning::poke_geometry` and `learner::measure`.)
 
 mod common;
 

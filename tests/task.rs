@@ -1,7 +1,7 @@
 //! System tests of `poke task`: the real process set in lockstep pushes the
 //! object to a waypoint with a model trained on recorded pokes; the metrics
 //! come from the simulator's ground truth. (The planner is unit-tested in
-//! `learner::planner`, the metrics in `task_metrics`.)
+//! `poke_planning::planner`, the metrics in `task_metrics`.)
 
 mod common;
 

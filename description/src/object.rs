@@ -33,6 +33,7 @@
 //! paper's "point of contact" angle ([`ObjectDescription::boundary_point`]).
 
 use core::fmt;
+use poke_numeric::vec2::{cross, norm, sub};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -300,18 +301,6 @@ struct MarkerFile {
     position: [f64; 2],
     radius: f64,
     colour: [u8; 3],
-}
-
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
-}
-
-fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-fn norm(a: [f64; 2]) -> f64 {
-    a[0].hypot(a[1])
 }
 
 /// Signed area (positive for counter-clockwise) and area centroid.

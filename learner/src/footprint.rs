@@ -1,6 +1,7 @@
 //! The planar footprint of an object, and where a poke `phi` meets its boundary.
 
 use core::fmt;
+use poke_numeric::vec2::cross;
 
 /// A polygonal footprint in the object frame (metres). The object frame's
 /// origin is the object's centre; the polygon must be star-shaped around it
@@ -83,10 +84,6 @@ pub struct BoundaryPoint {
     pub tangent: [f64; 2],
     /// Index of the edge (its first vertex, in the given order).
     pub edge: usize,
-}
-
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
 }
 
 fn signed_area(v: &[[f64; 2]]) -> f64 {

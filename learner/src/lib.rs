@@ -1,6 +1,7 @@
 //! The learner library of poke: the poke data set, the three response
 //! networks trained by Levenberg-Marquardt, the architecture search, the
-//! quasi-static physics baseline and the poke planner.
+//! quasi-static physics baseline (the poke planner that uses them is the
+//! `poke_planning` crate).
 //!
 //! Everything here is pure (no IPC); `main.rs` wires it to the process set.
 //!
@@ -32,31 +33,26 @@
 
 pub use poke_numeric::angles;
 pub mod baseline;
-pub mod contact_offset;
 pub mod curve;
 pub mod dataset;
 pub mod encoding;
 pub mod evaluation;
 pub mod figures;
 pub mod footprint;
-pub mod grid_route;
 pub mod lm;
-pub mod local_correction;
 pub mod measure;
 pub mod mlp;
 pub mod model;
 pub mod observed;
-pub mod planner;
-pub mod poke_geometry;
 pub mod record;
 pub mod report;
 pub mod response;
 pub mod samples;
 pub mod search;
-pub mod task;
+#[cfg(any(test, feature = "test-util"))]
+pub mod test_util;
 
 pub use baseline::{BaselineError, ContactMode, QuasiStaticModel};
-pub use contact_offset::{contact_onset_travel, ContactOffset, ContactOffsetConfig};
 pub use dataset::{
     format_row, parse_row, split_indices, DatasetError, LoadedDataset, PokeDataset, Split, TruncationRepair,
     COLUMNS,
@@ -64,19 +60,15 @@ pub use dataset::{
 pub use encoding::{EncodedInput, Encoding};
 pub use evaluation::{evaluate, ResponseErrors};
 pub use footprint::{boundary_point, BoundaryPoint, Footprint, FootprintError};
-pub use grid_route::grid_route;
 pub use lm::{fit_with_restarts, train_lm, LmConfig, LmReport};
-pub use local_correction::{Corrected, LocalCorrection, LocalCorrectionConfig, LocalCorrectionError};
 pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
 pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};
 pub use observed::{ObservedPokeDetector, ObserverConfig, StickSample};
-pub use planner::{CostMode, PlanError, Planner, PlannerConfig, PlannerConfigError, PokeCandidate, PokePlan, MAX_STARTS};
 pub use record::{quality, PokeRecord, RecordError, Source};
 pub use report::{json_num, json_str};
 pub use response::ResponseModel;
 pub use poke_numeric::SplitMix64;
 pub use samples::Samples;
-pub use task::{aim_point, CutReason, PushWatch, TaskDescription, TaskError, MAX_WAYPOINTS};
 pub use search::{
     search, ArchitectureResult, SearchConfig, SearchConfigError, SearchError, SearchResult, MIN_POKES,
 };

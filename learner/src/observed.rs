@@ -21,7 +21,7 @@
 //! The records carry [`Source::Observed`].
 
 use crate::footprint::boundary_point;
-use crate::poke_geometry::inside_convex;
+use poke_numeric::inside_convex;
 use crate::measure::{response_from_poses, MeasureConfig, MeasureError, PoseSample, SettleDetector};
 use crate::record::{quality, PokeRecord, Source};
 use core::f64::consts::{PI, TAU};

@@ -23,9 +23,8 @@
 //!
 //! `plan` does not allocate: the footprint is copied when the planner is built.
 
-use crate::angles::{wrap_2pi, wrap_pi};
-use crate::footprint::{boundary_point, Footprint, FootprintError};
-use crate::response::ResponseModel;
+use learner::{boundary_point, Footprint, FootprintError, ResponseModel};
+use poke_numeric::{wrap_2pi, wrap_pi};
 use core::f64::consts::PI;
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -660,9 +659,8 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baseline::QuasiStaticModel;
-    use crate::encoding::Encoding;
-    use crate::model::tests::random_model;
+    use learner::test_util::random_model;
+    use learner::{Encoding, QuasiStaticModel};
     use std::time::Instant;
 
     fn setup() -> (Footprint, QuasiStaticModel) {
@@ -682,7 +680,7 @@ mod tests {
     /// `max(0, distance to the nearest normal - atan(mu))`.
     fn best_possible_error_deg(dir_obj: f64, mu: f64) -> f64 {
         let d = (0..4)
-            .map(|k| crate::angles::angle_distance(dir_obj, k as f64 * PI / 2.0))
+            .map(|k| poke_numeric::angle_distance(dir_obj, k as f64 * PI / 2.0))
             .fold(f64::INFINITY, f64::min);
         (d - mu.atan()).max(0.0).to_degrees()
     }
@@ -702,7 +700,7 @@ mod tests {
                 // rotate its response into the world frame.
                 let r = m.response(plan.phi, plan.alpha);
                 let vw = rot(pose[2], [r[0], r[1]]);
-                let err = crate::angles::angle_distance(angle_of(vw), dir).to_degrees();
+                let err = poke_numeric::angle_distance(angle_of(vw), dir).to_degrees();
                 worst = worst.max(err);
                 assert!(err < 2.0, "desired {:.1} deg: got {:.2} deg off ({plan:?})", dir.to_degrees(), err);
                 assert!(vw[0].hypot(vw[1]) > 0.2, "the poke actually moves the object: {vw:?}");
@@ -861,7 +859,10 @@ mod tests {
         assert!(plan.direction_error.to_degrees() < 2.0 && plan.alpha.abs() <= 1.5, "{plan:?}");
     }
 
+    /// Benchmark (`cargo test --release -p poke_planning -- --ignored --nocapture`):
+    /// planning time per poke with the baseline and a learned model.
     #[test]
+    #[ignore = "benchmark"]
     fn planning_time_benchmark() {
         let (fp, base) = setup();
         let planner = Planner::new(&fp, PlannerConfig::default()).unwrap();
@@ -876,11 +877,6 @@ mod tests {
                 evals += plan.evaluations;
             }
             let per = t0.elapsed().as_secs_f64() / n as f64;
-            println!(
-                "plan with {name}: {:.3} ms per poke, {} cost evaluations per poke",
-                per * 1e3,
-                evals / n
-            );
             println!(
                 "{{\"bench\":\"plan_time\",\"model\":\"{name}\",\"ms_per_plan\":{:.4},\"evaluations\":{}}}",
                 per * 1e3,

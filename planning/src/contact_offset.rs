@@ -21,7 +21,7 @@
 //! pose shifted by the estimate.
 //! Nothing here reads the simulator's ground truth or models pushing physics.
 
-use crate::measure::PoseSample;
+use learner::measure::PoseSample;
 use nalgebra::{Matrix3, Vector3};
 
 /// Settings of a [`ContactOffset`].

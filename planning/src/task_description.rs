@@ -36,8 +36,10 @@ use core::fmt;
 use serde::Deserialize;
 use std::path::Path;
 
-/// Most waypoints a task may hold.
-pub const MAX_WAYPOINTS: usize = 64;
+/// Most waypoints a task file may hold (object-centre waypoints, poked to
+/// one by one; unrelated to the points of a `PusherGoal` polyline,
+/// `poke_contract::MAX_WAYPOINTS`).
+pub const MAX_TASK_WAYPOINTS: usize = 64;
 
 /// A parsed, validated task file.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,12 +63,12 @@ pub struct TaskDescription {
     pub tolerance: f64,
     /// The planner aims at the point this far ahead, along the segment to the
     /// current waypoint, of the object's projection on it (see
-    /// [`aim_point`]), m; 0 aims at the waypoint itself.
+    /// [`crate::aim_point`]), m; 0 aims at the waypoint itself.
     pub lookahead: f64,
     /// Heading error at which a waypoint with a heading counts as reached, rad.
     pub heading_tolerance: f64,
     /// If set, m: a push is ended early when the object strays farther than
-    /// this from the segment it follows (see [`PushWatch`]).
+    /// this from the segment it follows (see [`crate::PushWatch`]).
     pub corridor: Option<f64>,
     /// The task fails after this many pokes.
     pub max_pokes: usize,
@@ -234,8 +236,8 @@ impl TaskDescription {
                 return Err(field(format!("start[{i}]"), v, "must be finite (positions within 5 m)"));
             }
         }
-        if self.waypoints.is_empty() || self.waypoints.len() > MAX_WAYPOINTS {
-            return Err(field("waypoints", format!("{} points", self.waypoints.len()), "must hold 1..=64 points"));
+        if self.waypoints.is_empty() || self.waypoints.len() > MAX_TASK_WAYPOINTS {
+            return Err(field("waypoints", format!("{} points", self.waypoints.len()), &format!("must hold 1..={MAX_TASK_WAYPOINTS} points")));
         }
         for (i, p) in self.waypoints.iter().enumerate() {
             for (k, v) in p.iter().enumerate() {
@@ -284,105 +286,6 @@ impl TaskDescription {
         let mut v = vec![[self.start[0], self.start[1]]];
         v.extend_from_slice(&self.waypoints);
         v
-    }
-}
-
-/// Where to aim while following the segment `from` → `to` with the object
-/// at `p`: the point `lookahead` beyond `p`'s projection on the segment,
-/// but not beyond `to` (`to` itself when `lookahead` is 0 or the segment is
-/// degenerate). Aiming ahead on the path, not at its end, steers an object
-/// that drifted sideways back onto the path.
-pub fn aim_point(from: [f64; 2], to: [f64; 2], p: [f64; 2], lookahead: f64) -> [f64; 2] {
-    let d = [to[0] - from[0], to[1] - from[1]];
-    let len = d[0].hypot(d[1]);
-    if !(lookahead > 0.0) || len < 1e-9 {
-        return to;
-    }
-    let u = [d[0] / len, d[1] / len];
-    let s = ((p[0] - from[0]) * u[0] + (p[1] - from[1]) * u[1]).clamp(0.0, len);
-    let s = (s + lookahead).min(len);
-    [from[0] + u[0] * s, from[1] + u[1] * s]
-}
-
-/// Why a push is ended early ([`PushWatch`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CutReason {
-    /// The object has moved as far as it was from the waypoint.
-    Moved,
-    /// The object is moving away from the waypoint.
-    Away,
-    /// The object is leaving the corridor around its path.
-    Corridor,
-}
-
-impl CutReason {
-    /// The reason's name in the task's outputs: `moved`, `away`, `corridor`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            CutReason::Moved => "moved",
-            CutReason::Away => "away",
-            CutReason::Corridor => "corridor",
-        }
-    }
-}
-
-/// How much farther from the waypoint than where the push started the
-/// object may go, and how far beyond the corridor's edge, m.
-pub const WATCH_SLACK: f64 = 0.003;
-/// Beyond the corridor's edge and its slack, how much farther from the path
-/// than where the push started the object may go, m (the perceived pose's
-/// noise during a push).
-pub const WATCH_NOISE: f64 = 0.0015;
-
-/// Watches the perceived object during a push and says when to end the push
-/// (the contract's `PokeCut`): a push planned from the model's prediction
-/// can move the object much farther, or another way, than predicted. Ends
-/// the push when the object
-/// - has moved `max_move` from where the push started (the distance to the
-///   waypoint: one poke never carries it past that),
-/// - is [`WATCH_SLACK`] farther from the waypoint `to` than where it started
-///   (these two only with `max_move` given: a task that also turns the
-///   object pokes it near the waypoint), or
-/// - is farther than `corridor` + [`WATCH_SLACK`] from the segment `from` →
-///   `to` it follows, and than where it started plus [`WATCH_NOISE`]: an
-///   object outside the corridor may only be pushed back, not farther out
-///   poke by poke.
-///
-/// Perception only; nothing here knows how objects respond to pushes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PushWatch {
-    from: [f64; 2],
-    to: [f64; 2],
-    start: [f64; 2],
-    max_move: Option<f64>,
-    corridor: Option<f64>,
-    start_off: f64,
-}
-
-impl PushWatch {
-    /// A watch for a push with the object at `start` following `from` → `to`.
-    pub fn new(from: [f64; 2], to: [f64; 2], start: [f64; 2], max_move: Option<f64>, corridor: Option<f64>) -> Self {
-        let start_off = crate::poke_geometry::point_segment_distance(start, from, to);
-        PushWatch { from, to, start, max_move, corridor, start_off }
-    }
-
-    /// Whether to end the push with the object perceived at `p` (why), or
-    /// not (`None`).
-    pub fn should_cut(&self, p: [f64; 2]) -> Option<CutReason> {
-        if let Some(max_move) = self.max_move {
-            if (p[0] - self.start[0]).hypot(p[1] - self.start[1]) >= max_move {
-                return Some(CutReason::Moved);
-            }
-            let to_go = |q: [f64; 2]| (self.to[0] - q[0]).hypot(self.to[1] - q[1]);
-            if to_go(p) >= to_go(self.start) + WATCH_SLACK {
-                return Some(CutReason::Away);
-            }
-        }
-        let off = crate::poke_geometry::point_segment_distance(p, self.from, self.to);
-        match self.corridor {
-            Some(c) if off >= (c + WATCH_SLACK).max(self.start_off + WATCH_NOISE) => Some(CutReason::Corridor),
-            _ => None,
-        }
     }
 }
 
@@ -446,47 +349,12 @@ push_max = 0.02
     }
 
     #[test]
-    fn a_push_is_cut_when_the_object_went_far_enough_or_strays() {
-        let (a, b) = ([0.0, 0.0], [0.3, 0.0]);
-        let w = PushWatch::new(a, b, [0.1, 0.005], Some(0.05), Some(0.02));
-        assert_eq!(w.should_cut([0.12, 0.01]), None);
-        assert_eq!(w.should_cut([0.149, 0.01]), None);
-        assert_eq!(w.should_cut([0.151, 0.005]), Some(CutReason::Moved));
-        assert_eq!(w.should_cut([0.11, -0.0225]), None);
-        assert_eq!(w.should_cut([0.11, -0.0231]), Some(CutReason::Corridor));
-        // Away from the waypoint (backwards along the path).
-        assert_eq!(w.should_cut([0.098, 0.005]), None);
-        assert_eq!(w.should_cut([0.096, 0.005]), Some(CutReason::Away));
-        // Before the segment's start, the distance is to its end point.
-        let behind = PushWatch::new(a, b, [0.0, 0.0], None, Some(0.02));
-        assert_eq!(behind.should_cut([-0.012, 0.0185]), None);
-        assert_eq!(behind.should_cut([-0.012, 0.02]), Some(CutReason::Corridor), "{} m from the start", 0.012f64.hypot(0.02));
-        // Already outside: cut once it strays the noise farther.
-        let out = PushWatch::new(a, b, [0.1, 0.03], Some(0.05), Some(0.02));
-        assert_eq!(out.should_cut([0.11, 0.031]), None);
-        assert_eq!(out.should_cut([0.11, 0.0316]), Some(CutReason::Corridor));
-        assert_eq!(PushWatch::new(a, b, [0.1, 0.0], Some(0.05), None).should_cut([0.12, 0.04]), None, "no corridor");
-        // Without max_move (a task that turns the object too): the corridor only.
-        let turning = PushWatch::new(a, b, [0.1, 0.0], None, Some(0.02));
-        assert_eq!(turning.should_cut([0.05, 0.0]), None);
-        assert_eq!(turning.should_cut([0.1, 0.024]), Some(CutReason::Corridor));
+    fn corridor_and_lookahead_are_checked() {
         let e = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.0")).unwrap_err();
         assert!(e.to_string().contains("corridor"), "{e}");
         let t = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\ncorridor = 0.02")).unwrap();
         assert_eq!(t.corridor, Some(0.02));
         assert_eq!(TaskDescription::from_toml_str(GOOD).unwrap().corridor, None);
-    }
-
-    #[test]
-    fn aim_point_leads_along_the_segment_and_stops_at_its_end() {
-        let (a, b) = ([0.0, 0.0], [0.3, 0.0]);
-        let q = aim_point(a, b, [0.1, 0.04], 0.05);
-        assert!((q[0] - 0.15).abs() < 1e-12 && q[1].abs() < 1e-12, "{q:?}");
-        assert_eq!(aim_point(a, b, [0.28, -0.02], 0.05), b);
-        assert_eq!(aim_point(a, b, [0.1, 0.04], 0.0), b);
-        // Behind the start: aim from the start.
-        let q = aim_point(a, b, [-0.1, 0.0], 0.05);
-        assert!((q[0] - 0.05).abs() < 1e-12, "{q:?}");
         let e = TaskDescription::from_toml_str(&GOOD.replace("tolerance = 0.008", "tolerance = 0.008\nlookahead = -0.1")).unwrap_err();
         assert!(e.to_string().contains("lookahead"), "{e}");
     }

@@ -20,8 +20,8 @@
 //! poses of the object. Like the model, it knows nothing of physics: it is
 //! what perception measured. Fixed storage (the last [`MAX_RESIDUALS`]).
 
-use crate::angles::wrap_pi;
-use crate::response::ResponseModel;
+use learner::ResponseModel;
+use poke_numeric::wrap_pi;
 use core::fmt;
 
 /// Most residuals kept (the oldest is dropped).
@@ -246,8 +246,7 @@ mod tests {
     /// desired way.
     #[test]
     fn the_planner_leaves_a_poke_whose_observed_response_went_another_way() {
-        use crate::baseline::QuasiStaticModel;
-        use crate::footprint::Footprint;
+        use learner::{Footprint, QuasiStaticModel};
         use crate::planner::{Planner, PlannerConfig};
         let fp = Footprint::rectangle(0.09, 0.09);
         let truth = QuasiStaticModel::new(&fp, 0.3).unwrap();
