@@ -26,6 +26,7 @@
 use crate::angles::wrap_2pi;
 use crate::footprint::{Footprint, FootprintError};
 use crate::response::ResponseModel;
+use poke_numeric::vec2::dot;
 use core::fmt;
 
 pub use crate::footprint::{boundary_point, BoundaryPoint};
@@ -76,10 +77,6 @@ impl fmt::Display for BaselineError {
 }
 
 impl std::error::Error for BaselineError {}
-
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
 
 impl QuasiStaticModel {
     /// The model of an object with this footprint and pusher friction.

@@ -28,7 +28,6 @@
 //! Pokes that point away from the object leave it still and give `[0, 0, 0]`.
 
 use crate::record::quality;
-use core::f64::consts::PI;
 use core::fmt;
 use poke_contract::ObjectPoseEstimate;
 
@@ -162,16 +161,8 @@ impl MeasureConfig {
     }
 }
 
-/// An angle wrapped to `(-pi, pi]`.
-pub fn wrap_angle(a: f64) -> f64 {
-    let mut x = a % (2.0 * PI);
-    if x > PI {
-        x -= 2.0 * PI;
-    } else if x <= -PI {
-        x += 2.0 * PI;
-    }
-    x
-}
+/// An angle wrapped to `(-pi, pi]` (the `%` form of [`poke_numeric::wrap_angle`]).
+pub use poke_numeric::wrap_angle;
 
 /// Mean pose of samples (heading averaged as differences from the first).
 fn mean_pose<'a>(samples: impl Iterator<Item = &'a PoseSample>) -> Option<[f64; 3]> {
@@ -356,6 +347,7 @@ impl PokeMeasurement {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use core::f64::consts::PI;
 
     const MS: u64 = 1_000_000;
 

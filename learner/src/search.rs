@@ -432,7 +432,10 @@ mod tests {
         (res, err)
     }
 
+    /// Benchmark and quality check of the full search (minutes in a debug
+    /// build; `cargo test --release -p learner -- --ignored --nocapture`).
     #[test]
+    #[ignore = "benchmark: trains the full architecture grid"]
     fn learns_the_baseline_from_400_pokes() {
         for enc in [Encoding::Raw, Encoding::Periodic] {
             let (res, err) = run(enc, |_| {});
@@ -454,6 +457,21 @@ mod tests {
         cfg.hidden1 = [1, 4];
         cfg.hidden2 = [1, 2];
         cfg.ensemble_members = 2;
+    }
+
+    /// The fast stand-in for [`learns_the_baseline_from_400_pokes`]: a small
+    /// grid on the same pokes still learns the directions of the baseline.
+    #[test]
+    fn a_small_grid_learns_the_baseline_directions() {
+        let (res, err) = run(Encoding::Periodic, |c| {
+            small(c);
+            c.ensemble_members = 0;
+        });
+        println!("small grid: direction median {:.2} deg, speed median {:.3}", err.direction_median_deg, err.speed_rel_median);
+        assert_eq!(res.model.meta.n_pokes, 400);
+        assert_eq!(res.table.len(), 3 * 4 * 2);
+        assert!(err.direction_median_deg <= 15.0, "direction median {:.2} deg", err.direction_median_deg);
+        assert!(err.speed_rel_median <= 0.15, "speed error median {:.3}", err.speed_rel_median);
     }
 
     #[test]
