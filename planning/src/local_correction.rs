@@ -22,7 +22,6 @@
 
 use learner::ResponseModel;
 use poke_numeric::wrap_pi;
-use core::fmt;
 
 /// Most residuals kept (the oldest is dropped).
 pub const MAX_RESIDUALS: usize = 64;
@@ -43,27 +42,19 @@ impl Default for LocalCorrectionConfig {
 }
 
 /// Why a [`LocalCorrectionConfig`] or an observation was refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum LocalCorrectionError {
     /// `radius` is not in `(0, π]`.
+    #[error("local correction radius = {0} rad: must be in (0, pi]")]
     Radius(f64),
     /// `prior` is not finite and `> 0`.
+    #[error("local correction prior = {0}: must be finite and > 0")]
     Prior(f64),
     /// An observed or predicted response is not finite.
+    #[error("local correction: a response that is not finite")]
     NonFinite,
 }
 
-impl fmt::Display for LocalCorrectionError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            LocalCorrectionError::Radius(v) => write!(f, "local correction radius = {v} rad: must be in (0, pi]"),
-            LocalCorrectionError::Prior(v) => write!(f, "local correction prior = {v}: must be finite and > 0"),
-            LocalCorrectionError::NonFinite => write!(f, "local correction: a response that is not finite"),
-        }
-    }
-}
-
-impl std::error::Error for LocalCorrectionError {}
 
 #[derive(Debug, Clone, Copy)]
 struct Residual {

@@ -26,7 +26,6 @@
 use learner::{boundary_point, Footprint, FootprintError, ResponseModel};
 use poke_numeric::{wrap_2pi, wrap_pi};
 use core::f64::consts::PI;
-use core::fmt;
 use serde::{Deserialize, Serialize};
 
 /// Largest number of Nelder-Mead starts.
@@ -108,19 +107,13 @@ impl Default for PlannerConfig {
 }
 
 /// A planner configuration value out of range.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
 pub struct PlannerConfigError {
     /// The message, naming the field, the value and the range.
     pub message: String,
 }
 
-impl fmt::Display for PlannerConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for PlannerConfigError {}
 
 impl PlannerConfig {
     /// Parses a TOML document with the keys of this struct and validates it.
@@ -189,9 +182,10 @@ impl PlannerConfig {
 }
 
 /// Why a plan could not be made.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
     /// An input is NaN or infinite.
+    #[error("{field} = {value}: must be finite")]
     NonFinite {
         /// `pose[i]`, `desired[i]` or `waypoint[i]`.
         field: String,
@@ -199,24 +193,13 @@ pub enum PlanError {
         value: f64,
     },
     /// `W X_des` is zero: no direction to aim for.
+    #[error("desired = {desired:?}: W * desired is zero; give a direction with non-zero weight")]
     ZeroDesired {
         /// The desired motion given (world).
         desired: [f64; 3],
     },
 }
 
-impl fmt::Display for PlanError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PlanError::NonFinite { field, value } => write!(f, "{field} = {value}: must be finite"),
-            PlanError::ZeroDesired { desired } => {
-                write!(f, "desired = {desired:?}: W * desired is zero; give a direction with non-zero weight")
-            }
-        }
-    }
-}
-
-impl std::error::Error for PlanError {}
 
 /// A poke the reachability hook is asked about: its angles (wrapped to
 /// `[0, 2π)` and `(-π, π]`) and where it touches and pushes in `world`.

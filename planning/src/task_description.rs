@@ -84,9 +84,10 @@ pub struct TaskDescription {
 }
 
 /// Why a task file could not be used.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TaskError {
     /// The file could not be read.
+    #[error("cannot read task file {path}: {message}")]
     Io {
         /// The file.
         path: String,
@@ -94,11 +95,13 @@ pub enum TaskError {
         message: String,
     },
     /// The TOML does not parse or has unknown or missing keys.
+    #[error("task file: {message}")]
     Parse {
         /// The parser's message (names the key and line).
         message: String,
     },
     /// A value is out of range.
+    #[error("task {field} = {value}: {allowed}")]
     Field {
         /// The field (`waypoints[2][0]`).
         field: String,
@@ -108,21 +111,10 @@ pub enum TaskError {
         allowed: String,
     },
     /// The `[planner]` table is invalid.
+    #[error("task [planner]: {0}")]
     Planner(PlannerConfigError),
 }
 
-impl fmt::Display for TaskError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TaskError::Io { path, message } => write!(f, "cannot read task file {path}: {message}"),
-            TaskError::Parse { message } => write!(f, "task file: {message}"),
-            TaskError::Field { field, value, allowed } => write!(f, "task {field} = {value}: {allowed}"),
-            TaskError::Planner(e) => write!(f, "task [planner]: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for TaskError {}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
