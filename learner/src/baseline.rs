@@ -27,7 +27,6 @@ use crate::angles::wrap_2pi;
 use crate::footprint::{Footprint, FootprintError};
 use crate::response::ResponseModel;
 use poke_numeric::vec2::dot;
-use core::fmt;
 
 pub use crate::footprint::{boundary_point, BoundaryPoint};
 
@@ -54,29 +53,19 @@ pub enum ContactMode {
 }
 
 /// Why a baseline model could not be built.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BaselineError {
     /// The footprint is invalid.
+    #[error("{0}")]
     Footprint(FootprintError),
     /// The pusher friction coefficient is out of range.
+    #[error("mu_pusher = {value}: must be finite and in [0, 10]")]
     MuPusher {
         /// The value given.
         value: f64,
     },
 }
 
-impl fmt::Display for BaselineError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            BaselineError::Footprint(e) => e.fmt(f),
-            BaselineError::MuPusher { value } => {
-                write!(f, "mu_pusher = {value}: must be finite and in [0, 10]")
-            }
-        }
-    }
-}
-
-impl std::error::Error for BaselineError {}
 
 impl QuasiStaticModel {
     /// The model of an object with this footprint and pusher friction.

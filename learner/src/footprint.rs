@@ -1,6 +1,5 @@
 //! The planar footprint of an object, and where a poke `phi` meets its boundary.
 
-use core::fmt;
 use poke_numeric::vec2::cross;
 
 /// A polygonal footprint in the object frame (metres). The object frame's
@@ -15,14 +14,16 @@ pub struct Footprint {
 }
 
 /// Why a footprint is not usable.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FootprintError {
     /// Fewer than 3 or more than [`Footprint::MAX_VERTICES`] vertices.
+    #[error("footprint.vertices: {n} vertices: must have 3..={}", Footprint::MAX_VERTICES)]
     VertexCount {
         /// Number given.
         n: usize,
     },
     /// A coordinate is NaN or infinite.
+    #[error("footprint.vertices[{index}] = {vertex:?}: coordinates must be finite")]
     NonFinite {
         /// Vertex index.
         index: usize,
@@ -31,6 +32,10 @@ pub enum FootprintError {
     },
     /// An edge is not seen from the origin at a positive angle (the polygon is
     /// not star-shaped around the object centre, or two vertices coincide).
+    #[error(
+        "footprint.vertices[{edge}] = {from:?} -> {to:?}: edge is not visible from the object centre \
+         (origin); the polygon must be star-shaped around the origin, without repeated vertices"
+    )]
     NotStarShaped {
         /// Index of the edge's first vertex.
         edge: usize,
@@ -40,37 +45,13 @@ pub enum FootprintError {
         to: [f64; 2],
     },
     /// The polygon winds around the origin more than once.
+    #[error("footprint.vertices: the polygon winds {turns:.2} times around the origin: must wind once")]
     Winding {
         /// Number of turns.
         turns: f64,
     },
 }
 
-impl fmt::Display for FootprintError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            FootprintError::VertexCount { n } => write!(
-                f,
-                "footprint.vertices: {n} vertices: must have 3..={}",
-                Footprint::MAX_VERTICES
-            ),
-            FootprintError::NonFinite { index, vertex } => {
-                write!(f, "footprint.vertices[{index}] = {vertex:?}: coordinates must be finite")
-            }
-            FootprintError::NotStarShaped { edge, from, to } => write!(
-                f,
-                "footprint.vertices[{edge}] = {from:?} -> {to:?}: edge is not visible from the object centre \
-                 (origin); the polygon must be star-shaped around the origin, without repeated vertices"
-            ),
-            FootprintError::Winding { turns } => write!(
-                f,
-                "footprint.vertices: the polygon winds {turns:.2} times around the origin: must wind once"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for FootprintError {}
 
 /// A point of the boundary with its local frame (object frame).
 #[derive(Debug, Clone, Copy, PartialEq)]

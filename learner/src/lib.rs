@@ -60,7 +60,7 @@ pub use dataset::{
 pub use encoding::{EncodedInput, Encoding};
 pub use evaluation::{evaluate, ResponseErrors};
 pub use footprint::{boundary_point, BoundaryPoint, Footprint, FootprintError};
-pub use lm::{fit_with_restarts, train_lm, LmConfig, LmReport};
+pub use lm::{fit_with_restarts, train_lm, LmConfig, LmConfigError, LmReport};
 pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
 pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};
 pub use observed::{ObservedPokeDetector, ObserverConfig, StickSample};

@@ -50,29 +50,47 @@ impl Default for LmConfig {
     }
 }
 
+/// An [`LmConfig`] value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("lm.{field} = {value}: {allowed}")]
+pub struct LmConfigError {
+    /// The field of [`LmConfig`].
+    pub field: &'static str,
+    /// Its value, printed.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: &'static str,
+}
+
+impl LmConfigError {
+    fn new(field: &'static str, value: impl std::fmt::Display, allowed: &'static str) -> Self {
+        LmConfigError { field, value: value.to_string(), allowed }
+    }
+}
+
 impl LmConfig {
     /// Checks every field; the error names the field, its value and the range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), LmConfigError> {
         if self.max_iterations == 0 || self.max_iterations > 100_000 {
-            return Err(format!("lm.max_iterations = {}: must be in 1..=100000", self.max_iterations));
+            return Err(LmConfigError::new("max_iterations", self.max_iterations, "must be in 1..=100000"));
         }
         if self.patience == 0 {
-            return Err("lm.patience = 0: must be >= 1".into());
+            return Err(LmConfigError::new("patience", 0, "must be >= 1"));
         }
         if !(self.mu_initial.is_finite() && self.mu_initial > 0.0) {
-            return Err(format!("lm.mu_initial = {}: must be finite and > 0", self.mu_initial));
+            return Err(LmConfigError::new("mu_initial", self.mu_initial, "must be finite and > 0"));
         }
         if !(self.mu_increase.is_finite() && self.mu_increase > 1.0) {
-            return Err(format!("lm.mu_increase = {}: must be finite and > 1", self.mu_increase));
+            return Err(LmConfigError::new("mu_increase", self.mu_increase, "must be finite and > 1"));
         }
         if !(self.mu_decrease > 0.0 && self.mu_decrease < 1.0) {
-            return Err(format!("lm.mu_decrease = {}: must be in (0, 1)", self.mu_decrease));
+            return Err(LmConfigError::new("mu_decrease", self.mu_decrease, "must be in (0, 1)"));
         }
         if !(self.mu_max.is_finite() && self.mu_max > self.mu_initial) {
-            return Err(format!("lm.mu_max = {}: must be finite and > mu_initial", self.mu_max));
+            return Err(LmConfigError::new("mu_max", self.mu_max, "must be finite and > mu_initial"));
         }
         if self.restarts == 0 || self.restarts > 100 {
-            return Err(format!("lm.restarts = {}: must be in 1..=100", self.restarts));
+            return Err(LmConfigError::new("restarts", self.restarts, "must be in 1..=100"));
         }
         Ok(())
     }

@@ -42,7 +42,8 @@ pub struct Mlp {
 }
 
 /// Why a network could not be built: the field, its value and what is allowed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} = {value}: {allowed}")]
 pub struct MlpError {
     /// The field (`hidden1`, `weights[17]`, `input_scale[0]`, ...).
     pub field: String,
@@ -52,13 +53,6 @@ pub struct MlpError {
     pub allowed: String,
 }
 
-impl fmt::Display for MlpError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {}: {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl std::error::Error for MlpError {}
 
 fn mlp_err(field: impl Into<String>, value: impl fmt::Display, allowed: impl Into<String>) -> MlpError {
     MlpError { field: field.into(), value: value.to_string(), allowed: allowed.into() }

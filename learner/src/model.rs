@@ -100,9 +100,10 @@ pub struct PokeModel {
 }
 
 /// Why a model file could not be saved or loaded.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// An operating-system error.
+    #[error("{}: {op} failed: {source}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -113,11 +114,13 @@ pub enum ModelError {
     },
     /// The text is not valid TOML or does not have the documented keys/types
     /// (the message names the key and the line).
+    #[error("model file: {message}")]
     Parse {
         /// The parser's message.
         message: String,
     },
     /// A field has a wrong value.
+    #[error("model file: {field} = {value}: {allowed}")]
     Field {
         /// The field path (`vx.weights[17]`, `version`, ...).
         field: String,
@@ -128,17 +131,6 @@ pub enum ModelError {
     },
 }
 
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ModelError::Io { path, op, source } => write!(f, "{}: {op} failed: {source}", path.display()),
-            ModelError::Parse { message } => write!(f, "model file: {message}"),
-            ModelError::Field { field, value, allowed } => write!(f, "model file: {field} = {value}: {allowed}"),
-        }
-    }
-}
-
-impl std::error::Error for ModelError {}
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,7 +1,6 @@
 //! One poke of the data set: what was done and how the object responded.
 
 use core::f64::consts::{PI, TAU};
-use core::fmt;
 
 /// Bits of [`PokeRecord::flags`].
 pub mod quality {
@@ -80,7 +79,8 @@ pub struct PokeRecord {
 }
 
 /// Why a [`PokeRecord`] is not acceptable.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} = {value}: {allowed}")]
 pub struct RecordError {
     /// The field name (as in the CSV header).
     pub field: &'static str,
@@ -90,13 +90,6 @@ pub struct RecordError {
     pub allowed: &'static str,
 }
 
-impl fmt::Display for RecordError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {}: {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl std::error::Error for RecordError {}
 
 impl PokeRecord {
     /// True if the VALID flag is set and the response is finite.

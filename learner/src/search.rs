@@ -21,7 +21,6 @@ use crate::model::{NetOutput, PokeModel, TrainingMeta};
 use crate::record::PokeRecord;
 use poke_numeric::SplitMix64;
 use crate::samples::Samples;
-use core::fmt;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -68,19 +67,13 @@ impl Default for SearchConfig {
 }
 
 /// A search configuration value out of range: the field, value and range.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
 pub struct SearchConfigError {
     /// The message (`search.tolerance = -1: must be >= 0`).
     pub message: String,
 }
 
-impl fmt::Display for SearchConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for SearchConfigError {}
 
 impl SearchConfig {
     /// Parses a TOML document (the keys of this struct, `[lm]` sub-table) and validates it.
@@ -131,13 +124,16 @@ pub struct ArchitectureResult {
 }
 
 /// Why the search could not run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SearchError {
     /// The configuration is invalid.
+    #[error("{0}")]
     Config(SearchConfigError),
     /// A network could not be built (not expected after validation).
+    #[error("network: {0}")]
     Network(MlpError),
     /// Too few usable pokes of the object.
+    #[error("object {object:?}: {found} usable pokes: need at least {needed}")]
     TooFewPokes {
         /// The object.
         object: String,
@@ -148,19 +144,6 @@ pub enum SearchError {
     },
 }
 
-impl fmt::Display for SearchError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SearchError::Config(e) => e.fmt(f),
-            SearchError::Network(e) => write!(f, "network: {e}"),
-            SearchError::TooFewPokes { object, found, needed } => {
-                write!(f, "object {object:?}: {found} usable pokes: need at least {needed}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SearchError {}
 
 /// The outcome of a search.
 #[derive(Debug, Clone)]
