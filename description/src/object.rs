@@ -34,6 +34,7 @@
 
 use crate::config_error::{parse_toml, read_toml_text, ConfigError};
 use core::fmt;
+use poke_numeric::vec2::{cross, norm, sub};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -294,18 +295,6 @@ struct MarkerFile {
     position: [f64; 2],
     radius: f64,
     colour: [u8; 3],
-}
-
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
-}
-
-fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-fn norm(a: [f64; 2]) -> f64 {
-    a[0].hypot(a[1])
 }
 
 /// Signed area (positive for counter-clockwise) and area centroid.

@@ -26,7 +26,7 @@
 use crate::angles::wrap_2pi;
 use crate::footprint::{Footprint, FootprintError};
 use crate::response::ResponseModel;
-use core::fmt;
+use poke_numeric::vec2::dot;
 
 pub use crate::footprint::{boundary_point, BoundaryPoint};
 
@@ -53,33 +53,19 @@ pub enum ContactMode {
 }
 
 /// Why a baseline model could not be built.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BaselineError {
     /// The footprint is invalid.
+    #[error("{0}")]
     Footprint(FootprintError),
     /// The pusher friction coefficient is out of range.
+    #[error("mu_pusher = {value}: must be finite and in [0, 10]")]
     MuPusher {
         /// The value given.
         value: f64,
     },
 }
 
-impl fmt::Display for BaselineError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            BaselineError::Footprint(e) => e.fmt(f),
-            BaselineError::MuPusher { value } => {
-                write!(f, "mu_pusher = {value}: must be finite and in [0, 10]")
-            }
-        }
-    }
-}
-
-impl std::error::Error for BaselineError {}
-
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
 
 impl QuasiStaticModel {
     /// The model of an object with this footprint and pusher friction.

@@ -100,9 +100,10 @@ pub struct PokeModel {
 }
 
 /// Why a model file could not be saved or loaded.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// An operating-system error.
+    #[error("{}: {op} failed: {source}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -113,11 +114,13 @@ pub enum ModelError {
     },
     /// The text is not valid TOML or does not have the documented keys/types
     /// (the message names the key and the line).
+    #[error("model file: {message}")]
     Parse {
         /// The parser's message.
         message: String,
     },
     /// A field has a wrong value.
+    #[error("model file: {field} = {value}: {allowed}")]
     Field {
         /// The field path (`vx.weights[17]`, `version`, ...).
         field: String,
@@ -128,17 +131,6 @@ pub enum ModelError {
     },
 }
 
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ModelError::Io { path, op, source } => write!(f, "{}: {op} failed: {source}", path.display()),
-            ModelError::Parse { message } => write!(f, "model file: {message}"),
-            ModelError::Field { field, value, allowed } => write!(f, "model file: {field} = {value}: {allowed}"),
-        }
-    }
-}
-
-impl std::error::Error for ModelError {}
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -398,38 +390,9 @@ impl ResponseModel for PokeModel {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-    use poke_numeric::SplitMix64;
-
-    /// A model with random weights of the paper's architecture (tests, benchmarks).
-    pub(crate) fn random_model(encoding: Encoding, members: usize, seed: u64) -> PokeModel {
-        let mut rng = SplitMix64::new(seed);
-        let ni = encoding.n_inputs();
-        let mut net = |h1, h2| {
-            let mut m = Mlp::new(ni, h1, h2).unwrap();
-            m.init_random(&mut rng);
-            let off: Vec<f64> = (0..ni).map(|i| 0.1 * i as f64).collect();
-            let sc: Vec<f64> = (0..ni).map(|i| 1.0 + 0.5 * i as f64).collect();
-            Mlp::from_parts(ni, h1, h2, m.weights(), &off, &sc, 0.05, 0.7).unwrap()
-        };
-        let nets = [net(11, 3), net(12, 6), net(9, 4)];
-        let ensemble = (0..members).map(|_| [net(11, 3), net(12, 6), net(9, 4)]).collect();
-        PokeModel {
-            object: "square".into(),
-            encoding,
-            nets,
-            ensemble,
-            meta: TrainingMeta {
-                seed: u64::MAX - 3,
-                n_pokes: 400,
-                n_train: 280,
-                n_validation: 120,
-                validation_rmse: [0.01, 0.02, 0.3],
-                selection_tolerance: 0.05,
-            },
-        }
-    }
+    use crate::test_util::random_model;
 
     #[test]
     fn save_and_load_round_trip_exactly() {

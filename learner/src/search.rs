@@ -21,7 +21,6 @@ use crate::model::{NetOutput, PokeModel, TrainingMeta};
 use crate::record::PokeRecord;
 use poke_numeric::SplitMix64;
 use crate::samples::Samples;
-use core::fmt;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -68,19 +67,13 @@ impl Default for SearchConfig {
 }
 
 /// A search configuration value out of range: the field, value and range.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
 pub struct SearchConfigError {
     /// The message (`search.tolerance = -1: must be >= 0`).
     pub message: String,
 }
 
-impl fmt::Display for SearchConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for SearchConfigError {}
 
 impl SearchConfig {
     /// Parses a TOML document (the keys of this struct, `[lm]` sub-table) and validates it.
@@ -131,13 +124,16 @@ pub struct ArchitectureResult {
 }
 
 /// Why the search could not run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SearchError {
     /// The configuration is invalid.
+    #[error("{0}")]
     Config(SearchConfigError),
     /// A network could not be built (not expected after validation).
+    #[error("network: {0}")]
     Network(MlpError),
     /// Too few usable pokes of the object.
+    #[error("object {object:?}: {found} usable pokes: need at least {needed}")]
     TooFewPokes {
         /// The object.
         object: String,
@@ -148,19 +144,6 @@ pub enum SearchError {
     },
 }
 
-impl fmt::Display for SearchError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SearchError::Config(e) => e.fmt(f),
-            SearchError::Network(e) => write!(f, "network: {e}"),
-            SearchError::TooFewPokes { object, found, needed } => {
-                write!(f, "object {object:?}: {found} usable pokes: need at least {needed}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SearchError {}
 
 /// The outcome of a search.
 #[derive(Debug, Clone)]
@@ -432,7 +415,10 @@ mod tests {
         (res, err)
     }
 
+    /// Benchmark and quality check of the full search (minutes in a debug
+    /// build; `cargo test --release -p learner -- --ignored --nocapture`).
     #[test]
+    #[ignore = "benchmark: trains the full architecture grid"]
     fn learns_the_baseline_from_400_pokes() {
         for enc in [Encoding::Raw, Encoding::Periodic] {
             let (res, err) = run(enc, |_| {});
@@ -454,6 +440,21 @@ mod tests {
         cfg.hidden1 = [1, 4];
         cfg.hidden2 = [1, 2];
         cfg.ensemble_members = 2;
+    }
+
+    /// The fast stand-in for [`learns_the_baseline_from_400_pokes`]: a small
+    /// grid on the same pokes still learns the directions of the baseline.
+    #[test]
+    fn a_small_grid_learns_the_baseline_directions() {
+        let (res, err) = run(Encoding::Periodic, |c| {
+            small(c);
+            c.ensemble_members = 0;
+        });
+        println!("small grid: direction median {:.2} deg, speed median {:.3}", err.direction_median_deg, err.speed_rel_median);
+        assert_eq!(res.model.meta.n_pokes, 400);
+        assert_eq!(res.table.len(), 3 * 4 * 2);
+        assert!(err.direction_median_deg <= 15.0, "direction median {:.2} deg", err.direction_median_deg);
+        assert!(err.speed_rel_median <= 0.15, "speed error median {:.3}", err.speed_rel_median);
     }
 
     #[test]

@@ -20,9 +20,8 @@
 //! poses of the object. Like the model, it knows nothing of physics: it is
 //! what perception measured. Fixed storage (the last [`MAX_RESIDUALS`]).
 
-use crate::angles::wrap_pi;
-use crate::response::ResponseModel;
-use core::fmt;
+use learner::ResponseModel;
+use poke_numeric::wrap_pi;
 
 /// Most residuals kept (the oldest is dropped).
 pub const MAX_RESIDUALS: usize = 64;
@@ -43,27 +42,19 @@ impl Default for LocalCorrectionConfig {
 }
 
 /// Why a [`LocalCorrectionConfig`] or an observation was refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum LocalCorrectionError {
     /// `radius` is not in `(0, π]`.
+    #[error("local correction radius = {0} rad: must be in (0, pi]")]
     Radius(f64),
     /// `prior` is not finite and `> 0`.
+    #[error("local correction prior = {0}: must be finite and > 0")]
     Prior(f64),
     /// An observed or predicted response is not finite.
+    #[error("local correction: a response that is not finite")]
     NonFinite,
 }
 
-impl fmt::Display for LocalCorrectionError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            LocalCorrectionError::Radius(v) => write!(f, "local correction radius = {v} rad: must be in (0, pi]"),
-            LocalCorrectionError::Prior(v) => write!(f, "local correction prior = {v}: must be finite and > 0"),
-            LocalCorrectionError::NonFinite => write!(f, "local correction: a response that is not finite"),
-        }
-    }
-}
-
-impl std::error::Error for LocalCorrectionError {}
 
 #[derive(Debug, Clone, Copy)]
 struct Residual {
@@ -246,8 +237,7 @@ mod tests {
     /// desired way.
     #[test]
     fn the_planner_leaves_a_poke_whose_observed_response_went_another_way() {
-        use crate::baseline::QuasiStaticModel;
-        use crate::footprint::Footprint;
+        use learner::{Footprint, QuasiStaticModel};
         use crate::planner::{Planner, PlannerConfig};
         let fp = Footprint::rectangle(0.09, 0.09);
         let truth = QuasiStaticModel::new(&fp, 0.3).unwrap();
