@@ -1,4 +1,8 @@
 //! System tests of the `poke` launcher: supervision, shutdown, cleanup.
+//!
+//! The lockstep-speed benchmark is ignored in the default run; every
+//! benchmark of the workspace runs with
+//! `cargo test --release --workspace -- --ignored --nocapture`.
 
 mod common;
 
@@ -194,24 +198,45 @@ fn launcher_cleans_up_after_a_crashed_run() {
     assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
 }
 
-/// Benchmark, not a timed test: lockstep speed of the full process set
-/// (simulated seconds per wall second), printed and written as JSON.
-#[test]
-fn bench_lockstep_speed_of_the_full_set() {
-    let domain = unique_domain("bench");
-    let json = log_dir(&domain).join("run.json");
-    let (mut poke, log) = poke_run(&domain, &["--duration", "10", "--json", json.to_str().unwrap()]);
+/// `poke run --json` in `domain` for `duration` s of robot time: waits for
+/// it to finish, prints its summary line and returns the summary.
+fn run_with_summary(domain: &Domain, duration: &str, extra: &[&str]) -> serde_json::Value {
+    let json = log_dir(domain).join("run.json");
+    let mut args = vec!["--duration", duration, "--json", json.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let (mut poke, log) = poke_run(domain, &args);
     let status = wait_exit(&mut poke, Duration::from_secs(300)).expect("poke run did not finish");
     let stderr = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "{stderr}");
-    let summary = std::fs::read_to_string(&json).unwrap();
-    println!("{}", summary.trim());
-    assert!(summary.contains("\"mode\":\"lockstep\""));
-    let field = |name: &str| -> f64 {
-        let i = summary.find(&format!("\"{name}\":")).unwrap() + name.len() + 3;
-        summary[i..].split([',', '}']).next().unwrap().parse().unwrap()
-    };
-    assert!(field("robot_s") >= 10.0, "{summary}");
-    assert!(field("goals_done") >= 1.0, "the pusher did not complete a path segment: {summary}");
-    assert!(field("commands_rejected") == 0.0, "{summary}");
+    let summary = read_json(&json);
+    println!("{summary}");
+    summary
+}
+
+/// A lockstep run of `robot_s` seconds: it lasted that long, completed a
+/// path segment, and the hardware rejected no command.
+fn check_lockstep_summary(summary: &serde_json::Value, robot_s: f64) {
+    assert_eq!(summary["mode"], "lockstep", "{summary}");
+    assert!(json_number(summary, "robot_s") >= robot_s, "{summary}");
+    assert!(json_number(summary, "goals_done") >= 1.0, "the pusher did not complete a path segment: {summary}");
+    assert_eq!(json_number(summary, "commands_rejected"), 0.0, "{summary}");
+}
+
+/// The full set (camera included) in lockstep: the run lasts exactly its
+/// robot time, the pusher completes path segments, the hardware rejects no
+/// command, and the summary says so.
+#[test]
+fn a_lockstep_run_of_the_full_set_writes_its_summary() {
+    let domain = unique_domain("summary");
+    check_lockstep_summary(&run_with_summary(&domain, "3", &["--speed", "0.2"]), 3.0);
+}
+
+/// Benchmark: lockstep speed of the full process set (simulated seconds per
+/// wall second) over 10 s of robot time; prints the run's JSON summary.
+/// Runs with `cargo test --release --workspace -- --ignored --nocapture`.
+#[test]
+#[ignore = "benchmark: lockstep speed of the full set, 10 s of robot time"]
+fn bench_lockstep_speed_of_the_full_set() {
+    let domain = unique_domain("bench");
+    check_lockstep_summary(&run_with_summary(&domain, "10", &[]), 10.0);
 }

@@ -14,14 +14,6 @@ fn run(args: &[&str]) -> (std::process::ExitStatus, String, String) {
     (o.status, String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-fn json_number(json: &str, key: &str) -> f64 {
-    let k = format!("\"{key}\": ");
-    let i = json.find(&k).unwrap_or_else(|| panic!("no key {key} in {json}")) + k.len();
-    let rest = &json[i..];
-    let end = rest.find([',', '}']).unwrap();
-    rest[..end].trim().parse().unwrap_or_else(|_| panic!("{key}: {:?} is not a number", &rest[..end]))
-}
-
 #[test]
 fn a_bad_task_file_is_refused_naming_the_field() {
     let domain = unique_domain("task_bad");
@@ -106,7 +98,7 @@ fn the_object_is_pushed_to_a_waypoint_with_a_trained_model_and_runs_side_by_side
     let (s, out, err) = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
     println!("{out}");
     assert!(s.success(), "poke task failed ({s}):\n{out}\n{err}");
-    let json = std::fs::read_to_string(dir.join("task_one_step.json")).unwrap();
+    let json = read_json(&dir.join("task_one_step.json"));
     assert_eq!(json_number(&json, "waypoints_reached"), 1.0, "{json}");
     let pokes = json_number(&json, "pokes");
     assert!((1.0..=15.0).contains(&pokes), "{json}");

@@ -1,10 +1,18 @@
 //! `poke train` end to end: data sets generated from the quasi-static
 //! baseline (with small noise, pokes pointing away included), written with the
 //! library's `PokeDataset`, trained by the real `poke` binary.
+//!
+//! The two timing benchmarks are ignored in the default run; every benchmark
+//! of the workspace runs with
+//! `cargo test --release --workspace -- --ignored --nocapture`.
 
+mod common;
+
+use common::read_json;
 use core::f64::consts::{PI, TAU};
 use learner::{quality, Footprint, PokeDataset, PokeModel, PokeRecord, QuasiStaticModel, SplitMix64, Source};
 use poke_description::ObjectDescription;
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -71,156 +79,42 @@ fn poke_train(args: &[&str]) -> Output {
     out
 }
 
-// ---- a minimal JSON reader (validates the documents the command writes) ----
+// ---- reading the JSON documents the command writes (common::read_json) ----
 
-#[derive(Debug, Clone, PartialEq)]
-enum Json {
-    Null,
-    Bool(bool),
-    Num(f64),
-    Str(String),
-    Arr(Vec<Json>),
-    Obj(Vec<(String, Json)>),
+/// Strict access to a document: a missing key, a wrong type or an index out
+/// of range panics and names it.
+trait Doc {
+    /// The value of `key` of an object.
+    fn field(&self, key: &str) -> &Value;
+    /// Item `i` of an array.
+    fn item(&self, i: usize) -> &Value;
+    /// The length of an array.
+    fn count(&self) -> usize;
+    /// A number (JSON numbers are finite; `null` panics).
+    fn num(&self) -> f64;
+    /// A string or a number, as text.
+    fn num_or_str(&self) -> String;
 }
 
-impl Json {
-    fn parse(text: &str) -> Json {
-        let b = text.as_bytes();
-        let mut i = 0;
-        let v = Self::value(b, &mut i);
-        Self::ws(b, &mut i);
-        assert_eq!(i, b.len(), "trailing text after the JSON value");
-        v
+impl Doc for Value {
+    fn field(&self, key: &str) -> &Value {
+        let obj = self.as_object().unwrap_or_else(|| panic!("not an object looking for {key}: {self}"));
+        obj.get(key).unwrap_or_else(|| panic!("no key {key} in {self}"))
     }
-
-    fn ws(b: &[u8], i: &mut usize) {
-        while *i < b.len() && b[*i].is_ascii_whitespace() {
-            *i += 1;
-        }
+    fn item(&self, i: usize) -> &Value {
+        let arr = self.as_array().unwrap_or_else(|| panic!("not an array: {self}"));
+        arr.get(i).unwrap_or_else(|| panic!("no item {i} in {self}"))
     }
-
-    fn value(b: &[u8], i: &mut usize) -> Json {
-        Self::ws(b, i);
-        match b[*i] {
-            b'{' => {
-                *i += 1;
-                let mut fields = Vec::new();
-                Self::ws(b, i);
-                if b[*i] == b'}' {
-                    *i += 1;
-                    return Json::Obj(fields);
-                }
-                loop {
-                    Self::ws(b, i);
-                    let Json::Str(k) = Self::value(b, i) else { panic!("object key at {i}") };
-                    Self::ws(b, i);
-                    assert_eq!(b[*i], b':', "':' at {i}");
-                    *i += 1;
-                    fields.push((k, Self::value(b, i)));
-                    Self::ws(b, i);
-                    *i += 1;
-                    match b[*i - 1] {
-                        b',' => continue,
-                        b'}' => return Json::Obj(fields),
-                        c => panic!("unexpected {:?} at {i}", c as char),
-                    }
-                }
-            }
-            b'[' => {
-                *i += 1;
-                let mut items = Vec::new();
-                Self::ws(b, i);
-                if b[*i] == b']' {
-                    *i += 1;
-                    return Json::Arr(items);
-                }
-                loop {
-                    items.push(Self::value(b, i));
-                    Self::ws(b, i);
-                    *i += 1;
-                    match b[*i - 1] {
-                        b',' => continue,
-                        b']' => return Json::Arr(items),
-                        c => panic!("unexpected {:?} at {i}", c as char),
-                    }
-                }
-            }
-            b'"' => {
-                *i += 1;
-                let mut s = String::new();
-                while b[*i] != b'"' {
-                    if b[*i] == b'\\' {
-                        *i += 1;
-                        match b[*i] {
-                            b'n' => s.push('\n'),
-                            b'u' => {
-                                let h = std::str::from_utf8(&b[*i + 1..*i + 5]).unwrap();
-                                s.push(char::from_u32(u32::from_str_radix(h, 16).unwrap()).unwrap());
-                                *i += 4;
-                            }
-                            c => s.push(c as char),
-                        }
-                        *i += 1;
-                    } else {
-                        let start = *i;
-                        while b[*i] != b'"' && b[*i] != b'\\' {
-                            *i += 1;
-                        }
-                        s.push_str(std::str::from_utf8(&b[start..*i]).unwrap());
-                    }
-                }
-                *i += 1;
-                Json::Str(s)
-            }
-            b't' if b[*i..].starts_with(b"true") => {
-                *i += 4;
-                Json::Bool(true)
-            }
-            b'f' if b[*i..].starts_with(b"false") => {
-                *i += 5;
-                Json::Bool(false)
-            }
-            b'n' if b[*i..].starts_with(b"null") => {
-                *i += 4;
-                Json::Null
-            }
-            _ => {
-                let start = *i;
-                while *i < b.len() && matches!(b[*i], b'-' | b'+' | b'.' | b'e' | b'E' | b'0'..=b'9') {
-                    *i += 1;
-                }
-                let t = std::str::from_utf8(&b[start..*i]).unwrap();
-                Json::Num(t.parse().unwrap_or_else(|_| panic!("bad number {t:?} at {start}")))
-            }
-        }
+    fn count(&self) -> usize {
+        self.as_array().unwrap_or_else(|| panic!("not an array: {self}")).len()
     }
-
-    fn get(&self, key: &str) -> &Json {
-        match self {
-            Json::Obj(f) => &f.iter().find(|(k, _)| k == key).unwrap_or_else(|| panic!("no key {key}")).1,
-            _ => panic!("not an object looking for {key}"),
-        }
-    }
-
-    fn at(&self, i: usize) -> &Json {
-        match self {
-            Json::Arr(a) => &a[i],
-            _ => panic!("not an array"),
-        }
-    }
-
-    fn len(&self) -> usize {
-        match self {
-            Json::Arr(a) => a.len(),
-            _ => panic!("not an array"),
-        }
-    }
-
-    /// A finite number (panics on null or anything else).
     fn num(&self) -> f64 {
+        self.as_f64().unwrap_or_else(|| panic!("not a number: {self}"))
+    }
+    fn num_or_str(&self) -> String {
         match self {
-            Json::Num(v) if v.is_finite() => *v,
-            other => panic!("not a finite number: {other:?}"),
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
         }
     }
 }
@@ -276,54 +170,44 @@ fn trains_on_baseline_data_and_writes_model_report_and_figure() {
     assert!(md.contains("| vx | periodic |") && md.contains("| omega | raw |"), "{md}");
     assert!(md.contains("| networks (periodic) |") && md.contains("| quasi-static baseline |"), "{md}");
 
-    let js = Json::parse(&std::fs::read_to_string(out_dir.join("train_report.json")).unwrap());
-    let pk = js.get("pokes");
-    assert_eq!(pk.get("rows").num(), 335.0);
-    assert_eq!(pk.get("of_object").num(), 315.0);
-    assert_eq!(pk.get("usable").num(), 300.0);
-    assert_eq!(pk.get("validation").num(), 90.0);
-    assert_eq!(js.get("encodings").len(), 2);
+    let js = read_json(&out_dir.join("train_report.json"));
+    let pk = js.field("pokes");
+    assert_eq!(pk.field("rows").num(), 335.0);
+    assert_eq!(pk.field("of_object").num(), 315.0);
+    assert_eq!(pk.field("usable").num(), 300.0);
+    assert_eq!(pk.field("validation").num(), 90.0);
+    assert_eq!(js.field("encodings").count(), 2);
     for k in 0..2 {
-        let e = js.get("encodings").at(k);
-        assert!(e.get("search_seconds").num() > 0.0);
-        let s = e.get("score");
+        let e = js.field("encodings").item(k);
+        assert!(e.field("search_seconds").num() > 0.0);
+        let s = e.field("score");
         for key in ["direction_median_deg", "direction_p90_deg", "speed_rel_median", "omega_rmse_moving", "omega_rms_moving"] {
-            s.get(key).num();
+            s.field(key).num();
         }
         for key in ["mean_predicted_speed", "predicted_still_fraction"] {
-            s.get("still").get(key).num();
+            s.field("still").field(key).num();
         }
         for net in 0..3 {
-            assert!(e.get("nets").at(net).get("validation_rmse").num() >= 0.0);
+            assert!(e.field("nets").item(net).field("validation_rmse").num() >= 0.0);
         }
-        let (n, moving, still) = (s.get("n").num(), s.get("n_moving").num(), s.get("still").get("n").num());
+        let (n, moving, still) = (s.field("n").num(), s.field("n_moving").num(), s.field("still").field("n").num());
         assert_eq!(n, 90.0);
         assert_eq!(moving + still, 90.0);
-        println!("{}: direction median {:.2} deg", e.get("encoding").num_or_str(), s.get("direction_median_deg").num());
+        println!("{}: direction median {:.2} deg", e.field("encoding").num_or_str(), s.field("direction_median_deg").num());
     }
-    let periodic = js.get("encodings").at(0).get("score");
-    assert!(periodic.get("direction_median_deg").num() < 8.0, "direction error on baseline data");
-    assert_eq!(js.get("encodings").at(0).get("saved"), &Json::Bool(true));
+    let periodic = js.field("encodings").item(0).field("score");
+    assert!(periodic.field("direction_median_deg").num() < 8.0, "direction error on baseline data");
+    assert_eq!(js.field("encodings").item(0).field("saved"), &Value::Bool(true));
     // The baseline is the truth up to the noise: small errors, still pokes predicted still.
-    let b = js.get("baseline").get("score");
-    assert!(b.get("direction_median_deg").num() < 1.0);
-    assert_eq!(b.get("still").get("predicted_still_fraction").num(), 1.0);
+    let b = js.field("baseline").field("score");
+    assert!(b.field("direction_median_deg").num() < 1.0);
+    assert_eq!(b.field("still").field("predicted_still_fraction").num(), 1.0);
 
     let svg = std::fs::read_to_string(out_dir.join("fig7_square.svg")).unwrap();
     assert!(svg.starts_with("<svg ") && svg.trim_end().ends_with("</svg>"));
     assert_eq!(svg.matches("class=\"cell\"").count(), 3 * 60 * 40);
     assert_eq!(svg.matches("class=\"pt\"").count(), 3 * 300);
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-impl Json {
-    fn num_or_str(&self) -> String {
-        match self {
-            Json::Str(s) => s.clone(),
-            Json::Num(v) => v.to_string(),
-            other => format!("{other:?}"),
-        }
-    }
 }
 
 #[test]
@@ -394,18 +278,18 @@ fn learning_curve_of_random_and_active_pokes() {
         "4,2",
     ]);
     assert_eq!(out.status.code(), Some(0));
-    let js = Json::parse(&std::fs::read_to_string(out_dir.join("learning_curve.json")).unwrap());
-    assert_eq!(js.get("evaluation_set"), &Json::Str("union_split".into()));
-    assert_eq!(js.get("n_evaluation").num(), 80.0); // 25 % of 320
-    let series = js.get("series");
-    assert_eq!(series.len(), 2);
+    let js = read_json(&out_dir.join("learning_curve.json"));
+    assert_eq!(js.field("evaluation_set").as_str(), Some("union_split"));
+    assert_eq!(js.field("n_evaluation").num(), 80.0); // 25 % of 320
+    let series = js.field("series");
+    assert_eq!(series.count(), 2);
     for k in 0..2 {
-        let pts = series.at(k).get("points");
-        let ns: Vec<f64> = (0..pts.len()).map(|i| pts.at(i).get("n").num()).collect();
+        let pts = series.item(k).field("points");
+        let ns: Vec<f64> = (0..pts.count()).map(|i| pts.item(i).field("n").num()).collect();
         assert_eq!(ns, vec![10.0, 20.0, 50.0, 100.0]);
-        for i in 0..pts.len() {
-            pts.at(i).get("direction_median_deg").num();
-            pts.at(i).get("omega_rmse").num();
+        for i in 0..pts.count() {
+            pts.item(i).field("direction_median_deg").num();
+            pts.item(i).field("omega_rmse").num();
         }
     }
     let svg = std::fs::read_to_string(out_dir.join("learning_curve.svg")).unwrap();
@@ -416,9 +300,11 @@ fn learning_curve_of_random_and_active_pokes() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The timing target: 400 pokes, the default 15 x 8 grid, one encoding, on this machine.
-/// `cargo test --test train -- --nocapture`
+/// Benchmark: the timing target of `poke train`, 400 pokes, the default
+/// 15 x 8 grid, both encodings (target <= 60 s per encoding, printed, never
+/// asserted). Runs with `cargo test --release --workspace -- --ignored --nocapture`.
 #[test]
+#[ignore = "benchmark: poke train on 400 pokes with the default grid"]
 fn timing_400_pokes_default_grid() {
     let dir = tmp_dir("timing");
     let truth = square_baseline();
@@ -427,25 +313,24 @@ fn timing_400_pokes_default_grid() {
     let out_dir = dir.join("out");
     let out = poke_train(&["--data-set", csv.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--encoding", "both"]);
     assert_eq!(out.status.code(), Some(0));
-    let js = Json::parse(&std::fs::read_to_string(out_dir.join("train_report.json")).unwrap());
+    let js = read_json(&out_dir.join("train_report.json"));
     for k in 0..2 {
-        let e = js.get("encodings").at(k);
-        let t = e.get("search_seconds").num() + e.get("ensemble_seconds").num();
-        // A benchmark (target <= 60 s), printed, never asserted: this machine is noisy.
+        let e = js.field("encodings").item(k);
+        let t = e.field("search_seconds").num() + e.field("ensemble_seconds").num();
         println!(
             "{{\"bench\":\"train_400_pokes\",\"encoding\":\"{}\",\"seconds\":{t:.2},\"direction_median_deg\":{:.2}}}",
-            e.get("encoding").num_or_str(),
-            e.get("score").get("direction_median_deg").num()
+            e.field("encoding").num_or_str(),
+            e.field("score").field("direction_median_deg").num()
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The learning curve's cost with the default curve grid (8 x 4): 500 random
-/// pokes (the 100 after the first 400 are the evaluation set) and 400 active ones.
-/// `cargo test --test train -- --nocapture`
-#[test]
-fn timing_learning_curve_default_curve_grid() {
-    let dir = tmp_dir("curve_timing");
+/// A learning curve of 500 random pokes (the 100 after the first 400 are the
+/// evaluation set) and 400 active ones, with the curve architecture grid
+/// `curve_grid`; returns the learning curve document and the wall time, s.
+fn random_tail_curve(name: &str, curve_grid: &str) -> (Value, f64) {
+    let dir = tmp_dir(name);
     let truth = square_baseline();
     let (r, a) = (dir.join("random.csv"), dir.join("active.csv"));
     write_data_set(&r, &pokes(&truth, "square", 500, 31, false));
@@ -461,16 +346,36 @@ fn timing_learning_curve_default_curve_grid() {
         "periodic",
         "--grid",
         "2,1",
+        "--curve-grid",
+        curve_grid,
         "--curve-random",
         r.to_str().unwrap(),
         "--curve-active",
         a.to_str().unwrap(),
     ]);
-    println!("poke train with the learning curve: {:.1} s", t0.elapsed().as_secs_f64());
+    let seconds = t0.elapsed().as_secs_f64();
     assert_eq!(out.status.code(), Some(0));
-    let js = Json::parse(&std::fs::read_to_string(out_dir.join("learning_curve.json")).unwrap());
-    assert_eq!(js.get("evaluation_set"), &Json::Str("random_tail".into()));
-    assert_eq!(js.get("n_evaluation").num(), 100.0);
-    assert_eq!(js.get("series").at(0).get("points").len(), 6);
-    assert_eq!(js.get("series").at(1).get("points").len(), 6);
+    let js = read_json(&out_dir.join("learning_curve.json"));
+    assert_eq!(js.field("evaluation_set").as_str(), Some("random_tail"));
+    assert_eq!(js.field("n_evaluation").num(), 100.0);
+    assert_eq!(js.field("series").item(0).field("points").count(), 6);
+    assert_eq!(js.field("series").item(1).field("points").count(), 6);
+    let _ = std::fs::remove_dir_all(&dir);
+    (js, seconds)
+}
+
+/// With more than 400 random pokes the learning curve is evaluated on the
+/// random pokes after the first 400, and each series has its six sizes.
+#[test]
+fn a_long_random_set_makes_its_tail_the_evaluation_set() {
+    random_tail_curve("curve_tail", "2,1");
+}
+
+/// Benchmark: the learning curve's cost with the default curve grid (8 x 4).
+/// Runs with `cargo test --release --workspace -- --ignored --nocapture`.
+#[test]
+#[ignore = "benchmark: poke train's learning curve with the default curve grid"]
+fn timing_learning_curve_default_curve_grid() {
+    let (_, seconds) = random_tail_curve("curve_timing", "8,4");
+    println!("{{\"bench\":\"learning_curve_default_curve_grid\",\"seconds\":{seconds:.2}}}");
 }

@@ -3,6 +3,10 @@
 //!
 //! Run with `cargo test -p sim_robot --test physics -- --nocapture` to see
 //! the measured numbers.
+//!
+//! The step-time benchmark is ignored in the default run; every benchmark of
+//! the workspace runs with
+//! `cargo test --release --workspace -- --ignored --nocapture`.
 
 use poke_description::object::ObjectDescription;
 use sim_robot::world::{PusherGeometry, SimConfig, TableParams, TableWorld};
@@ -216,8 +220,8 @@ fn push_through_centre_translates_without_turning() {
     let dy = r.end[1] - r.start[1];
     let dh = wrap(r.end[2] - r.start[2]);
     println!(
-        "centre push: dx = {:.2} mm, lateral drift dy = {:.4} mm, |dheading| = {:.4} deg, contact {} ms, settle {:.0} ms, {:.1} us/step",
-        dx * 1e3, dy * 1e3, dh.abs().to_degrees(), r.contact_steps, r.settle_s * 1e3, r.us_per_step
+        "centre push: dx = {:.2} mm, lateral drift dy = {:.4} mm, |dheading| = {:.4} deg, contact {} ms, settle {:.0} ms",
+        dx * 1e3, dy * 1e3, dh.abs().to_degrees(), r.contact_steps, r.settle_s * 1e3
     );
     // The pusher travels 3 cm after contact (minus the contact penetration).
     assert!((dx - 0.03).abs() < 0.0015, "dx = {dx}");
@@ -358,12 +362,21 @@ fn support_load_is_the_weight_spread_over_the_grid() {
     assert!((w.object_z() - 0.5 * d.height()).abs() < 1e-5);
 }
 
+/// Benchmark: wall time of one physics step while an off-centre push turns
+/// the square (25 support points, two pushers); prints one JSON line.
 #[test]
+#[ignore = "benchmark: physics step time; cargo test --release --workspace -- --ignored --nocapture"]
 fn benchmark_step_time() {
     let d = object("square");
-    let mut w = TableWorld::new(&params(), &d, &[PUSHER, PUSHER], [0.0, 0.0, 0.0]).unwrap();
+    let p = params();
+    let mut w = TableWorld::new(&p, &d, &[PUSHER, PUSHER], [0.0, 0.0, 0.0]).unwrap();
     let r = push(&mut w, [-0.06, 0.02], [1.0, 0.0], 0.05, 0.04);
-    println!("benchmark: {:.1} us per step (25 support points, 2 pushers, in contact {} ms)", r.us_per_step, r.contact_steps);
+    println!(
+        "{{\"bench\":\"physics_step\",\"us_per_step\":{:.2},\"support_points\":{},\"pushers\":2,\"contact_steps\":{}}}",
+        r.us_per_step,
+        w.n_support_points(),
+        r.contact_steps
+    );
 }
 
 fn with_support(name: &str, support: &str) -> ObjectDescription {

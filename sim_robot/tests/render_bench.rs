@@ -1,6 +1,10 @@
 //! Benchmark of the camera renderer on realistic arm scenes (PA-10 and
 //! Hoap-3 touring their tool boxes). Prints one JSON line per robot; asserts
 //! no timing (only that frames were rendered and traced).
+//!
+//! Ignored in the default run (the renderer's correctness is checked by
+//! `render_equivalence.rs` on the same scenes); every benchmark of the
+//! workspace runs with `cargo test --release --workspace -- --ignored --nocapture`.
 
 mod common;
 
@@ -53,7 +57,7 @@ fn bench(robot: &str) {
     let rays_per_px = sum.rays as f64 / (sum.traced_pixels.max(1) as f64);
     let tests_per_ray = sum.element_tests as f64 / (sum.rays.max(1) as f64);
     println!(
-        "{{\"robot\":\"{robot}\",\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2},\"cull_median_ms\":{:.2},\"trace_median_ms\":{:.2},\"blur_median_ms\":{:.2},\"emit_median_ms\":{:.2}}}",
+        "{{\"bench\":\"camera_render\",\"robot\":\"{robot}\",\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2},\"cull_median_ms\":{:.2},\"trace_median_ms\":{:.2},\"blur_median_ms\":{:.2},\"emit_median_ms\":{:.2}}}",
         scenes.len(),
         percentile(&ms, 0.5),
         percentile(&ms, 0.99),
@@ -75,11 +79,13 @@ fn bench(robot: &str) {
 }
 
 #[test]
+#[ignore = "benchmark: camera render time, PA-10 scenes"]
 fn render_bench_pa10() {
     bench("pa10");
 }
 
 #[test]
+#[ignore = "benchmark: camera render time, Hoap-3 scenes"]
 fn render_bench_hoap3() {
     bench("hoap3");
 }

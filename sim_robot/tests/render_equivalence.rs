@@ -6,31 +6,10 @@
 mod common;
 
 use sim_robot::camera::{Capsule, Renderer, SceneView, OCCLUDER_GREY};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+use poke_testkit::{allocations, CountingAllocator};
 
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(|c| c.get())
-}
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 /// (pixels that differ, largest difference in grey levels) between two RGB8 frames.
 fn difference(a: &[u8], b: &[u8]) -> (usize, u8) {

@@ -139,6 +139,18 @@ impl Drop for Proc {
     }
 }
 
+/// The JSON document in `path` (panics if it is missing or not JSON).
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{} is not JSON ({e}): {text}", path.display()))
+}
+
+/// The number at `key` of a JSON object (panics naming the key if it is
+/// missing or not a number).
+pub fn json_number(doc: &serde_json::Value, key: &str) -> f64 {
+    doc.get(key).and_then(serde_json::Value::as_f64).unwrap_or_else(|| panic!("no number {key} in {doc}"))
+}
+
 /// The test's own node in `domain`.
 pub fn node(domain: &Domain) -> Node<Ipc> {
     create_node(domain, "test").unwrap()

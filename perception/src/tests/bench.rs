@@ -1,4 +1,7 @@
-//! Timing of the per-frame path and the no-allocation checks.
+//! Timing of the per-frame path (a benchmark, ignored in the default run),
+//! the pose rate over random scenes and the no-allocation checks. Every
+//! benchmark of the workspace runs with
+//! `cargo test --release --workspace -- --ignored --nocapture`.
 
 use super::pipeline::shared_calibration;
 use super::scenes::*;
@@ -15,21 +18,21 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// 200 scenes: the object at random poses, the pusher (with stick and hand) near it.
 fn scenes(n: usize) -> Vec<SceneView> {
     let sq = square();
-    let mut rng = Lcg(2024);
+    let mut rng = SplitMix64::new(2024);
     (0..n)
         .map(|_| {
-            let pose = [rng.range(-0.12, 0.22), rng.range(-0.17, 0.17), rng.range(-3.1, 3.1)];
+            let pose = [rng.uniform(-0.12, 0.22), rng.uniform(-0.17, 0.17), rng.uniform(-3.1, 3.1)];
             let mut s = SceneView::default();
             add_square(&mut s, &sq, pose);
-            let a = rng.range(0.0, std::f64::consts::TAU);
+            let a = rng.uniform(0.0, std::f64::consts::TAU);
             add_pusher(&mut s, [pose[0] + 0.08 * a.cos(), pose[1] + 0.08 * a.sin(), 0.0]);
             s
         })
         .collect()
 }
 
-#[test]
-fn bench_perception_frame_and_renderer() {
+/// A tracker and pose estimator for the square, calibrated.
+fn square_tracker() -> (Tracker, ObjectPoseEstimator, crate::Calibration) {
     let cfg = perception_config();
     let cal = shared_calibration().calibration;
     let sq = square();
@@ -37,6 +40,32 @@ fn bench_perception_frame_and_renderer() {
     tracker.set_calibration(Some(cal));
     tracker.set_object_marker_geometry(Some(sq.markers.geometry()));
     let est = ObjectPoseEstimator::new(sq.markers, cfg.pose).unwrap();
+    (tracker, est, cal)
+}
+
+/// The object at 200 random poses with the pusher beside it: at least 150
+/// frames give a pose.
+#[test]
+fn most_random_scenes_give_a_pose() {
+    let (mut tracker, est, cal) = square_tracker();
+    let mut r = renderer();
+    let scenes = scenes(200);
+    let mut f = vec![0u8; r.frame_len()];
+    let mut valid = 0;
+    for s in &scenes {
+        r.render(s, &mut f).unwrap();
+        let obs = tracker.process(&header(), &f).unwrap();
+        valid += est.estimate(&obs, &cal).is_ok() as u32;
+    }
+    assert!(valid >= 150, "only {valid} of 200 frames gave a pose");
+}
+
+/// Benchmark: wall time of `Tracker::process` + pose per frame and of the
+/// simulator's renderer, 640x480, over the 200 random scenes; prints two JSON lines.
+#[test]
+#[ignore = "benchmark: per-frame tracking and rendering time"]
+fn bench_perception_frame_and_renderer() {
+    let (mut tracker, est, cal) = square_tracker();
     let mut r = renderer();
     let scenes = scenes(200);
     let mut frames = Vec::new();
@@ -65,35 +94,23 @@ fn bench_perception_frame_and_renderer() {
     render_ms.sort_by(|a, b| a.partial_cmp(b).unwrap());
     track_ms.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let (med, p99) = (percentile(&track_ms, 0.5), percentile(&track_ms, 0.99));
-    eprintln!(
-        "Tracker::process + pose, 640x480, {} frames ({valid} valid poses): median {med:.3} ms, p99 {p99:.3} ms",
+    println!(
+        "{{\"bench\":\"perception_frame\",\"frames\":{},\"valid_poses\":{valid},\"median_ms\":{med:.4},\"p99_ms\":{p99:.4}}}",
         track_ms.len()
     );
-    eprintln!(
-        "Renderer::render, 640x480: median {:.3} ms, p99 {:.3} ms, {:.0} traced px per frame (max {max_traced})",
+    println!(
+        "{{\"bench\":\"sim_camera_render\",\"median_ms\":{:.4},\"p99_ms\":{:.4},\"traced_pixels_mean\":{:.0},\"traced_pixels_max\":{max_traced}}}",
         percentile(&render_ms, 0.5),
         percentile(&render_ms, 0.99),
         traced as f64 / scenes.len() as f64
     );
-    println!("{{\"bench\":\"perception_frame\", \"median_ms\":{med:.4}, \"p99_ms\":{p99:.4}}}");
-    println!(
-        "{{\"bench\":\"sim_camera_render\", \"median_ms\":{:.4}, \"p99_ms\":{:.4}}}",
-        percentile(&render_ms, 0.5),
-        percentile(&render_ms, 0.99)
-    );
-    assert!(valid >= 150, "only {valid} of 200 frames gave a pose");
 }
 
 #[test]
 fn per_frame_path_does_not_allocate() {
     let cfg = perception_config();
-    let cal = shared_calibration().calibration;
-    let sq = square();
-    let mut tracker = Tracker::new(&cfg).unwrap();
-    tracker.set_calibration(Some(cal));
-    tracker.set_object_marker_geometry(Some(sq.markers.geometry()));
+    let (mut tracker, est, cal) = square_tracker();
     tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: PUSHER_MARKER_RADIUS, height: PUSHER_LENGTH }));
-    let est = ObjectPoseEstimator::new(sq.markers, cfg.pose).unwrap();
     let blend = PusherBlend::new(&cfg.blend, cal.reference_height).unwrap();
     let mut vel = VelocityFilter::new(&VelocityConfig { window: 7, order: 2, max_gap_ms: 200 });
     let mut r = renderer();

@@ -12,35 +12,10 @@ mod robustness;
 mod unit;
 mod bench;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 /// Counts heap allocations per thread, so tests can check that the
 /// per-frame functions allocate nothing.
-struct CountingAllocator;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: poke_testkit::CountingAllocator = poke_testkit::CountingAllocator;
 
 /// Heap allocations made by this thread so far.
-pub(crate) fn allocations() -> u64 {
-    ALLOCATIONS.with(|c| c.get())
-}
+pub(crate) use poke_testkit::allocations;

@@ -61,12 +61,12 @@ pub fn measure_poses(tracker: &mut Tracker, cal: &Calibration, n: usize, map_hei
     tracker.set_object_marker_geometry(Some(markers.geometry()));
     let mut r = renderer();
     let mut frame = vec![0u8; r.frame_len()];
-    let mut rng = Lcg(12345);
+    let mut rng = SplitMix64::new(12345);
     let (mut s_pos, mut m_pos, mut s_h, mut m_h, mut s_sp, mut s_sh) = (0.0, 0.0f64, 0.0, 0.0f64, 0.0, 0.0);
     let mut ok = 0;
     let mut refused = 0;
     for _ in 0..n {
-        let pose = [rng.range(-0.14, 0.24), rng.range(-0.19, 0.19), rng.range(-std::f64::consts::PI, std::f64::consts::PI)];
+        let pose = [rng.uniform(-0.14, 0.24), rng.uniform(-0.19, 0.19), rng.uniform(-std::f64::consts::PI, std::f64::consts::PI)];
         let mut scene = SceneView::default();
         add_square(&mut scene, &sq, pose);
         r.render(&scene, &mut frame).unwrap();

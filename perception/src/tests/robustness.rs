@@ -157,9 +157,9 @@ fn frame_without_markers_gives_not_found_and_no_pose() {
 fn random_pixels_do_not_panic_and_give_no_valid_pose() {
     let mut rig = rig();
     let mut frame = vec![0u8; 640 * 480 * 3];
-    let mut rng = Lcg(99);
+    let mut rng = SplitMix64::new(99);
     for p in frame.iter_mut() {
-        *p = (rng.unit() * 256.0) as u8;
+        *p = (rng.next_f64() * 256.0) as u8;
     }
     let obs = rig.tracker.process(&header(), &frame).unwrap();
     eprintln!("random frame: overflow {}, A {:?}, B {:?}", obs.overflow, obs.object_a.status, obs.object_b.status);
@@ -197,9 +197,9 @@ fn grey_fringe_of_a_blue_marker_on_a_yellow_top_is_not_an_occluder() {
     // scene without any occluder. Occluder blobs below
     // `occluder_min_area_px` are now ignored.
     let mut rig = rig();
-    let mut rng = Lcg(77);
+    let mut rng = SplitMix64::new(77);
     for _ in 0..10 {
-        let pose = [rng.range(-0.1, 0.2), rng.range(-0.15, 0.15), rng.range(-3.0, 3.0)];
+        let pose = [rng.uniform(-0.1, 0.2), rng.uniform(-0.15, 0.15), rng.uniform(-3.0, 3.0)];
         let mut scene = SceneView::default();
         add_square(&mut scene, &square(), pose);
         let (obs, res) = rig.run(&scene);

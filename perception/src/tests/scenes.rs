@@ -99,15 +99,5 @@ pub fn add_pusher(scene: &mut SceneView, tip: [f64; 3]) -> [f64; 3] {
     marker
 }
 
-/// A small deterministic generator for test poses.
-pub struct Lcg(pub u64);
-
-impl Lcg {
-    pub fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
+/// The deterministic generator of the test poses and noise.
+pub use poke_testkit::SplitMix64;

@@ -31,9 +31,9 @@ fn project(p: &Matrix3x4<f64>, w: [f64; 3]) -> [f64; 2] {
     [v.x / v.z, v.y / v.z]
 }
 
-fn gauss(rng: &mut super::scenes::Lcg) -> f64 {
-    let u1 = rng.unit().max(1e-12);
-    let u2 = rng.unit();
+fn gauss(rng: &mut super::scenes::SplitMix64) -> f64 {
+    let u1 = rng.next_f64().max(1e-12);
+    let u2 = rng.next_f64();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
@@ -58,7 +58,7 @@ fn homography_fit_recovers_a_known_mapping_exactly_from_noise_free_points() {
 #[test]
 fn homography_refinement_lowers_the_reprojection_error_of_noisy_points() {
     let p = synthetic_camera();
-    let mut rng = super::scenes::Lcg(7);
+    let mut rng = super::scenes::SplitMix64::new(7);
     let pts = grid(11, 0.0);
     let plane: Vec<[f64; 2]> = pts.iter().map(|w| [w[0], w[1]]).collect();
     let image: Vec<[f64; 2]> = pts
@@ -163,7 +163,7 @@ fn camera_calibration_recovers_known_camera_and_distortion_exactly() {
 fn calibration_rejects_a_gross_outlier_and_reports_it() {
     let dist = LensDistortion::identity(640, 480);
     let mut samples = synthetic_samples(&dist, &[0.04]);
-    let mut rng = super::scenes::Lcg(3);
+    let mut rng = super::scenes::SplitMix64::new(3);
     for s in samples.iter_mut() {
         s.image[0] += 0.1 * gauss(&mut rng);
         s.image[1] += 0.1 * gauss(&mut rng);
@@ -369,7 +369,7 @@ fn perception_config_parses_and_names_bad_fields() {
 #[test]
 fn velocity_filter_estimates_a_constant_velocity_from_noisy_poses() {
     let mut f = VelocityFilter::new(&VelocityConfig { window: 7, order: 1, max_gap_ms: 200 });
-    let mut rng = super::scenes::Lcg(5);
+    let mut rng = super::scenes::SplitMix64::new(5);
     let v = [0.05, -0.02, 0.8];
     let (mut se, mut n) = ([0.0; 3], 0.0);
     for k in 0..300u64 {
@@ -463,7 +463,7 @@ fn pose_from_points_inverts_placement_and_std_matches_monte_carlo() {
     };
     let predicted = est.estimate(&obs_at(pa, pb), &cal).unwrap();
     assert!((predicted.pose[0] - pose[0]).abs() < 1e-7 && (predicted.pose[2] - pose[2]).abs() < 1e-6);
-    let mut rng = super::scenes::Lcg(11);
+    let mut rng = super::scenes::SplitMix64::new(11);
     let s = cfg.pose.centroid_sigma_px;
     let mut var = [0.0; 3];
     let n = 4000;
