@@ -1,33 +1,19 @@
 //! The sim_robot binary refuses bad command lines with a message naming the
-//! offending option and value, and exits with status 2 (no panic).
+//! offending option and value, and exits with status 2 (no panic); `--help`
+//! prints the usage. The checks are shared by every process binary.
 
 use std::process::Command;
 
+poke_testkit::cli_tests!(env!("CARGO_BIN_EXE_sim_robot"));
+
 fn run(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim_robot")).args(args).output().unwrap();
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    poke_testkit::cli::run(env!("CARGO_BIN_EXE_sim_robot"), args)
 }
 
 #[test]
-fn unknown_option_is_named() {
-    let (code, err) = run(&["--bogus-option", "1"]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("--bogus-option"), "{err}");
-}
-
-#[test]
-fn bad_domain_names_the_character() {
-    let (code, err) = run(&["--domain", "a/b"]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("'/'") && err.contains("--domain"), "{err}");
-}
-
-#[test]
-fn help_succeeds() {
+fn help_lists_the_flags() {
     let out = Command::new(env!("CARGO_BIN_EXE_sim_robot")).arg("--help").output().unwrap();
-    assert!(out.status.success());
     let help = String::from_utf8_lossy(&out.stdout);
-    assert!(help.contains("Usage: sim_robot"), "{help}");
     for flag in ["--lockstep", "--realtime", "--park", "--object-pose", "--demonstrator", "--seed"] {
         assert!(help.contains(flag), "{flag} missing from --help:\n{help}");
     }
