@@ -70,6 +70,8 @@ pub const READY_LINE: &str = "poke_recorder: recording";
 
 /// Messages the writer thread may have queued.
 const QUEUE: usize = 16_384;
+/// Camera frames the writer thread may have queued (each holds its pixels).
+const FRAMES_QUEUED: usize = 32;
 
 /// What a recording kept and lost, per topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -102,7 +104,7 @@ impl<M: JsonMessage + core::fmt::Debug + ZeroCopySend + 'static> Sub<M> {
             if !self.many_publishers {
                 count_gap(&mut self.next_seq, m.stamp().seq, self.topic, &mut out.counts);
             }
-            out.send(self.topic, self.channel.encode(&m));
+            out.send(self.topic, Pending::Encoded(self.channel.encode(&m)));
         }
     }
 }
@@ -116,15 +118,35 @@ fn count_gap(next: &mut Option<u64>, seq: u64, topic: &str, counts: &mut RecordC
     *next = Some(seq + 1);
 }
 
+/// What the receiving thread hands the writer: a message serialized, or a
+/// camera frame's pixels (base64 and JSON take a few ms a frame: the
+/// writer thread does that, so the receiving thread keeps up).
+enum Pending {
+    Encoded(Encoded),
+    Frame(ImageChannel, FrameHeader, Vec<u8>),
+}
+
 /// The receiving thread's side of the writer queue.
 struct Output {
-    queue: mpsc::SyncSender<Encoded>,
+    queue: mpsc::SyncSender<Pending>,
     counts: RecordCounts,
+    /// Frames queued and not yet written.
+    frames: std::sync::Arc<std::sync::atomic::AtomicUsize>,
 }
 
 impl Output {
-    fn send(&mut self, topic: &str, m: Encoded) {
+    fn send(&mut self, topic: &str, m: Pending) {
+        use std::sync::atomic::Ordering::SeqCst;
+        let frame = matches!(m, Pending::Frame(..));
+        if frame && self.frames.fetch_add(1, SeqCst) >= FRAMES_QUEUED {
+            self.frames.fetch_sub(1, SeqCst);
+            *self.counts.dropped.entry(topic.to_string()).or_default() += 1;
+            return;
+        }
         if self.queue.try_send(m).is_err() {
+            if frame {
+                self.frames.fetch_sub(1, SeqCst);
+            }
             *self.counts.dropped.entry(topic.to_string()).or_default() += 1;
         }
     }
@@ -185,17 +207,25 @@ pub fn record(args: &RecordArgs) -> anyhow::Result<RecordCounts> {
         .create()
         .map_err(|e| anyhow!("cannot listen on {}: {e:?}", s::JOINT_STATE_READY))?;
 
-    let (queue, receiver) = mpsc::sync_channel::<Encoded>(QUEUE);
+    let (queue, receiver) = mpsc::sync_channel::<Pending>(QUEUE);
+    let frames = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let frames_written = frames.clone();
     let writer = std::thread::Builder::new()
         .name("recorder.writer".into())
         .spawn(move || -> anyhow::Result<BTreeMap<String, u64>> {
             for m in receiver {
-                log.write(&m)?;
+                match m {
+                    Pending::Encoded(m) => log.write(&m)?,
+                    Pending::Frame(channel, h, pixels) => {
+                        log.write(&channel.encode(&h, &pixels))?;
+                        frames_written.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+                    }
+                }
             }
             Ok(log.finish()?)
         })
         .context("cannot start the writer thread")?;
-    let mut out = Output { queue, counts: RecordCounts::default() };
+    let mut out = Output { queue, counts: RecordCounts::default(), frames };
     eprintln!("{READY_LINE} domain {} to {} (camera {} Hz)", args.domain, args.out.display(), args.camera_hz);
 
     let frame_period_ns = if args.camera_hz > 0.0 { (1e9 / args.camera_hz) as u64 } else { u64::MAX };
@@ -211,7 +241,7 @@ pub fn record(args: &RecordArgs) -> anyhow::Result<RecordCounts> {
             drain_frames(sub, channel, frame_period_ns, &mut next_frame_ns, &mut frame_seq, &mut out);
         }
     }
-    let Output { queue, mut counts } = out;
+    let Output { queue, mut counts, .. } = out;
     drop(queue);
     counts.written = writer.join().map_err(|_| anyhow!("the MCAP writer thread panicked"))??;
     Ok(counts)
@@ -233,7 +263,7 @@ fn drain_frames(
             continue;
         }
         *next_ns = h.stamp.t_ns.saturating_add(period_ns);
-        let m = channel.encode(&h, s.payload());
+        let m = Pending::Frame(*channel, h, s.payload().to_vec());
         drop(s);
         out.send(services::CAMERA_IMAGE, m);
     }
