@@ -6,7 +6,10 @@ use poke_contract::{GoalKind, GoalRejection, GoalReply, PusherGoal, MAX_WAYPOINT
 use poke_description::RobotDescription;
 
 /// Why a goal is rejected, in the terms of [`GoalReply`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Its message names the field, the value and the allowed range (the
+/// `Display` below; `thiserror` derives the rest).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub struct GoalError {
     /// The reason.
     pub reason: GoalRejection,
@@ -72,8 +75,6 @@ impl fmt::Display for GoalError {
         }
     }
 }
-
-impl std::error::Error for GoalError {}
 
 /// Checks a goal against `desc`:
 /// - every kind: `kind` is known;

@@ -8,12 +8,19 @@
 //!   tip position, cylinder axis in its null space, joint limits.
 //! - [`polyline_trajectory`]: the tip trajectory of a polyline goal ([`PolylineTrajectory`]).
 //! - [`poke_executor`]: the poke primitive as a state machine ([`PokeExecutor`]).
+//! - [`control_cycle`]: the whole 1 kHz cycle ([`ControlCycle`]): mode
+//!   machine, goal and poke acceptance, vision offset, status and command.
 //! - [`goal_validation`]: [`validate_goal`] for `PusherGoal`s.
 //! - [`pseudo_inverse`]: damped / exact pseudo-inverses of task Jacobians.
 
 #![warn(missing_docs)]
 
+mod active_goal;
 pub mod companion_tip_map;
+pub mod control_cycle;
+pub mod cycle_event;
+pub mod cycle_input;
+pub mod cycle_output;
 pub mod goal_validation;
 pub mod joint_error_estimate;
 pub mod kinematic_chain;
@@ -21,12 +28,19 @@ pub mod poke_executor;
 pub mod polyline_trajectory;
 pub mod pseudo_inverse;
 pub mod task_controller;
+mod vision_servo;
 
 #[cfg(test)]
 mod closed_loop_tests;
 #[cfg(test)]
+mod control_cycle_tests;
+#[cfg(test)]
 mod test_support;
 
+pub use control_cycle::{ControlCycle, CycleConfig, CycleError, STALE_TICKS, STATUS_PERIOD};
+pub use cycle_event::CycleEvent;
+pub use cycle_input::CycleInput;
+pub use cycle_output::{CycleCounters, CycleOutput, HardwareHealth};
 pub use companion_tip_map::{companion_tip_map, drive_tip, CompanionMapError};
 pub use goal_validation::{validate_goal, GoalError};
 pub use joint_error_estimate::{JointErrorConfig, JointErrorEstimate};

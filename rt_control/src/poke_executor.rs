@@ -16,7 +16,10 @@ use poke_description::RobotDescription;
 pub const MAX_PUSH_LENGTH: f64 = 0.15;
 
 /// Why a poke request was refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Its message names the field, the value and the allowed range (the
+/// `Display` below; `thiserror` derives the rest).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub struct PokeError {
     /// The contract's reason code.
     pub reason: PokeRejection,
@@ -49,8 +52,6 @@ impl fmt::Display for PokeError {
         write!(f, "{field} = {}: allowed {allowed}", self.value)
     }
 }
-
-impl std::error::Error for PokeError {}
 
 fn err(reason: PokeRejection, value: f64, limit: f64) -> PokeError {
     PokeError { reason, value, limit }

@@ -4,7 +4,6 @@
 //! so neither the speed nor the direction of motion ever jumps.
 //! Fixed capacity, no heap.
 
-use core::fmt;
 use nalgebra::Vector3;
 use poke_contract::MAX_WAYPOINTS;
 
@@ -16,16 +15,19 @@ pub const MAX_POLYLINE_POINTS: usize = MAX_WAYPOINTS + 1;
 pub const ACCELERATION_TIME: f64 = 0.1;
 
 /// A trajectory could not be built.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
     /// `points.len()` is 0 or above [`MAX_WAYPOINTS`].
+    #[error("points.len() = {count}: must be in 1..={MAX_WAYPOINTS}")]
     PointCount {
         /// The number of points given.
         count: usize,
     },
     /// The start point has a NaN or infinite coordinate.
+    #[error("start: must have finite coordinates")]
     StartNotFinite,
     /// A point has a NaN or infinite coordinate.
+    #[error("points[{index}][{coordinate}] = {value}: must be finite")]
     PointNotFinite {
         /// Index in `points`.
         index: usize,
@@ -35,32 +37,13 @@ pub enum TrajectoryError {
         value: f64,
     },
     /// The speed is not a finite number > 0.
+    #[error("speed = {value} m/s: must be a finite number > 0")]
     Speed {
         /// The value.
         value: f64,
     },
 }
 
-impl fmt::Display for TrajectoryError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TrajectoryError::PointCount { count } => {
-                write!(f, "points.len() = {count}: must be in 1..={MAX_WAYPOINTS}")
-            }
-            TrajectoryError::StartNotFinite => write!(f, "start: must have finite coordinates"),
-            TrajectoryError::PointNotFinite {
-                index,
-                coordinate,
-                value,
-            } => {
-                write!(f, "points[{index}][{coordinate}] = {value}: must be finite")
-            }
-            TrajectoryError::Speed { value } => write!(f, "speed = {value} m/s: must be a finite number > 0"),
-        }
-    }
-}
-
-impl std::error::Error for TrajectoryError {}
 
 /// Speed profile of one segment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

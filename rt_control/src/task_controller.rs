@@ -6,7 +6,6 @@
 
 use crate::kinematic_chain::{JointVector, KinematicChain, MAX_JOINTS};
 use crate::pseudo_inverse::PseudoInverse;
-use core::fmt;
 use nalgebra::{SMatrix, Vector2, Vector3};
 use poke_contract::controller_faults::{BAD_STATE, JOINT_LIMIT, VELOCITY_SATURATED};
 use poke_description::RobotDescription;
@@ -50,9 +49,10 @@ pub struct ControllerDiagnostics {
 }
 
 /// A controller could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ControllerError {
     /// The chain's joint count differs from the description's.
+    #[error("chain.n = {chain}: must equal the description's joint count {description}")]
     JointCount {
         /// Joints of the chain.
         chain: usize,
@@ -61,20 +61,6 @@ pub enum ControllerError {
     },
 }
 
-impl fmt::Display for ControllerError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ControllerError::JointCount { chain, description } => {
-                write!(
-                    f,
-                    "chain.n = {chain}: must equal the description's joint count {description}"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for ControllerError {}
 
 /// The velocity task controller. See the module documentation.
 #[derive(Debug, Clone, Copy)]

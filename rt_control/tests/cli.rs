@@ -26,5 +26,19 @@ fn bad_domain_names_the_character() {
 fn help_succeeds() {
     let out = Command::new(env!("CARGO_BIN_EXE_rt_control")).arg("--help").output().unwrap();
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("usage"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Usage: rt_control"));
+}
+
+#[test]
+fn lockstep_and_realtime_exclude_each_other() {
+    let (code, err) = run(&["--lockstep", "--realtime"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--lockstep") && err.contains("--realtime"), "{err}");
+}
+
+#[test]
+fn missing_robot_file_is_named() {
+    let (code, err) = run(&["--robot", "/nonexistent/robot.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("/nonexistent/robot.toml"), "{err}");
 }

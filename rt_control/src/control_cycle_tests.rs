@@ -1,0 +1,199 @@
+//! Tests of [`ControlCycle`] driven without IPC: a kinematic arm that
+//! integrates the commanded velocities, and joint states built from it.
+
+use crate::control_cycle::{ControlCycle, CycleConfig, STALE_TICKS};
+use crate::cycle_event::CycleEvent;
+use crate::cycle_input::CycleInput;
+use crate::cycle_output::{CycleOutput, HardwareHealth};
+use crate::kinematic_chain::{JointVector, KinematicChain};
+use crate::test_support::{allocations, hoap3, ready_q};
+use poke_contract::*;
+use poke_description::RobotDescription;
+
+/// A kinematic arm: integrates the commanded velocities, one tick per step.
+struct Arm {
+    q: JointVector,
+    n: usize,
+    tick: u64,
+}
+
+impl Arm {
+    fn new(desc: &RobotDescription) -> Self {
+        Arm { q: ready_q(desc), n: desc.joints.len(), tick: 0 }
+    }
+
+    fn state(&self) -> JointState {
+        let mut s = JointState {
+            stamp: Stamp { t_ns: self.tick * TICK_NS, seq: self.tick },
+            tick: self.tick,
+            n_joints: self.n as u32,
+            ..JointState::default()
+        };
+        for i in 0..self.n {
+            s.position[i] = self.q[i];
+        }
+        s
+    }
+
+    fn apply(&mut self, out: &CycleOutput) {
+        if let Some(c) = out.command {
+            assert_eq!(c.tick, self.tick, "the command answers the state's tick");
+            for i in 0..self.n {
+                assert!(c.value[i].is_finite());
+                self.q[i] += c.value[i] * 1e-3;
+            }
+        }
+        self.tick += 1;
+    }
+}
+
+/// One cycle with a fresh state from `arm`, then the arm moves.
+fn cycle(c: &mut ControlCycle, arm: &mut Arm, goals: &[PusherGoal], pokes: &[PokeRequest]) -> CycleOutput {
+    let input = CycleInput { state: Some(arm.state()), goals, pokes, ..CycleInput::default() };
+    let out = c.step(&input);
+    arm.apply(&out);
+    out
+}
+
+/// A polyline goal of tool 0 from the ready tip `dx` m along x, at 5 cm/s.
+fn goal(desc: &RobotDescription, id: u64, dx: f64) -> PusherGoal {
+    let chain = KinematicChain::nominal(desc, 0).unwrap();
+    let tip = chain.tip(&ready_q(desc)).position;
+    let mut g = PusherGoal {
+        goal_id: id,
+        kind: GoalKind::Polyline.code(),
+        tool: 0,
+        n_points: 1,
+        speed: 0.05,
+        axis: [0.0, 0.0, 1.0],
+        ..PusherGoal::default()
+    };
+    g.points[0] = [tip.x + dx, tip.y, tip.z];
+    crate::validate_goal(desc, &g).expect("the test goal is valid");
+    g
+}
+
+fn new_cycle(desc: &RobotDescription) -> ControlCycle {
+    ControlCycle::new(desc, CycleConfig::default()).unwrap()
+}
+
+/// The status of the cycle (forced by a change or the period).
+fn status_of(out: &CycleOutput) -> ControllerStatus {
+    out.status.expect("a status is due")
+}
+
+#[test]
+fn step_does_not_allocate_over_10000_cycles() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    let goals = [goal(&desc, 1, 0.02), goal(&desc, 2, -0.02)];
+    let mut vision = [PusherEstimate::default(); 2];
+    let before = allocations();
+    let mut started = 0;
+    for k in 0..10_000u64 {
+        let g: &[PusherGoal] = match k {
+            10 => &goals[..1],
+            5_000 => &goals[1..],
+            _ => &[],
+        };
+        vision[0].stamp.t_ns = arm.tick * TICK_NS;
+        vision[0].valid = 1;
+        vision[0].marker_found = 1;
+        vision[0].vision_weight = 1.0;
+        let input = CycleInput { state: Some(arm.state()), goals: g, vision: &vision[..(k % 33 == 0) as usize], ..CycleInput::default() };
+        let out = c.step(&input);
+        started += out.events.iter().filter(|e| matches!(e, CycleEvent::GoalStarted { .. })).count();
+        arm.apply(&out);
+    }
+    assert_eq!(allocations() - before, 0, "ControlCycle::step allocated");
+    assert_eq!(started, 2);
+    assert_eq!(c.counters().goals_done, 2, "both goals reached their end");
+}
+
+#[test]
+fn goal_reaches_its_end_and_holds() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    let first = cycle(&mut c, &mut arm, &[goal(&desc, 7, 0.02)], &[]);
+    assert_eq!(status_of(&first).goal_state, GoalState::Active.code());
+    let mut last = None;
+    for _ in 0..2_000 {
+        let out = cycle(&mut c, &mut arm, &[], &[]);
+        last = out.status.or(last);
+    }
+    let s = last.unwrap();
+    assert_eq!((s.mode, s.goal_state, s.goal_id), (ControllerMode::Holding.code(), GoalState::Done.code(), 7));
+    assert!(s.position_error < 1e-3, "{}", s.position_error);
+}
+
+#[test]
+fn hardware_tick_restarting_at_zero_aborts_the_goal_and_holds() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    cycle(&mut c, &mut arm, &[goal(&desc, 3, 0.05)], &[]);
+    for _ in 0..300 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    arm.tick = 0; // the hardware restarted
+    let out = cycle(&mut c, &mut arm, &[], &[]);
+    assert!(out.events.iter().any(|e| matches!(e, CycleEvent::HardwareRestart { previous_tick: 300, tick: 0 })), "{:?}", out.events);
+    let s = status_of(&out);
+    assert_eq!((s.mode, s.goal_state), (ControllerMode::Holding.code(), GoalState::Aborted.code()));
+    for _ in 0..100 {
+        let out = cycle(&mut c, &mut arm, &[], &[]);
+        assert_eq!(out.health, HardwareHealth::Nominal);
+    }
+    assert_eq!(c.counters().goals_done, 0);
+}
+
+#[test]
+fn fault_during_a_goal_aborts_it_and_holds_after() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    cycle(&mut c, &mut arm, &[goal(&desc, 4, 0.05)], &[]);
+    for _ in 0..200 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    let mut bad = arm.state();
+    bad.position[1] = f64::NAN;
+    let out = c.step(&CycleInput { state: Some(bad), ..CycleInput::default() });
+    let s = status_of(&out);
+    assert_eq!((s.mode, s.goal_state), (ControllerMode::Fault.code(), GoalState::Aborted.code()));
+    assert_ne!(s.faults & controller_faults::BAD_STATE, 0);
+    assert!(out.command.unwrap().value.iter().all(|v| *v == 0.0), "a fault commands zero velocity");
+    assert!(matches!(out.health, HardwareHealth::Fault(f) if f & controller_faults::BAD_STATE != 0));
+    arm.tick += 1;
+    let out = cycle(&mut c, &mut arm, &[], &[]);
+    assert!(out.events.iter().any(|e| matches!(e, CycleEvent::FaultCleared { .. })));
+    assert_eq!(status_of(&out).mode, ControllerMode::Holding.code());
+    assert_eq!(c.counters().faults, 1);
+}
+
+#[test]
+fn stale_state_faults_and_a_goal_sent_then_does_not_start_during_it() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    for _ in 0..20 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    // The hardware stops: realtime cycles run on without a new state.
+    let mut fault_at = None;
+    for k in 0..=STALE_TICKS {
+        let out = c.step(&CycleInput { now_ns: k * TICK_NS, ..CycleInput::default() });
+        if out.events.iter().any(|e| matches!(e, CycleEvent::Fault { .. })) {
+            fault_at = Some(k);
+        }
+    }
+    assert_eq!(fault_at, Some(STALE_TICKS), "stale after {STALE_TICKS} cycles without a new tick");
+    assert_eq!(c.mode(), ControllerMode::Fault);
+    let g = [goal(&desc, 9, 0.02)];
+    let out = c.step(&CycleInput { goals: &g, ..CycleInput::default() });
+    assert!(!out.events.iter().any(|e| matches!(e, CycleEvent::GoalStarted { .. })));
+    assert_eq!(c.mode(), ControllerMode::Fault);
+    assert_eq!(c.counters().goals_started, 0);
+}

@@ -1,0 +1,125 @@
+//! The I/O thread of rt_control: serves pusher goals and pokes over
+//! request-response (validated here, queued to the real-time thread),
+//! takes poke cuts in realtime mode, publishes the heartbeat and prints the
+//! real-time thread's events.
+
+use crate::rt_thread::cut_subscriber;
+use crate::shared::Shared;
+use crate::RtConfig;
+use anyhow::{anyhow, Result};
+use iceoryx2::node::Node;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use poke_contract::*;
+use poke_runtime::process::{self, HeartbeatPublisher};
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+/// The I/O thread's servers.
+struct IoPorts {
+    goal_server: Server<Ipc, PusherGoal, (), GoalReply, ()>,
+    poke_server: Server<Ipc, PokeRequest, (), PokeReply, ()>,
+    /// Realtime only (in lockstep the real-time thread reads cuts itself).
+    cuts: Option<Subscriber<Ipc, PokeCut, ()>>,
+}
+
+impl IoPorts {
+    fn create(node: &Node<Ipc>, lockstep: bool) -> Result<Self> {
+        Ok(IoPorts {
+            goal_server: pusher_goal(node)?
+                .server_builder()
+                .create()
+                .map_err(|e| anyhow!("cannot create the {PUSHER_GOAL} server: {e:?}"))?,
+            poke_server: poke(node)?
+                .server_builder()
+                .create()
+                .map_err(|e| anyhow!("cannot create the {POKE} server: {e:?}"))?,
+            cuts: if lockstep { None } else { Some(cut_subscriber(node)?) },
+        })
+    }
+}
+
+/// The mode word of the heartbeat and the log.
+fn mode_name(config: &RtConfig) -> &'static str {
+    if config.lockstep {
+        "lockstep"
+    } else {
+        "realtime"
+    }
+}
+
+/// Runs the I/O thread until termination or the real-time thread's end.
+pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
+    let node = create_node(&config.domain, "rt_control.io")?;
+    let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::RtControl)?;
+    heartbeat.set_state(ProcessState::Starting, "creating ports");
+    let ports = IoPorts::create(&node, config.lockstep)?;
+    let mut ready_sent = false;
+    while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
+        if !ready_sent && shared.ready.load(Ordering::SeqCst) {
+            heartbeat.set_state(ProcessState::Ready, &format!("{} {}", config.description.name, mode_name(config)));
+            eprintln!(
+                "rt_control: ready: robot {} ({} joints, {} tool(s)), {} mode, domain {}",
+                config.description.name,
+                config.description.joints.len(),
+                config.description.tools.len(),
+                mode_name(config),
+                config.domain
+            );
+            ready_sent = true;
+        }
+        serve_goals(config, &ports, shared);
+        serve_pokes(config, &ports, shared);
+        while let Some(Ok(Some(cut))) = ports.cuts.as_ref().map(|c| c.receive()) {
+            // Taken by the loop on its next tick (`Shared::cut_poke`);
+            // `poke_id` u64::MAX wraps to "none" and cannot be cut.
+            shared.cut_poke.store(cut.payload().poke_id.wrapping_add(1), Ordering::Relaxed);
+        }
+        shared.drain_events();
+        heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());
+        heartbeat.tick();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    heartbeat.set_state(ProcessState::Stopping, "terminated");
+    Ok(())
+}
+
+/// Answers every pending goal request: rejected if invalid or the queue is
+/// full, else queued to the real-time thread.
+fn serve_goals(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
+    while let Ok(Some(request)) = ports.goal_server.receive() {
+        let goal = *request.payload();
+        let reply = match rt_control::validate_goal(&config.description, &goal) {
+            Err(rejection) => {
+                eprintln!("rt_control: goal {} rejected: {rejection}", goal.goal_id);
+                rejection.to_reply(goal.goal_id)
+            }
+            Ok(()) => match shared.goals.push(goal) {
+                Ok(()) => GoalReply { goal_id: goal.goal_id, accepted: 1, ..GoalReply::default() },
+                Err(_) => {
+                    eprintln!("rt_control: goal {} rejected: the goal queue is full", goal.goal_id);
+                    GoalReply { goal_id: goal.goal_id, accepted: 0, reason: GoalRejection::Busy.code(), ..GoalReply::default() }
+                }
+            },
+        };
+        let _ = request.send_copy(reply);
+    }
+}
+
+/// Answers every pending poke request, as [`serve_goals`].
+fn serve_pokes(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
+    while let Ok(Some(request)) = ports.poke_server.receive() {
+        let req = *request.payload();
+        let reply = match rt_control::validate_poke(&config.description, &req) {
+            Err(e) => {
+                eprintln!("rt_control: poke {} rejected: {e}", req.poke_id);
+                e.to_reply(req.poke_id)
+            }
+            Ok(()) => match shared.pokes.push(req) {
+                Ok(()) => PokeReply { poke_id: req.poke_id, accepted: 1, ..PokeReply::default() },
+                Err(_) => PokeReply { poke_id: req.poke_id, reason: PokeRejection::Busy.code(), ..PokeReply::default() },
+            },
+        };
+        let _ = request.send_copy(reply);
+    }
+}
