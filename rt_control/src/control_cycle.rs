@@ -110,7 +110,6 @@ pub struct ControlCycle {
     pending_pokes: heapless::Deque<PokeRequest, PENDING_POKES>,
     counters: CycleCounters,
     period_max_latency: u64,
-    hardware_flags: u32,
 }
 
 impl ControlCycle {
@@ -157,7 +156,6 @@ impl ControlCycle {
             pending_pokes: heapless::Deque::new(),
             counters: CycleCounters::default(),
             period_max_latency: 0,
-            hardware_flags: 0,
         })
     }
 
@@ -221,10 +219,14 @@ impl ControlCycle {
         }
         let vision_active = self.config.visual_servoing && self.vision.active(active_tool, state.stamp.t_ns);
 
-        // Goals, then pokes (a poke preempts a goal).
+        // Goals, then pokes (a poke preempts a goal). A request that reached
+        // the cycle while the state is unusable is dropped, never started
+        // later (the I/O thread rejects new ones with `fault` meanwhile).
         if faults == 0 {
             self.start_goals(&state, &q, &mut out);
             self.start_pokes(&state, &q, &mut out);
+        } else {
+            self.drop_pending(&state, &mut out);
         }
 
         // The control law.
@@ -238,8 +240,18 @@ impl ControlCycle {
 
         // Status at 100 Hz and on changes, before the command: when a
         // lockstep client sees the command of tick k, it has the status of k.
-        if self.status_due || state.tick % STATUS_PERIOD == 0 {
-            out.status = Some(self.status(&state, &q, &law, vision_active, input.dropped_events));
+        // A cycle without a new tick counts the period in its own cycles (a
+        // frozen tick would make every cycle due, or none); while the state
+        // is stale the stamp is the controller's own clock (`now_ns`).
+        let stale = faults & controller_faults::STALE_STATE != 0;
+        let period_due = if self.cycles_since_state > 0 {
+            self.counters.cycles % STATUS_PERIOD == 0
+        } else {
+            state.tick % STATUS_PERIOD == 0
+        };
+        if self.status_due || period_due {
+            let t_ns = if stale { input.now_ns } else { state.stamp.t_ns };
+            out.status = Some(self.status(t_ns, &state, &q, &law, vision_active, input.dropped_events));
         }
 
         // The command for this tick.
@@ -274,6 +286,18 @@ impl ControlCycle {
                 self.counters.rejected_requests += 1;
                 self.event(out, CycleEvent::RequestDropped { id: p.poke_id, poke: true, tick });
             }
+        }
+    }
+
+    /// Drops the goals and pokes waiting for a usable state.
+    fn drop_pending(&mut self, state: &JointState, out: &mut CycleOutput) {
+        while let Some(g) = self.pending_goals.pop_front() {
+            self.counters.rejected_requests += 1;
+            self.event(out, CycleEvent::RequestDropped { id: g.goal_id, poke: false, tick: state.tick });
+        }
+        while let Some(p) = self.pending_pokes.pop_front() {
+            self.counters.rejected_requests += 1;
+            self.event(out, CycleEvent::RequestDropped { id: p.poke_id, poke: true, tick: state.tick });
         }
     }
 
@@ -322,14 +346,12 @@ impl ControlCycle {
 
     /// Reports changes of the hardware's flags and rejected-command count.
     fn note_hardware_flags(&mut self, state: &JointState, out: &mut CycleOutput) {
-        let rejected = state.rejected_commands;
-        if state.flags != self.hardware_flags || rejected != self.counters.hardware_rejected_commands {
-            if state.flags != self.hardware_flags {
-                self.event(out, CycleEvent::HardwareFlags { tick: state.tick, flags: state.flags, rejected_commands: rejected });
-            }
-            self.hardware_flags = state.flags;
-            self.counters.hardware_rejected_commands = rejected;
+        if state.flags != self.counters.hardware_flags {
+            let rejected_commands = state.rejected_commands;
+            self.event(out, CycleEvent::HardwareFlags { tick: state.tick, flags: state.flags, rejected_commands });
         }
+        self.counters.hardware_flags = state.flags;
+        self.counters.hardware_rejected_commands = state.rejected_commands;
     }
 
     /// Starts the goals that arrived, in order (each preempts the last).
@@ -423,11 +445,18 @@ impl ControlCycle {
         }
         self.faulted = true;
         self.mode = ControllerMode::Fault;
-        if self.goal.take().is_some() {
+        // The aborted goal's or poke's tool stays the active one, so the
+        // status (and perception) follow the marker that is on the arm.
+        if let Some(g) = self.goal.take() {
+            self.hold_tool = g.tool;
+            self.hold_axis = g.axis;
             self.goal_state = GoalState::Aborted;
         }
         if let Some(ex) = self.poke.take() {
-            let tip = self.chains[ex.request().tool as usize].tip(q).position;
+            let tool = ex.request().tool as usize;
+            let tip = self.chains[tool].tip(q).position;
+            self.hold_tool = tool.min(self.chains.len() - 1);
+            self.hold_axis = Vector3::new(0.0, 0.0, 1.0);
             self.poke_status(out, &ex, PokePhase::Aborted, PokeRejection::Fault, state, tip);
         }
         LawResult {
@@ -550,10 +579,10 @@ impl ControlCycle {
     }
 
     /// The status of this cycle; starts a new status period.
-    fn status(&mut self, state: &JointState, q: &JointVector, law: &LawResult, vision_active: bool, dropped: u64) -> ControllerStatus {
+    fn status(&mut self, t_ns: u64, state: &JointState, q: &JointVector, law: &LawResult, vision_active: bool, dropped: u64) -> ControllerStatus {
         let tip = self.chains[law.tool].tip(q);
         let status = ControllerStatus {
-            stamp: Stamp { t_ns: state.stamp.t_ns, seq: self.status_seq },
+            stamp: Stamp { t_ns, seq: self.status_seq },
             tick: state.tick,
             mode: self.mode.code(),
             goal_state: self.goal_state.code(),

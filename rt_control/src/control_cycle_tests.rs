@@ -57,19 +57,25 @@ fn cycle(c: &mut ControlCycle, arm: &mut Arm, goals: &[PusherGoal], pokes: &[Pok
 
 /// A polyline goal of tool 0 from the ready tip `dx` m along x, at 5 cm/s.
 fn goal(desc: &RobotDescription, id: u64, dx: f64) -> PusherGoal {
-    let chain = KinematicChain::nominal(desc, 0).unwrap();
+    let g = tool_goal(desc, id, 0, dx);
+    crate::validate_goal(desc, &g).expect("the test goal is valid");
+    g
+}
+
+/// A polyline goal of `tool` from its ready tip `dx` m along x, at 5 cm/s.
+fn tool_goal(desc: &RobotDescription, id: u64, tool: u32, dx: f64) -> PusherGoal {
+    let chain = KinematicChain::nominal(desc, tool as usize).unwrap();
     let tip = chain.tip(&ready_q(desc)).position;
     let mut g = PusherGoal {
         goal_id: id,
         kind: GoalKind::Polyline.code(),
-        tool: 0,
+        tool,
         n_points: 1,
         speed: 0.05,
         axis: [0.0, 0.0, 1.0],
         ..PusherGoal::default()
     };
     g.points[0] = [tip.x + dx, tip.y, tip.z];
-    crate::validate_goal(desc, &g).expect("the test goal is valid");
     g
 }
 
@@ -173,27 +179,113 @@ fn fault_during_a_goal_aborts_it_and_holds_after() {
     assert_eq!(c.counters().faults, 1);
 }
 
+/// Runs `cycles` realtime cycles without a new joint state (the hardware
+/// stopped), the controller's clock at `t0_ns` + 1 ms per cycle.
+fn stall(c: &mut ControlCycle, cycles: u64, t0_ns: u64, goals: &[PusherGoal]) -> Vec<CycleOutput> {
+    (0..cycles)
+        .map(|k| {
+            let g = if k == cycles - 1 { goals } else { &[] };
+            c.step(&CycleInput { goals: g, now_ns: t0_ns + k * TICK_NS, ..CycleInput::default() })
+        })
+        .collect()
+}
+
 #[test]
-fn stale_state_faults_and_a_goal_sent_then_does_not_start_during_it() {
+fn stale_state_faults_after_the_stale_limit() {
     let desc = hoap3();
     let mut c = new_cycle(&desc);
     let mut arm = Arm::new(&desc);
     for _ in 0..20 {
         cycle(&mut c, &mut arm, &[], &[]);
     }
-    // The hardware stops: realtime cycles run on without a new state.
-    let mut fault_at = None;
-    for k in 0..=STALE_TICKS {
-        let out = c.step(&CycleInput { now_ns: k * TICK_NS, ..CycleInput::default() });
-        if out.events.iter().any(|e| matches!(e, CycleEvent::Fault { .. })) {
-            fault_at = Some(k);
-        }
+    let outs = stall(&mut c, STALE_TICKS + 1, 0, &[]);
+    let fault_at = outs.iter().position(|o| o.events.iter().any(|e| matches!(e, CycleEvent::Fault { .. })));
+    assert_eq!(fault_at, Some(STALE_TICKS as usize), "stale after {STALE_TICKS} cycles without a new tick");
+    assert_eq!(c.mode(), ControllerMode::Fault);
+    assert!(matches!(outs.last().unwrap().health, HardwareHealth::Fault(f) if f & controller_faults::STALE_STATE != 0));
+}
+
+#[test]
+fn a_goal_that_arrives_during_a_fault_is_dropped_and_never_started() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    for _ in 0..20 {
+        cycle(&mut c, &mut arm, &[], &[]);
     }
-    assert_eq!(fault_at, Some(STALE_TICKS), "stale after {STALE_TICKS} cycles without a new tick");
-    assert_eq!(c.mode(), ControllerMode::Fault);
     let g = [goal(&desc, 9, 0.02)];
-    let out = c.step(&CycleInput { goals: &g, ..CycleInput::default() });
-    assert!(!out.events.iter().any(|e| matches!(e, CycleEvent::GoalStarted { .. })));
-    assert_eq!(c.mode(), ControllerMode::Fault);
+    let outs = stall(&mut c, 3 * STALE_TICKS, 0, &g);
+    let last = outs.last().unwrap();
+    assert!(last.events.iter().any(|e| matches!(e, CycleEvent::RequestDropped { id: 9, poke: false, .. })), "{:?}", last.events);
+    assert_eq!(c.counters().rejected_requests, 1);
+    // The hardware comes back: the goal sent during the fault does not start.
+    for _ in 0..100 {
+        let out = cycle(&mut c, &mut arm, &[], &[]);
+        assert!(!out.events.iter().any(|e| matches!(e, CycleEvent::GoalStarted { .. })));
+    }
+    assert_eq!(c.mode(), ControllerMode::Holding);
     assert_eq!(c.counters().goals_started, 0);
+}
+
+#[test]
+fn status_keeps_its_rate_and_the_controllers_stamp_while_stale() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    // Stop at a tick that is a multiple of the status period: the frozen
+    // tick would make every stale cycle due.
+    while arm.tick != 21 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    let t0 = 5_000_000_000;
+    let outs = stall(&mut c, 1_000, t0, &[]);
+    let statuses: Vec<ControllerStatus> = outs.iter().filter_map(|o| o.status).collect();
+    // One per STATUS_PERIOD cycles, plus the one of the fault transition.
+    assert!((100..=101).contains(&statuses.len()), "{} statuses in 1000 stale cycles", statuses.len());
+    let stale: Vec<&ControllerStatus> = statuses.iter().filter(|s| s.faults & controller_faults::STALE_STATE != 0).collect();
+    assert!(stale.len() >= 99);
+    for w in stale.windows(2) {
+        assert!(w[1].stamp.t_ns > w[0].stamp.t_ns, "stamps advance with the controller's clock");
+        assert!(w[1].stamp.t_ns >= t0);
+    }
+}
+
+#[test]
+fn the_aborted_goals_tool_stays_active() {
+    let desc = hoap3();
+    assert!(desc.tools.len() >= 2, "the Hoap-3 has two tools");
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    // To the middle of tool 1's reachable box.
+    let (lo, hi) = (desc.tools[1].reach_min, desc.tools[1].reach_max);
+    let mut g = tool_goal(&desc, 5, 1, 0.0);
+    g.points[0] = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, (lo[2] + hi[2]) / 2.0];
+    crate::validate_goal(&desc, &g).unwrap();
+    cycle(&mut c, &mut arm, &[g], &[]);
+    for _ in 0..100 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    let outs = stall(&mut c, 3 * STALE_TICKS, 0, &[]);
+    let s = outs.iter().filter_map(|o| o.status).last().unwrap();
+    assert_eq!((s.mode, s.goal_state, s.tool), (ControllerMode::Fault.code(), GoalState::Aborted.code(), 1));
+    arm.tick += 1;
+    let s = status_of(&cycle(&mut c, &mut arm, &[], &[]));
+    assert_eq!((s.mode, s.tool), (ControllerMode::Holding.code(), 1), "holds with the goal's tool");
+}
+
+#[test]
+fn hardware_flags_and_rejected_commands_are_reported() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    cycle(&mut c, &mut arm, &[], &[]);
+    let mut s = arm.state();
+    s.flags = joint_flags::COMMAND_REJECTED;
+    s.rejected_commands = 3;
+    let out = c.step(&CycleInput { state: Some(s), ..CycleInput::default() });
+    assert!(out.events.iter().any(|e| matches!(
+        e,
+        CycleEvent::HardwareFlags { flags: joint_flags::COMMAND_REJECTED, rejected_commands: 3, .. }
+    )));
+    assert_eq!((out.counters.hardware_flags, out.counters.hardware_rejected_commands), (joint_flags::COMMAND_REJECTED, 3));
 }

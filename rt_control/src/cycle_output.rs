@@ -29,6 +29,8 @@ pub struct CycleCounters {
     pub rejected_requests: u64,
     /// The hardware's `JointState::rejected_commands` of the newest state.
     pub hardware_rejected_commands: u64,
+    /// The hardware's `JointState::flags` (`joint_flags`) of the newest state.
+    pub hardware_flags: u32,
 }
 
 /// The health of the hardware as the cycle sees it.

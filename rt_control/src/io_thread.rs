@@ -4,7 +4,7 @@
 //! real-time thread's events.
 
 use crate::rt_thread::cut_subscriber;
-use crate::shared::Shared;
+use crate::shared::{health, Shared};
 use crate::RtConfig;
 use anyhow::{anyhow, Result};
 use iceoryx2::node::Node;
@@ -68,6 +68,9 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             );
             ready_sent = true;
         }
+        if ready_sent {
+            update_heartbeat(config, shared, &mut heartbeat);
+        }
         serve_goals(config, &ports, shared);
         serve_pokes(config, &ports, shared);
         while let Some(Ok(Some(cut))) = ports.cuts.as_ref().map(|c| c.receive()) {
@@ -84,8 +87,43 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     Ok(())
 }
 
-/// Answers every pending goal request: rejected if invalid or the queue is
-/// full, else queued to the real-time thread.
+/// True while the cycle sees the hardware's state stale or unusable.
+fn hardware_faulted(shared: &Shared) -> bool {
+    shared.health.load(Ordering::Relaxed) == health::FAULT
+}
+
+/// What is wrong with the hardware, for the log and the heartbeat.
+fn fault_text(shared: &Shared) -> String {
+    let bits = shared.fault_bits.load(Ordering::Relaxed);
+    let what = if bits & controller_faults::STALE_STATE != 0 {
+        "stale joint state"
+    } else if bits & controller_faults::JOINT_COUNT != 0 {
+        "joint state with a wrong joint count"
+    } else {
+        "joint state with a non-finite value"
+    };
+    format!("hardware fault: {what} (fault bits {bits:#x})")
+}
+
+/// The heartbeat's state: `Fault` while the hardware is faulted, else
+/// `Ready` with the robot, the mode and the hardware's flags.
+fn update_heartbeat(config: &RtConfig, shared: &Shared, heartbeat: &mut HeartbeatPublisher) {
+    if hardware_faulted(shared) {
+        heartbeat.set_state(ProcessState::Fault, &fault_text(shared));
+        return;
+    }
+    let flags = shared.hardware_flags.load(Ordering::Relaxed);
+    let rejected = shared.hardware_rejected.load(Ordering::Relaxed);
+    let mut detail = format!("{} {}", config.description.name, mode_name(config));
+    if flags != 0 || rejected != 0 {
+        detail += &format!("; hardware flags {flags:#x}, {rejected} command(s) rejected");
+    }
+    heartbeat.set_state(ProcessState::Ready, &detail);
+}
+
+/// Answers every pending goal request: rejected if invalid, while the
+/// hardware is faulted (`fault`) or if the queue is full, else queued to the
+/// real-time thread.
 fn serve_goals(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
     while let Ok(Some(request)) = ports.goal_server.receive() {
         let goal = *request.payload();
@@ -93,6 +131,10 @@ fn serve_goals(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
             Err(rejection) => {
                 eprintln!("rt_control: goal {} rejected: {rejection}", goal.goal_id);
                 rejection.to_reply(goal.goal_id)
+            }
+            Ok(()) if hardware_faulted(shared) => {
+                eprintln!("rt_control: goal {} rejected: {}", goal.goal_id, fault_text(shared));
+                GoalReply { goal_id: goal.goal_id, accepted: 0, reason: GoalRejection::Fault.code(), ..GoalReply::default() }
             }
             Ok(()) => match shared.goals.push(goal) {
                 Ok(()) => GoalReply { goal_id: goal.goal_id, accepted: 1, ..GoalReply::default() },
@@ -114,6 +156,10 @@ fn serve_pokes(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
             Err(e) => {
                 eprintln!("rt_control: poke {} rejected: {e}", req.poke_id);
                 e.to_reply(req.poke_id)
+            }
+            Ok(()) if hardware_faulted(shared) => {
+                eprintln!("rt_control: poke {} rejected: {}", req.poke_id, fault_text(shared));
+                PokeReply { poke_id: req.poke_id, reason: PokeRejection::Fault.code(), ..PokeReply::default() }
             }
             Ok(()) => match shared.pokes.push(req) {
                 Ok(()) => PokeReply { poke_id: req.poke_id, accepted: 1, ..PokeReply::default() },

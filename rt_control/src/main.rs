@@ -12,6 +12,7 @@
 //! real-time thread only ever `push`es with a drop counter and `pop`s.
 
 mod io_thread;
+mod realtime_setup;
 mod rt_thread;
 mod shared;
 
@@ -20,6 +21,7 @@ use clap::Parser;
 use poke_contract::Domain;
 use poke_description::RobotDescription;
 use poke_runtime::process;
+use realtime_setup::RealtimeSetup;
 use shared::Shared;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -59,6 +61,14 @@ struct Cli {
     /// does not help
     #[arg(long)]
     joint_error_estimate: bool,
+    /// Realtime mode: SCHED_FIFO priority of the real-time thread, with its
+    /// memory locked (mlockall) and stack pre-faulted; 0 keeps normal
+    /// scheduling. Without the permission a warning names it and the run goes on
+    #[arg(long, value_name = "0..=99", default_value_t = 40, value_parser = clap::value_parser!(u8).range(0..=99))]
+    rt_priority: u8,
+    /// Pin the real-time thread to CPU N
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
 }
 
 fn parse_domain(s: &str) -> Result<Domain, poke_contract::DomainError> {
@@ -81,10 +91,19 @@ pub struct RtConfig {
     /// Add what the marker offset misses at the tip
     /// ([`rt_control::JointErrorEstimate`]); for a calibration in the true frame.
     pub joint_error_estimate: bool,
+    /// Scheduling, memory locking and CPU of the real-time thread.
+    pub realtime: RealtimeSetup,
 }
 
 impl RtConfig {
     fn from_cli(cli: Cli) -> Result<Self> {
+        let cpus = realtime_setup::online_cpus();
+        if let Some(cpu) = cli.cpu.filter(|c| *c >= cpus) {
+            return Err(anyhow!("--cpu {cpu}: must be in 0..{cpus} (the online CPUs)"));
+        }
+        // Lockstep runs on the hardware's tick: its scheduling stays normal.
+        let priority = if cli.realtime { cli.rt_priority } else { 0 };
+        let realtime = RealtimeSetup { priority, lock_memory: priority > 0, cpu: cli.cpu };
         let data = process::data_root(cli.data);
         let robot_path = process::data_file(&data, "robots", &cli.robot);
         let description = RobotDescription::load(&robot_path)
@@ -96,6 +115,7 @@ impl RtConfig {
             latency_report: cli.latency_report,
             visual_servoing: !cli.no_visual_servoing,
             joint_error_estimate: cli.joint_error_estimate,
+            realtime,
         })
     }
 }

@@ -35,6 +35,10 @@ pub struct Shared {
     pub health: AtomicU32,
     /// Fault bits of the last faulted cycle.
     pub fault_bits: AtomicU32,
+    /// The hardware's `JointState::flags` of the newest state.
+    pub hardware_flags: AtomicU32,
+    /// The hardware's `JointState::rejected_commands` of the newest state.
+    pub hardware_rejected: AtomicU64,
     counters: [AtomicU64; 7],
     /// Events the real-time thread could not queue.
     pub dropped_events: AtomicU64,
@@ -58,6 +62,8 @@ impl Default for Shared {
             robot_time_ns: AtomicU64::new(0),
             health: AtomicU32::new(health::WAITING),
             fault_bits: AtomicU32::new(0),
+            hardware_flags: AtomicU32::new(0),
+            hardware_rejected: AtomicU64::new(0),
             counters: Default::default(),
             dropped_events: AtomicU64::new(0),
             cut_poke: AtomicU64::new(0),
@@ -82,6 +88,8 @@ impl Shared {
             HardwareHealth::Fault(bits) => (health::FAULT, bits),
         };
         self.fault_bits.store(bits, Ordering::Relaxed);
+        self.hardware_flags.store(c.hardware_flags, Ordering::Relaxed);
+        self.hardware_rejected.store(c.hardware_rejected_commands, Ordering::Relaxed);
         self.health.store(code, Ordering::Relaxed);
     }
 
