@@ -23,7 +23,7 @@ use poke_runtime::client::ControllerClient;
 use poke_runtime::process::{self, Args};
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
-use rt_control::KinematicChain;
+use poke_kinematics::KinematicChain;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -426,7 +426,7 @@ fn run_points(
                             continue;
                         }
                         let Some(js) = latest_state else { continue };
-                        let q = rt_control::joint_vector(&js);
+                        let q = poke_kinematics::joint_vector(&js);
                         let marker = chain.marker_position(&q);
                         tracker.set_pusher_marker_geometry(Some(MarkerGeometry { radius: tool.marker_radius, height: marker.z }));
                         if let Ok(dir) = std::env::var("POKE_DUMP_FRAMES") {
@@ -456,7 +456,7 @@ fn run_points(
                 samples.push(CalibrationSample { image, world: [marker.x, marker.y, marker.z] });
                 if let Some(t) = latest_truth {
                     // The true marker: the true tip plus the same marker offset.
-                    let offset = marker - chain.tip(&rt_control::joint_vector(&latest_state.unwrap())).position;
+                    let offset = marker - chain.tip(&poke_kinematics::joint_vector(&latest_state.unwrap())).position;
                     let true_marker = [t.pusher[0] + offset.x, t.pusher[1] + offset.y, t.pusher[2] + offset.z];
                     pairs.push((image, true_marker, [marker.x, marker.y, marker.z]));
                 }

@@ -327,7 +327,7 @@ pub(crate) fn tool_setups(desc: &RobotDescription, object: &ObjectDescription) -
             .map_err(|e| format!("tool {}: {e}", t.name))?;
             let mut companions = Vec::new();
             for other in (0..desc.tools.len()).filter(|&o| o != i) {
-                let map = rt_control::companion_tip_map(desc, i, other, [MAP_POINTS; 2])
+                let map = poke_kinematics::companion_tip_map(desc, i, other, [MAP_POINTS; 2])
                     .map_err(|e| format!("tool {} with tool {}: {e}", t.name, desc.tools[other].name))?;
                 let lowest = map.offsets.iter().map(|o| o[2]).fold(f64::INFINITY, f64::min);
                 if setup.approach_height + lowest < object.height() + setup.config.path_clearance {

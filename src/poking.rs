@@ -20,7 +20,7 @@ use poke_runtime::client::ControllerClient;
 use poke_runtime::process;
 use poke_contract::*;
 use poke_description::{ObjectDescription, Park, RobotDescription};
-use rt_control::KinematicChain;
+use poke_kinematics::KinematicChain;
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
@@ -390,7 +390,7 @@ impl<'a> Ctx<'a> {
     /// status and the others unknown.
     pub(crate) fn tips(&self, set: &mut RunningSet, p: &mut Ports) -> Result<Vec<Option<[f64; 3]>>, String> {
         if let Some(js) = p.pacer.gate.latest_state() {
-            let q = rt_control::joint_vector(&js);
+            let q = poke_kinematics::joint_vector(&js);
             return Ok(self.chains.iter().map(|c| Some(c.tip(&q).position.into())).collect());
         }
         let mut out = vec![None; self.chains.len()];

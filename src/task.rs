@@ -881,7 +881,7 @@ fn control_loop(
             Outcome::Done(s) => {
                 // How far the push went, from its phase's duration.
                 let seconds = s.push_end_ns.saturating_sub(s.push_start_ns) as f64 * 1e-9;
-                let pushed = rt_control::push_travel(g.push_length, speed, seconds);
+                let pushed = poke_kinematics::push_travel(g.push_length, speed, seconds);
                 // A cut that came after the push had ended changed nothing.
                 cut = cut_sent && pushed < g.push_length - CUT_MARGIN;
                 let after_contact = if cut { pushed - g.gap } else { g.travel_after_contact };

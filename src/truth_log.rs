@@ -12,7 +12,7 @@
 
 use poke_contract::*;
 use poke_description::RobotDescription;
-use rt_control::kinematic_chain::KinematicChain;
+use poke_kinematics::KinematicChain;
 use std::io::Write as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -69,7 +69,7 @@ impl TruthLog {
                     return Ok(());
                 }
             };
-            let mut q = rt_control::JointVector::zeros();
+            let mut q = poke_kinematics::JointVector::zeros();
             let mut last_contact = 0u32;
             while !s.load(Ordering::Relaxed) {
                 let mut any = false;

@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use poke_runtime::client::{ClientError, ControllerClient, StepGate};
 use poke_contract::*;
 use poke_description::RobotDescription;
-use rt_control::{JointVector, KinematicChain};
+use poke_kinematics::{JointVector, KinematicChain};
 use std::time::Duration;
 
 fn hoap3() -> RobotDescription {

@@ -29,12 +29,11 @@
 //! `T_world_tip = Base(xyz, rpy) · FixedDH · T_01(q1) ⋯ T_{n-1,n}(qn) · Tool(xyz, rpy)`.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use poke_contract::MAX_JOINTS;
 use serde::Deserialize;
 use std::fmt;
 use std::path::Path;
 
-/// Largest number of joints of a description; equals `poke_contract::MAX_JOINTS`.
-pub const MAX_DESCRIPTION_JOINTS: usize = 7;
 /// Most tools one hand can hold (the simulator draws this many markers).
 pub const MAX_TOOLS: usize = 4;
 
@@ -269,7 +268,7 @@ pub struct RobotDescription {
     /// Optional constant DH row between the base frame and the first joint
     /// (e.g. the Hoap-3 manual's "shoulder base" row); `None` = identity.
     pub base_dh: Option<DhRow>,
-    /// The joints, 1..=[`MAX_DESCRIPTION_JOINTS`].
+    /// The joints, 1..=[`MAX_JOINTS`].
     pub joints: Vec<Joint>,
     /// The tools, at least one.
     pub tools: Vec<Tool>,
@@ -581,8 +580,8 @@ impl RobotDescription {
         };
 
         let n = raw.joint.len();
-        if n == 0 || n > MAX_DESCRIPTION_JOINTS {
-            return Err(c.invalid("joint.len()", n, format!("must be in 1..={MAX_DESCRIPTION_JOINTS}")));
+        if n == 0 || n > MAX_JOINTS {
+            return Err(c.invalid("joint.len()", n, format!("must be in 1..={MAX_JOINTS}")));
         }
         let mut joints = Vec::with_capacity(n);
         for (i, j) in raw.joint.iter().enumerate() {

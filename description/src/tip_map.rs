@@ -6,7 +6,7 @@
 //! the two sticks hang at the same height, so the idle stick can sweep the
 //! object while the active one is routed around it. A [`TipMap`] tabulates
 //! that companion tip over the active tool's reach box (computed from the
-//! robot's kinematics by `rt_control::companion_tip_map`), so planar route
+//! robot's kinematics by `poke_kinematics::companion_tip_map`), so planar route
 //! planning can keep every tip clear of the object.
 
 use core::fmt;

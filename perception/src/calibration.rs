@@ -31,7 +31,7 @@
 
 use crate::distortion::LensDistortion;
 use crate::homography::{dlt_2d, normalization_2d, normalization_3d, null_vector, FitError, Homography, MIN_DLT_RATIO};
-use crate::lm::{self, LmOptions};
+use poke_numeric::lm::{self, LmOptions};
 use core::fmt;
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};

@@ -1,7 +1,7 @@
 //! Plane-to-plane projective mapping, fitted by the normalized DLT and refined
 //! by Levenberg–Marquardt on the reprojection error.
 
-use crate::lm::{self, LmOptions};
+use poke_numeric::lm::{self, LmOptions};
 use core::fmt;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Vector3};
 

@@ -22,7 +22,6 @@ pub mod calibration;
 pub mod config;
 pub mod distortion;
 pub mod homography;
-pub mod lm;
 pub mod pose;
 pub mod registration;
 pub mod segmenter;
@@ -37,7 +36,6 @@ pub use calibration::{
 pub use config::{ColourClass, ConfigError, DemonstratorConfig, PerceptionConfig, DEMONSTRATOR_CLASS};
 pub use distortion::LensDistortion;
 pub use homography::{FitError, Homography};
-pub use lm::{LmOptions, LmReport};
 pub use registration::{Registration, RegistrationError};
 pub use pose::{Marker, MarkersError, ObjectMarkers, ObjectPose, ObjectPoseEstimator, PoseError};
 pub use segmenter::{Blob, Run, SegmentError, Segmenter};

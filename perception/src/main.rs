@@ -10,8 +10,10 @@
 //! `poke/perception/demonstrator`: its marker mapped to the table plane
 //! through the calibration at the marker's height.
 
+use anyhow::{anyhow, Context};
+use clap::Parser;
 use nalgebra::Vector3;
-use poke_runtime::process::{self, Args, HeartbeatPublisher};
+use poke_runtime::process::{self, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
 use perception::{
@@ -19,26 +21,62 @@ use perception::{
     VelocityFilter,
 };
 use poke_description::ObjectDescription;
-use rt_control::KinematicChain;
+use poke_kinematics::KinematicChain;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-const USAGE: &str = "\
-perception: the camera and marker tracker process
+/// perception: the camera and marker tracker process.
+#[derive(Debug, Parser)]
+#[command(name = "perception", about = "perception: the camera and marker tracker process")]
+struct Cli {
+    /// iceoryx2 domain
+    #[arg(long, value_name = "NAME", default_value = "default", value_parser = parse_domain)]
+    domain: Domain,
+    /// robot description, for the kinematic pusher position
+    #[arg(long, value_name = "NAME|FILE", default_value = "hoap3")]
+    robot: String,
+    /// object description, for the marker layout
+    #[arg(long, value_name = "NAME|FILE", default_value = "square")]
+    object: String,
+    /// perception settings [default: DATA/config/perception.toml]
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// camera-to-table calibration (from `poke calibrate`)
+    #[arg(long, value_name = "FILE")]
+    calibration: Option<PathBuf>,
+    /// data directory
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+    /// accepted for symmetry with the other processes
+    #[arg(long)]
+    lockstep: bool,
+    /// accepted for symmetry with the other processes
+    #[arg(long)]
+    realtime: bool,
+}
 
-usage: perception [options]
-
-  --domain NAME         iceoryx2 domain (default: default)
-  --robot NAME|FILE     robot description, for the kinematic pusher position (default: hoap3)
-  --object NAME|FILE    object description, for the marker layout (default: square)
-  --config FILE         perception settings (default: config/perception.toml)
-  --calibration FILE    camera-to-table calibration (from `poke calibrate`)
-  --data DIR            data directory
-  --lockstep | --realtime   accepted for symmetry with the other processes
-";
+fn parse_domain(s: &str) -> Result<Domain, DomainError> {
+    Domain::new(s)
+}
 
 fn main() -> ExitCode {
-    process::process_main("perception", USAGE, parse, run)
+    process::install_termination_handler();
+    let cli = Cli::parse();
+    let config = match load(cli) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("perception: error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("perception: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 struct Config {
@@ -47,30 +85,24 @@ struct Config {
     object: ObjectDescription,
     perception: PerceptionConfig,
     calibration: Option<Calibration>,
-    calibration_path: Option<std::path::PathBuf>,
+    calibration_path: Option<PathBuf>,
 }
 
-fn parse(argv: Vec<String>) -> Result<Config, String> {
-    let mut a = Args::parse(argv, &["--lockstep", "--realtime"]).map_err(|e| e.to_string())?;
-    let domain = a.domain().map_err(|e| e.to_string())?;
-    let data = process::data_root(a.value("--data"));
-    let resolve = |v: Option<String>, dir: &str, default: &str| {
-        process::data_file(&data, dir, &v.unwrap_or_else(|| default.to_string()))
-    };
-    let robot_path = resolve(a.value("--robot"), "robots", "hoap3");
-    let object_path = resolve(a.value("--object"), "objects", "square");
-    let config_path = a.value("--config").map(Into::into).unwrap_or_else(|| data.join("config/perception.toml"));
-    let _ = (a.flag("--lockstep"), a.flag("--realtime"));
-    let calibration_path: Option<std::path::PathBuf> = a.value("--calibration").map(Into::into);
-    a.finish().map_err(|e| e.to_string())?;
-    let robot = RobotDescription::load(&robot_path).map_err(|e| e.to_string())?;
-    let object = ObjectDescription::load(&object_path).map_err(|e| e.to_string())?;
-    let perception = PerceptionConfig::load(&config_path).map_err(|e| e.to_string())?;
-    let calibration = match &calibration_path {
-        Some(p) => Some(Calibration::load(p).map_err(|e| format!("--calibration {}: {e}", p.display()))?),
+/// Loads the files the command line names.
+fn load(cli: Cli) -> anyhow::Result<Config> {
+    let _ = (cli.lockstep, cli.realtime);
+    let data = process::data_root(cli.data);
+    let robot_path = process::data_file(&data, "robots", &cli.robot);
+    let object_path = process::data_file(&data, "objects", &cli.object);
+    let config_path = cli.config.unwrap_or_else(|| data.join("config/perception.toml"));
+    let robot = RobotDescription::load(&robot_path)?;
+    let object = ObjectDescription::load(&object_path)?;
+    let perception = PerceptionConfig::load(&config_path)?;
+    let calibration = match &cli.calibration {
+        Some(p) => Some(Calibration::load(p).with_context(|| format!("--calibration {}", p.display()))?),
         None => None,
     };
-    Ok(Config { domain, robot, object, perception, calibration, calibration_path })
+    Ok(Config { domain: cli.domain, robot, object, perception, calibration, calibration_path: cli.calibration })
 }
 
 /// The object's markers as perception needs them: marker A is the red one
@@ -131,20 +163,20 @@ impl StateHistory {
     }
 }
 
-fn run(config: Config) -> Result<(), String> {
-    let node = create_node(&config.domain, "perception").map_err(|e| e.to_string())?;
-    let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::Perception).map_err(|e| e.to_string())?;
+fn run(config: Config) -> anyhow::Result<()> {
+    let node = create_node(&config.domain, "perception")?;
+    let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::Perception)?;
     let chains: Vec<KinematicChain> = (0..config.robot.tools.len())
-        .map(|t| KinematicChain::nominal(&config.robot, t).map_err(|e| e.to_string()))
+        .map(|t| KinematicChain::nominal(&config.robot, t))
         .collect::<Result<_, _>>()?;
     let markers = object_markers(&config.object);
-    let mut tracker = Tracker::new(&config.perception).map_err(|e| e.to_string())?;
+    let mut tracker = Tracker::new(&config.perception)?;
     tracker.set_calibration(config.calibration);
     tracker.set_object_marker_geometry(Some(markers.geometry()));
-    let estimator = ObjectPoseEstimator::new(markers, config.perception.pose).map_err(|e| e.to_string())?;
+    let estimator = ObjectPoseEstimator::new(markers, config.perception.pose)?;
     let camera_centre = config.calibration.as_ref().and_then(|c| c.camera_centre());
     let blend = match &config.calibration {
-        Some(c) => Some(PusherBlend::new(&config.perception.blend, c.reference_height).map_err(|e| e.to_string())?),
+        Some(c) => Some(PusherBlend::new(&config.perception.blend, c.reference_height)?),
         None => None,
     };
     let mut velocity = VelocityFilter::new(&config.perception.velocity);
@@ -156,7 +188,7 @@ fn run(config: Config) -> Result<(), String> {
         .enumerate()
         .map(|(i, t)| {
             tracker.class_label(&t.marker_class).ok_or_else(|| {
-                format!(
+                anyhow!(
                     "robot {} tool[{i}].marker_class = {:?}: no colour class of that name in the perception config ([[class]] name = {:?})",
                     config.robot.name, t.marker_class, t.marker_class
                 )
@@ -165,46 +197,46 @@ fn run(config: Config) -> Result<(), String> {
         .collect::<Result<_, _>>()?;
 
     let frames = camera_image(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .subscriber_builder()
         .create()
-        .map_err(|e| format!("cannot subscribe to {CAMERA_IMAGE}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot subscribe to {CAMERA_IMAGE}: {e:?}"))?;
     let frame_ready = camera_image_ready(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .listener_builder()
         .create()
-        .map_err(|e| format!("cannot listen on {CAMERA_IMAGE_READY}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot listen on {CAMERA_IMAGE_READY}: {e:?}"))?;
     let states = joint_state(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .subscriber_builder()
         .buffer_size(128)
         .create()
-        .map_err(|e| format!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot subscribe to {JOINT_STATE}: {e:?}"))?;
     let statuses = controller_status(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .subscriber_builder()
         .create()
-        .map_err(|e| format!("cannot subscribe to {CONTROLLER_STATUS}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot subscribe to {CONTROLLER_STATUS}: {e:?}"))?;
     let pose_pub = object_pose(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .publisher_builder()
         .create()
-        .map_err(|e| format!("cannot publish {OBJECT_POSE}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot publish {OBJECT_POSE}: {e:?}"))?;
     let pusher_pub = pusher_estimate(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .publisher_builder()
         .create()
-        .map_err(|e| format!("cannot publish {PUSHER_ESTIMATE}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot publish {PUSHER_ESTIMATE}: {e:?}"))?;
     let done_pub = frame_done(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .publisher_builder()
         .create()
-        .map_err(|e| format!("cannot publish {FRAME_DONE}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot publish {FRAME_DONE}: {e:?}"))?;
     let done_ready = frame_done_ready(&node)
-        .map_err(|e| e.to_string())?
+        ?
         .notifier_builder()
         .create()
-        .map_err(|e| format!("cannot notify {FRAME_DONE_READY}: {e:?}"))?;
+        .map_err(|e| anyhow!("cannot notify {FRAME_DONE_READY}: {e:?}"))?;
     let mut done_seq = 0u64;
     // After every output of a frame (or its refusal): a lockstep simulator
     // holds robot time until it has this.
@@ -222,10 +254,10 @@ fn run(config: Config) -> Result<(), String> {
     let demonstrator_pub = match demonstrator {
         Some(_) => Some(
             demonstrator_estimate(&node)
-                .map_err(|e| e.to_string())?
+                ?
                 .publisher_builder()
                 .create()
-                .map_err(|e| format!("cannot publish {DEMONSTRATOR_ESTIMATE}: {e:?}"))?,
+                .map_err(|e| anyhow!("cannot publish {DEMONSTRATOR_ESTIMATE}: {e:?}"))?,
         ),
         None => None,
     };
@@ -271,7 +303,7 @@ fn run(config: Config) -> Result<(), String> {
             // Before the controller has said which tool is active: the tool
             // whose tip is lowest.
             let kin = history.at(h.stamp.t_ns).map(|js| {
-                let q = rt_control::joint_vector(&js);
+                let q = poke_kinematics::joint_vector(&js);
                 let tool = tools.at(h.stamp.t_ns).unwrap_or_else(|| {
                     (0..chains.len())
                         .min_by(|&a, &b| chains[a].tip(&q).position.z.total_cmp(&chains[b].tip(&q).position.z))

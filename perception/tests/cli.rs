@@ -26,5 +26,5 @@ fn bad_domain_names_the_character() {
 fn help_succeeds() {
     let out = Command::new(env!("CARGO_BIN_EXE_perception")).arg("--help").output().unwrap();
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("usage"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Usage: perception"));
 }

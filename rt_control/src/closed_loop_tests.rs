@@ -1,9 +1,9 @@
 //! Closed-loop kinematic tests of the controller with the robot files, and
 //! (ignored) exploration tools used to design the Hoap-3 tools.
 
-use crate::kinematic_chain::{JointVector, KinematicChain};
-use crate::polyline_trajectory::PolylineTrajectory;
-use crate::task_controller::{TaskController, TaskTarget};
+use poke_kinematics::{JointVector, KinematicChain};
+use poke_kinematics::PolylineTrajectory;
+use poke_kinematics::{TaskController, TaskTarget};
 use crate::test_support::*;
 use nalgebra::Vector3;
 use poke_contract::controller_faults::{JOINT_LIMIT, VELOCITY_SATURATED};
@@ -306,7 +306,7 @@ fn real_time_functions_do_not_allocate() {
     goal.points[0] = [0.0, 0.0, 0.015];
     goal.points[1] = [0.1, 0.0, 0.015];
     let pts = [Vector3::new(0.0, 0.0, 0.015), Vector3::new(0.1, 0.0, 0.015)];
-    let mut estimate = crate::JointErrorEstimate::new(crate::JointErrorConfig::default());
+    let mut estimate = poke_kinematics::JointErrorEstimate::new(poke_kinematics::JointErrorConfig::default());
     let before = allocations();
     let mut acc = 0.0;
     let t0 = std::time::Instant::now();

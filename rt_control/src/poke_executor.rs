@@ -6,11 +6,11 @@
 //! is a [`PolylineTrajectory`]; [`PokeExecutor::step`] returns the task target
 //! for the current tick. Fixed-size storage only: no allocation per tick.
 
-use crate::polyline_trajectory::PolylineTrajectory;
 use core::fmt;
 use nalgebra::Vector3;
 use poke_contract::{PokePhase, PokeReply, PokeRejection, PokeRequest};
 use poke_description::RobotDescription;
+use poke_kinematics::PolylineTrajectory;
 
 /// Longest push, m.
 pub const MAX_PUSH_LENGTH: f64 = 0.15;
@@ -108,17 +108,6 @@ pub fn validate_poke(desc: &RobotDescription, req: &PokeRequest) -> Result<(), P
         }
     }
     Ok(())
-}
-
-/// How far a push of `push_length` at `speed` has gone `seconds` after its
-/// push phase began, m (the executor's trajectory: accelerating, cruising,
-/// stopping). A client reads where a cut push ended from the push phase's
-/// duration in its [`poke_contract::PokeStatus`].
-pub fn push_travel(push_length: f64, speed: f64, seconds: f64) -> f64 {
-    match PolylineTrajectory::new(Vector3::zeros(), &[Vector3::new(push_length, 0.0, 0.0)], speed) {
-        Ok(t) => t.sample(seconds).0.x,
-        Err(_) => 0.0,
-    }
 }
 
 /// The target of one tick of a poke.
@@ -263,6 +252,7 @@ impl PokeExecutor {
 mod tests {
     use super::*;
     use crate::test_support::hoap3;
+    use poke_kinematics::push_travel;
 
     fn request(desc: &RobotDescription) -> PokeRequest {
         let t = &desc.tools[0];

@@ -8,7 +8,7 @@ use crate::camera::scene::{Capsule, DiscMarker, ObjectView, SceneView, TableView
 use crate::camera::CameraModel;
 use nalgebra::Vector3;
 use poke_description::{ObjectDescription, Tool};
-use rt_control::{JointVector, KinematicChain};
+use poke_kinematics::{JointVector, KinematicChain};
 
 /// Radius of the arm links as occluders, m.
 pub const ARM_RADIUS: f64 = 0.018;

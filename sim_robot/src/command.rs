@@ -21,9 +21,9 @@
 //! may be up to `max_age_ticks` old. In both modes a tick from the future is
 //! rejected (no process can answer a state that was not published yet).
 
-use crate::servo::{JointServoParams, ServoCommand, ServoError, ServoMode, MAX_SERVO_JOINTS};
+use crate::servo::{JointServoParams, ServoCommand, ServoError, ServoMode};
 use core::fmt;
-use poke_contract::{CommandMode, JointCommand};
+use poke_contract::{CommandMode, JointCommand, MAX_JOINTS};
 use serde::Deserialize;
 
 /// How command ticks are checked.
@@ -67,23 +67,23 @@ impl CommandConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandLimits {
     n_joints: usize,
-    min: [f64; MAX_SERVO_JOINTS],
-    max: [f64; MAX_SERVO_JOINTS],
-    max_velocity: [f64; MAX_SERVO_JOINTS],
+    min: [f64; MAX_JOINTS],
+    max: [f64; MAX_JOINTS],
+    max_velocity: [f64; MAX_JOINTS],
 }
 
 impl CommandLimits {
     /// Limits from the servo parameters of each joint (validated).
     pub fn from_joints(joints: &[JointServoParams]) -> Result<Self, ServoError> {
         let n = joints.len();
-        if n == 0 || n > MAX_SERVO_JOINTS {
+        if n == 0 || n > MAX_JOINTS {
             return Err(ServoError::JointCount { n });
         }
         let mut l = CommandLimits {
             n_joints: n,
-            min: [0.0; MAX_SERVO_JOINTS],
-            max: [0.0; MAX_SERVO_JOINTS],
-            max_velocity: [0.0; MAX_SERVO_JOINTS],
+            min: [0.0; MAX_JOINTS],
+            max: [0.0; MAX_JOINTS],
+            max_velocity: [0.0; MAX_JOINTS],
         };
         for (i, j) in joints.iter().enumerate() {
             j.validate(i)?;
@@ -280,7 +280,7 @@ impl CommandValidator {
         if current - cmd.tick > max_age {
             return Err(CommandRejection::StaleTick { tick: cmd.tick, current, max_age });
         }
-        let mut out = ServoCommand { mode, value: [0.0; MAX_SERVO_JOINTS] };
+        let mut out = ServoCommand { mode, value: [0.0; MAX_JOINTS] };
         for i in 0..n {
             let v = cmd.value[i];
             if !v.is_finite() {

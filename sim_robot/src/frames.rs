@@ -4,7 +4,7 @@
 
 use poke_runtime::time::monotonic_ns;
 use poke_description::ObjectDescription;
-use rt_control::{JointVector, KinematicChain};
+use poke_kinematics::{JointVector, KinematicChain};
 use sim_robot::arm_scene::{build_scene, ArmSceneInput, DemonstratorView};
 use sim_robot::camera::scene::SceneView;
 use sim_robot::camera::{CameraModel, Renderer};

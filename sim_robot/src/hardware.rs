@@ -5,7 +5,7 @@
 use nalgebra::Vector3;
 use poke_contract::*;
 use poke_description::{ObjectDescription, RobotDescription};
-use rt_control::{JointVector, KinematicChain};
+use poke_kinematics::{JointVector, KinematicChain};
 use sim_robot::arm_scene::DemonstratorView;
 use sim_robot::command::{CommandLimits, CommandRejection, CommandValidator};
 use sim_robot::demonstrator::{DemonstratorSchedule, DemonstratorScript, STICK_TIP_Z};

@@ -10,10 +10,8 @@
 //! allocate, lock or log, and is meant for the 1 kHz loop.
 
 use core::fmt;
+use poke_contract::MAX_JOINTS;
 use serde::Deserialize;
-
-/// Largest number of joints of a [`ServoArray`] (the contract's `MAX_JOINTS`).
-pub const MAX_SERVO_JOINTS: usize = poke_contract::MAX_JOINTS;
 
 /// Hoap-3 encoder resolution: 209 pulses per degree, in pulses per radian.
 pub const HOAP3_PULSES_PER_RAD: f64 = 209.0 * 180.0 / core::f64::consts::PI;
@@ -73,18 +71,18 @@ pub struct ServoCommand {
     /// Velocity or position mode.
     pub mode: ServoMode,
     /// Per joint velocity (rad/s) or position (rad); slots beyond the joint count are ignored.
-    pub value: [f64; MAX_SERVO_JOINTS],
+    pub value: [f64; MAX_JOINTS],
 }
 
 impl ServoCommand {
     /// Zero velocity on every joint: what the servos do without a valid command.
     pub const fn hold() -> Self {
-        ServoCommand { mode: ServoMode::Velocity, value: [0.0; MAX_SERVO_JOINTS] }
+        ServoCommand { mode: ServoMode::Velocity, value: [0.0; MAX_JOINTS] }
     }
 
     /// A velocity command (rad/s); missing joints get 0, extra values are ignored.
     pub fn velocity(v: &[f64]) -> Self {
-        let mut value = [0.0; MAX_SERVO_JOINTS];
+        let mut value = [0.0; MAX_JOINTS];
         for (d, s) in value.iter_mut().zip(v) {
             *d = *s;
         }
@@ -93,7 +91,7 @@ impl ServoCommand {
 
     /// A position command (rad); missing joints get 0, extra values are ignored.
     pub fn position(q: &[f64]) -> Self {
-        let mut value = [0.0; MAX_SERVO_JOINTS];
+        let mut value = [0.0; MAX_JOINTS];
         for (d, s) in value.iter_mut().zip(q) {
             *d = *s;
         }
@@ -104,7 +102,7 @@ impl ServoCommand {
 /// Why servo parameters or positions were refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ServoError {
-    /// The joint count is 0 or above [`MAX_SERVO_JOINTS`].
+    /// The joint count is 0 or above [`MAX_JOINTS`].
     JointCount {
         /// Number of joints given.
         n: usize,
@@ -157,7 +155,7 @@ impl fmt::Display for ServoError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ServoError::JointCount { n } => {
-                write!(f, "joint count = {n}: must be in 1..={MAX_SERVO_JOINTS}")
+                write!(f, "joint count = {n}: must be in 1..={MAX_JOINTS}")
             }
             ServoError::JointParam { joint, field, value, unit, rule } => {
                 write!(f, "joint[{joint}].{field} = {value} {unit}: {rule}")
@@ -225,39 +223,39 @@ const UNUSED_JOINT: JointServoParams = JointServoParams {
     pulses_per_rad: 1.0,
 };
 
-/// Up to [`MAX_SERVO_JOINTS`] simulated joint servos with encoders.
+/// Up to [`MAX_JOINTS`] simulated joint servos with encoders.
 #[derive(Debug, Clone)]
 pub struct ServoArray {
     n: usize,
-    joints: [JointServoParams; MAX_SERVO_JOINTS],
+    joints: [JointServoParams; MAX_JOINTS],
     array: ServoArrayParams,
-    q: [f64; MAX_SERVO_JOINTS],
-    v: [f64; MAX_SERVO_JOINTS],
-    counts: [i64; MAX_SERVO_JOINTS],
-    v_est: [f64; MAX_SERVO_JOINTS],
+    q: [f64; MAX_JOINTS],
+    v: [f64; MAX_JOINTS],
+    counts: [i64; MAX_JOINTS],
+    v_est: [f64; MAX_JOINTS],
 }
 
 impl ServoArray {
     /// Creates the servos of `joints` at rest at `initial` positions (rad).
     pub fn new(joints: &[JointServoParams], array: &ServoArrayParams, initial: &[f64]) -> Result<Self, ServoError> {
         let n = joints.len();
-        if n == 0 || n > MAX_SERVO_JOINTS {
+        if n == 0 || n > MAX_JOINTS {
             return Err(ServoError::JointCount { n });
         }
         for (i, j) in joints.iter().enumerate() {
             j.validate(i)?;
         }
         array.validate()?;
-        let mut params = [UNUSED_JOINT; MAX_SERVO_JOINTS];
+        let mut params = [UNUSED_JOINT; MAX_JOINTS];
         params[..n].copy_from_slice(joints);
         let mut s = ServoArray {
             n,
             joints: params,
             array: *array,
-            q: [0.0; MAX_SERVO_JOINTS],
-            v: [0.0; MAX_SERVO_JOINTS],
-            counts: [0; MAX_SERVO_JOINTS],
-            v_est: [0.0; MAX_SERVO_JOINTS],
+            q: [0.0; MAX_JOINTS],
+            v: [0.0; MAX_JOINTS],
+            counts: [0; MAX_JOINTS],
+            v_est: [0.0; MAX_JOINTS],
         };
         s.set_positions(initial)?;
         Ok(s)
@@ -369,23 +367,23 @@ impl ServoArray {
     }
 
     /// True joint positions, rad (unused slots 0). Simulation truth only.
-    pub fn true_positions(&self) -> [f64; MAX_SERVO_JOINTS] {
+    pub fn true_positions(&self) -> [f64; MAX_JOINTS] {
         self.q
     }
 
     /// True joint velocities, rad/s (unused slots 0). Simulation truth only.
-    pub fn true_velocities(&self) -> [f64; MAX_SERVO_JOINTS] {
+    pub fn true_velocities(&self) -> [f64; MAX_JOINTS] {
         self.v
     }
 
     /// Encoder counts (unused slots 0).
-    pub fn encoder_counts(&self) -> [i64; MAX_SERVO_JOINTS] {
+    pub fn encoder_counts(&self) -> [i64; MAX_JOINTS] {
         self.counts
     }
 
     /// Joint positions as the encoders report them, rad: counts / pulses_per_rad.
-    pub fn encoder_positions(&self) -> [f64; MAX_SERVO_JOINTS] {
-        let mut out = [0.0; MAX_SERVO_JOINTS];
+    pub fn encoder_positions(&self) -> [f64; MAX_JOINTS] {
+        let mut out = [0.0; MAX_JOINTS];
         for i in 0..self.n {
             out[i] = self.counts[i] as f64 / self.joints[i].pulses_per_rad;
         }
@@ -393,7 +391,7 @@ impl ServoArray {
     }
 
     /// Joint velocities estimated from encoder counts (filtered), rad/s.
-    pub fn velocities(&self) -> [f64; MAX_SERVO_JOINTS] {
+    pub fn velocities(&self) -> [f64; MAX_JOINTS] {
         self.v_est
     }
 

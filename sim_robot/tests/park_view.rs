@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use nalgebra::Vector3;
 use poke_description::{ObjectDescription, RobotDescription};
-use rt_control::{JointVector, KinematicChain, TaskController};
+use poke_kinematics::{JointVector, KinematicChain, TaskController};
 use sim_robot::arm_scene::{build_scene, ArmSceneInput};
 use sim_robot::camera::{DiscMarker, SceneView};
 use sim_robot::world::SimConfig;
@@ -24,7 +24,7 @@ fn drive(desc: &RobotDescription, tool: usize, goal: Vector3<f64>) -> JointVecto
     for (i, v) in desc.control.ready.iter().enumerate() {
         q[i] = *v;
     }
-    assert!(rt_control::drive_tip(&mut ctl, &chain, &mut q, goal, 20_000) < 1e-3, "the tip did not reach {goal:?}");
+    assert!(poke_kinematics::drive_tip(&mut ctl, &chain, &mut q, goal, 20_000) < 1e-3, "the tip did not reach {goal:?}");
     q
 }
 

@@ -3,6 +3,7 @@
 use crate::config::{BlendConfig, SegmenterConfig, VelocityConfig};
 use crate::*;
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
+use poke_numeric::LmOptions;
 
 /// A pinhole camera (3×4) looking down at the table from the robot's head.
 fn synthetic_camera() -> Matrix3x4<f64> {

@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 use poke_description::{ObjectDescription, RobotDescription};
-use rt_control::{JointVector, KinematicChain, TaskController, TaskTarget};
+use poke_kinematics::{JointVector, KinematicChain, TaskController, TaskTarget};
 use sim_robot::arm_scene::{build_scene, ArmSceneInput};
 use sim_robot::camera::{CameraModel, SceneView};
 use sim_robot::world::SimConfig;

@@ -1,7 +1,7 @@
 //! Damped and exact pseudo-inverses of small task Jacobians (M × 7), from a
 //! symmetric eigen-decomposition of `J Jᵀ` (cyclic Jacobi, fixed-size, no heap).
 
-use crate::kinematic_chain::MAX_JOINTS;
+use poke_contract::MAX_JOINTS;
 use nalgebra::{SMatrix, SVector};
 
 /// Squared singular values below this count as zero for the exact inverse.

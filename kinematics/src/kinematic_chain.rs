@@ -3,10 +3,8 @@
 
 use core::fmt;
 use nalgebra::{Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+use poke_contract::MAX_JOINTS;
 use poke_description::{DhConvention, DhRow, RobotDescription};
-
-/// Largest number of joints (equals `poke_contract::MAX_JOINTS`).
-pub const MAX_JOINTS: usize = poke_contract::MAX_JOINTS;
 
 /// The joint positions of a [`poke_contract::JointState`] as a [`JointVector`]
 /// (joints beyond `n_joints` zero).

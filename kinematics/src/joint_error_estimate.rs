@@ -34,7 +34,8 @@
 //! in the 1 kHz loop; [`JointErrorEstimate::add`] costs `3 n + 1` walks of the
 //! chain and a 21 x 21 Cholesky factorization.
 
-use crate::kinematic_chain::{JointVector, KinematicChain, MAX_JOINTS};
+use crate::kinematic_chain::{JointVector, KinematicChain};
+use poke_contract::MAX_JOINTS;
 use nalgebra::{SMatrix, SVector, Vector2};
 
 /// Parameters: theta, d and a errors of up to [`MAX_JOINTS`] joints.

@@ -4,7 +4,8 @@
 //! both (redundant arms only). Joint velocity and joint position limits are
 //! enforced on the result. Allocation-free; one call per 1 kHz tick.
 
-use crate::kinematic_chain::{JointVector, KinematicChain, MAX_JOINTS};
+use crate::kinematic_chain::{JointVector, KinematicChain};
+use poke_contract::MAX_JOINTS;
 use crate::pseudo_inverse::PseudoInverse;
 use core::fmt;
 use nalgebra::{SMatrix, Vector2, Vector3};
