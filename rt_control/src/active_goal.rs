@@ -1,6 +1,6 @@
 //! The polyline goal the control cycle is executing.
 
-use crate::polyline_trajectory::PolylineTrajectory;
+use poke_kinematics::polyline_trajectory::PolylineTrajectory;
 use nalgebra::Vector3;
 
 /// A running polyline goal and its tracking statistics.

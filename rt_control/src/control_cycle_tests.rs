@@ -5,7 +5,7 @@ use crate::control_cycle::{ControlCycle, CycleConfig, STALE_TICKS};
 use crate::cycle_event::CycleEvent;
 use crate::cycle_input::CycleInput;
 use crate::cycle_output::{CycleOutput, HardwareHealth};
-use crate::kinematic_chain::{JointVector, KinematicChain};
+use poke_kinematics::kinematic_chain::{JointVector, KinematicChain};
 use crate::test_support::{allocations, hoap3, ready_q};
 use poke_contract::*;
 use poke_description::RobotDescription;

@@ -2,8 +2,8 @@
 //! the camera with the nominal tip at the frame's exposure time and filters
 //! the offset between them. Fixed-size ring, no allocation.
 
-use crate::joint_error_estimate::{JointErrorConfig, JointErrorEstimate};
-use crate::kinematic_chain::{JointVector, KinematicChain};
+use poke_kinematics::joint_error_estimate::{JointErrorConfig, JointErrorEstimate};
+use poke_kinematics::kinematic_chain::{JointVector, KinematicChain};
 use nalgebra::Vector3;
 use poke_contract::{PusherEstimate, TICK_NS};
 
