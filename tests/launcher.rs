@@ -228,7 +228,7 @@ fn check_lockstep_summary(summary: &serde_json::Value, robot_s: f64) {
 #[test]
 fn a_lockstep_run_of_the_full_set_writes_its_summary() {
     let domain = unique_domain("summary");
-    check_lockstep_summary(&run_with_summary(&domain, "3", &["--speed", "0.2"]), 3.0);
+    check_lockstep_summary(&run_with_summary(&domain, "4", &["--speed", "0.08"]), 4.0);
 }
 
 /// Benchmark: lockstep speed of the full process set (simulated seconds per
