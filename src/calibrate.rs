@@ -11,34 +11,43 @@
 //! Evaluation only: in simulation the true marker positions (ground truth)
 //! are compared too, and reported separately. The fit never sees them.
 
-use crate::run::CommandError;
-use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
+use poke_executive::{Pacer, DEFAULT_FRAME_TICKS};
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use iceoryx2::port::subscriber::Subscriber;
 use perception::{
     Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Registration, Tracker,
 };
-use poke_runtime::client::ControllerClient;
-use poke_runtime::process::{self, Args};
+use poke_runtime::client::{ControllerClient, StepGate};
+use poke_runtime::process;
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
 use rt_control::KinematicChain;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-const USAGE: &str = "\
-poke calibrate: the robot calibrates the camera-to-table mapping with its pusher marker
-
-usage: poke calibrate [options]
-
-  --robot NAME      hoap3 (default) or pa10, or a robot description file
-  --grid N          N x N points per height, two heights (default 8: 128 points)
-  --out FILE        where to save the calibration (default: out/calibration_<robot>.toml)
-  --domain NAME     iceoryx2 domain (default: calibrate)
-  --no-kinematic-error  simulate the nominal arm (the deliberate model error off)
-  --data DIR        directory with robots/ objects/ config/
-";
+/// `poke calibrate`: the robot calibrates the camera-to-table mapping with its pusher marker.
+#[derive(clap::Args, Debug)]
+pub struct CalibrateArgs {
+    /// hoap3 or pa10, or a robot description file
+    #[arg(long, value_name = "NAME", default_value = "hoap3")]
+    robot: String,
+    /// N x N points per height, two heights (8: 128 points)
+    #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u64).range(4..=20))]
+    grid: u64,
+    /// Where to save the calibration [default: out/calibration_<robot>.toml]
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// iceoryx2 domain
+    #[arg(long, value_name = "NAME", default_value = "calibrate", value_parser = crate::cli::domain)]
+    domain: Domain,
+    /// Simulate the nominal arm (the deliberate model error off)
+    #[arg(long)]
+    no_kinematic_error: bool,
+    /// Directory with robots/ objects/ config/
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+}
 
 /// Settings of one calibration run.
 pub struct CalibrateOptions {
@@ -69,37 +78,26 @@ pub struct CalibrateResult {
     pub wall_s: f64,
 }
 
-pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if crate::run::print_help_if_asked(&argv, USAGE) {
-        return Ok(());
-    }
-    let opts = parse(argv).map_err(CommandError::Usage)?;
-    let r = calibrate(&opts).map_err(CommandError::Failed)?;
+/// `poke calibrate`: runs the calibration, prints its result.
+pub fn main(args: CalibrateArgs) -> anyhow::Result<()> {
+    let opts = options(args);
+    let r = calibrate(&opts).map_err(anyhow::Error::msg)?;
     print_result(&opts, &r);
     Ok(())
 }
 
-fn parse(argv: Vec<String>) -> Result<CalibrateOptions, String> {
-    let mut a = Args::parse(argv, &["--no-kinematic-error"]).map_err(|e| e.to_string())?;
-    let domain = match a.value("--domain") {
-        Some(d) => Domain::new(&d).map_err(|e| e.to_string())?,
-        None => Domain::new("calibrate").unwrap(),
-    };
-    let mut set = SetOptions::new(domain);
+fn options(a: CalibrateArgs) -> CalibrateOptions {
+    let mut set = SetOptions::new(a.domain);
     set.full_set = false;
-    if let Some(r) = a.value("--robot") {
-        set.robot = r;
-    }
-    set.data = a.value("--data");
-    if a.flag("--no-kinematic-error") {
+    set.robot = a.robot;
+    set.data = a.data;
+    if a.no_kinematic_error {
         set.sim_args.push("--no-kinematic-error".into());
     }
-    let grid = a.parsed("--grid", 8usize, "an integer 4..=20", |g| (4..=20).contains(&g)).map_err(|e| e.to_string())?;
-    let out = a.value("--out").map(PathBuf::from).unwrap_or_else(|| {
+    let out = a.out.unwrap_or_else(|| {
         PathBuf::from(format!("out/calibration_{}.toml", set.robot.trim_end_matches(".toml").rsplit('/').next().unwrap_or("robot")))
     });
-    a.finish().map_err(|e| e.to_string())?;
-    Ok(CalibrateOptions { set, grid, out })
+    CalibrateOptions { set, grid: a.grid as usize, out }
 }
 
 pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
@@ -262,6 +260,7 @@ type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize
 fn table_mark_pixels(
     set: &mut RunningSet,
     pacer: &mut Pacer,
+    gate: &mut StepGate,
     frames: &Subscriber<Ipc, [u8], FrameHeader>,
     tracker: &mut Tracker,
     label: u8,
@@ -285,7 +284,7 @@ fn table_mark_pixels(
         if start.elapsed() > Duration::from_secs(20) {
             return Err("no camera frame to look for the table's marks in".into());
         }
-        pacer.pace(DEFAULT_FRAME_TICKS)?;
+        pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
     }
 }
 
@@ -353,12 +352,14 @@ fn run_points(
     let states = joint_state(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let truth = ground_truth(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
-    let mut pacer = Pacer::new(node, set.paced, Duration::from_secs(60))?;
+    let mut gate = StepGate::new(node).map_err(|e| e.to_string())?;
+    let gate = &mut gate;
+    let mut pacer = Pacer::new(set.paced, Duration::from_secs(60));
     let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
     let tool = &desc.tools[0];
     let mark_pixels = match table.and_then(|t| tracker.class_label(&t.marker_class)) {
         // Without a frame the calibration goes on, without a registration.
-        Some(l) => table_mark_pixels(set, &mut pacer, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
+        Some(l) => table_mark_pixels(set, &mut pacer, gate, &frames, &mut tracker, l, pconfig).unwrap_or_default(),
         None => Vec::new(),
     };
     // Calibrated with tool 0: its marker's colour class is the one tracked.
@@ -406,7 +407,7 @@ fn run_points(
                     if start.elapsed() > Duration::from_secs(60) {
                         return Err(format!("the arm did not reach {target:?} within 60 s of wall time"));
                     }
-                    pacer.pace(DEFAULT_FRAME_TICKS)?;
+                    pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
                 };
                 // Let the arm settle, then take a frame exposed after that.
                 let settle_ns = done.stamp.t_ns + 100_000_000;
@@ -447,7 +448,7 @@ fn run_points(
                     if start.elapsed() > Duration::from_secs(20) {
                         return Err(format!("no camera frame after the arm settled at {target:?}"));
                     }
-                    pacer.pace(DEFAULT_FRAME_TICKS)?;
+                    pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
                 }
                 let (image, marker) = got.unwrap();
                 if !image[0].is_finite() {

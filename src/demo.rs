@@ -13,33 +13,46 @@
 //! Every stage runs the real process set in lockstep time.
 
 use crate::explore::{explore, ExploreOptions};
+use poke_executive::{CampaignOptions, TaskResult};
 use crate::plots::{fig10_rotation_svg, fig11_contacts_svg, fig8_path_svg};
 use crate::run::CommandError;
 use crate::set::SetOptions;
 use crate::calibrate::ensure_calibration;
-use crate::task::{load_task, print_task, run_task, TaskOptions, TaskResult};
+use crate::task::{load_task, print_task, run_task, TaskJson, TaskOptions};
 use learner::{json_num, json_str, PokeDataset, PokeModel};
-use poke_runtime::process::{self, Args};
 use poke_contract::Domain;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const USAGE: &str = "\
-poke demo: the whole paper in simulation: calibrate, explore, train, push along the tasks, report
-
-usage: poke demo [options]
-
-  --out DIR          output directory (default: out/demo); a rerun continues its data sets
-  --pokes N          exploratory pokes of the square on the PA-10, half random, half active
-                     (default: 400)
-  --hoap3-pokes M    exploratory pokes of the small square on the Hoap-3 (default: 100)
-  --skip-hoap3       run the PA-10 part only
-  --accurate-arm     simulation only: the simulated arms match their nominal models (no
-                     deliberate kinematic error) in every stage
-  --seed S           seed of every stage (default: 1)
-  --domain NAME      iceoryx2 domain prefix (default: demo)
-  --data DIR         directory with robots/ objects/ config/ tasks/
-";
+/// `poke demo`: the whole paper in simulation: calibrate, explore, train,
+/// push along the tasks, report.
+#[derive(clap::Args, Debug)]
+pub struct DemoArgs {
+    /// Output directory; a rerun continues its data sets
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    out: PathBuf,
+    /// Exploratory pokes of the square on the PA-10, half random, half active
+    #[arg(long, value_name = "N", default_value_t = 400, value_parser = clap::value_parser!(u64).range(40..=100_000))]
+    pokes: u64,
+    /// Exploratory pokes of the small square on the Hoap-3
+    #[arg(long, value_name = "M", default_value_t = 100, value_parser = clap::value_parser!(u64).range(20..=100_000))]
+    hoap3_pokes: u64,
+    /// Run the PA-10 part only
+    #[arg(long)]
+    skip_hoap3: bool,
+    /// Simulation only: the simulated arms match their nominal models (no deliberate kinematic error) in every stage
+    #[arg(long)]
+    accurate_arm: bool,
+    /// Seed of every stage
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// iceoryx2 domain prefix
+    #[arg(long, value_name = "NAME", default_value = "demo", value_parser = crate::cli::domain)]
+    domain: Domain,
+    /// Directory with robots/ objects/ config/ tasks/
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+}
 
 struct DemoOptions {
     out: PathBuf,
@@ -52,22 +65,17 @@ struct DemoOptions {
     data: Option<String>,
 }
 
-fn parse(argv: Vec<String>) -> Result<DemoOptions, String> {
-    let mut a = Args::parse(argv, &["--skip-hoap3", "--accurate-arm"]).map_err(|e| e.to_string())?;
-    let e = |x: process::ArgError| x.to_string();
-    let o = DemoOptions {
-        out: PathBuf::from(a.value("--out").unwrap_or_else(|| "out/demo".into())),
-        pokes: a.parsed("--pokes", 400usize, "an integer 40..=100000", |n| (40..=100_000).contains(&n)).map_err(e)?,
-        hoap3_pokes: a.parsed("--hoap3-pokes", 100usize, "an integer 20..=100000", |n| (20..=100_000).contains(&n)).map_err(e)?,
-        skip_hoap3: a.flag("--skip-hoap3"),
-        accurate_arm: a.flag("--accurate-arm"),
-        seed: a.parsed("--seed", 1u64, "an unsigned integer", |_| true).map_err(e)?,
-        domain: a.value("--domain").unwrap_or_else(|| "demo".into()),
-        data: a.value("--data"),
-    };
-    a.finish().map_err(|x| x.to_string())?;
-    Domain::new(&o.domain).map_err(|e| e.to_string())?;
-    Ok(o)
+fn options(a: DemoArgs) -> DemoOptions {
+    DemoOptions {
+        out: a.out,
+        pokes: a.pokes as usize,
+        hoap3_pokes: a.hoap3_pokes as usize,
+        skip_hoap3: a.skip_hoap3,
+        accurate_arm: a.accurate_arm,
+        seed: a.seed,
+        domain: a.domain.name().to_string(),
+        data: a.data,
+    }
 }
 
 /// A stage's status line.
@@ -171,9 +179,9 @@ fn train(data_set: &Path, out: &Path, seed: u64, curve: Option<(&Path, &Path)>, 
     if let Some(d) = data {
         argv.extend(["--data".into(), d.clone()]);
     }
-    crate::train::main(argv).map_err(|e| match e {
-        CommandError::Usage(m) | CommandError::Failed(m) => format!("poke train: {m}"),
-    })?;
+    let args = <crate::TrainCli as clap::Parser>::try_parse_from(std::iter::once("train".to_string()).chain(argv))
+        .map_err(|e| format!("poke train: {e}"))?;
+    crate::train::main(args.args).map_err(|e| format!("poke train: {e}"))?;
     let obj = PokeDataset::load(data_set).ok().and_then(|r| r.first().map(|r| r.object.clone())).unwrap_or_default();
     let path = out.join(format!("model_{obj}.toml"));
     PokeModel::load(&path).map_err(|e| format!("{}: {e}", path.display()))
@@ -205,21 +213,18 @@ fn robot_part(
         for &(name, pokes, active_after) in campaigns {
             st.begin(&format!("{robot}: explore {object}, {name} ({pokes} pokes)"));
             let cdir = dir.join(format!("explore_{name}"));
+            let seed = o.seed.wrapping_add(sets.len() as u64 * 1000);
             let opts = ExploreOptions {
                 set: set.clone(),
-                pokes,
                 out: cdir.clone(),
                 calibration: Some(cal.clone()),
                 calibration_grid: 8,
-                active_after,
-                retrain_every: 25,
-                candidates: 200,
-                speed: 0.05,
-                seed: o.seed.wrapping_add(sets.len() as u64 * 1000),
+                campaign: CampaignOptions { pokes, active_after, retrain_every: 25, candidates: 200, speed: 0.05, seed },
+                seed,
                 truth: None,
                 accurate_arm: o.accurate_arm,
             };
-            match explore(&opts) {
+            match explore(&opts).map_err(|e| format!("{e:#}")) {
                 Ok(s) => {
                     part.pokes_explored += s.pokes_recorded + s.pokes_before;
                     sets.push(s.data_set);
@@ -258,7 +263,7 @@ fn robot_part(
         part.model = Some(model);
         st.end();
         st.begin(&format!("{robot}: task {task_name}"));
-        let task = load_task(task_name, o.data.clone())?;
+        let task = load_task(task_name, o.data.clone()).map_err(|e| format!("{e:#}"))?;
         let topts = TaskOptions {
             online_update: task.online_update,
             task,
@@ -271,7 +276,7 @@ fn robot_part(
             registration: true,
             set: set_for(o, &format!("{robot}_task"), robot, object)?,
         };
-        let r = run_task(&topts)?;
+        let r = run_task(&topts).map_err(|e| format!("{e:#}"))?;
         print_task(&r);
         let fig_dir = dir;
         let title = format!("{} on {}: the object's path", r.object, r.robot);
@@ -317,7 +322,7 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
         }
         None => "null".into(),
     };
-    let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| t.to_json())).collect();
+    let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| serde_json::to_string(&TaskJson::new(t)).unwrap_or_default())).collect();
     let errors: Vec<String> = std::iter::once(("pa10", pa10))
         .chain(hoap3.map(|h| ("hoap3", h)))
         .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json_str(e))))
@@ -419,11 +424,8 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
 }
 
 /// `poke demo ARGS`.
-pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if crate::run::print_help_if_asked(&argv, USAGE) {
-        return Ok(());
-    }
-    let o = parse(argv).map_err(CommandError::Usage)?;
+pub fn main(args: DemoArgs) -> Result<(), CommandError> {
+    let o = options(args);
     std::fs::create_dir_all(&o.out).map_err(|e| CommandError::Failed(format!("cannot create {}: {e}", o.out.display())))?;
     let logs = o.out.join("logs");
     println!("poke demo: the processes' logs go to {}", logs.display());

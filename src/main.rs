@@ -1,71 +1,76 @@
 //! `poke`: the launcher and the user-facing commands of the poke stack.
+//!
+//! Each subcommand parses its options (clap), calls an executive of
+//! [`poke_executive`] over the supervised process set, and prints. A panic
+//! in an executive is caught: the set is stopped cleanly and the command
+//! fails naming what panicked.
 
 mod calibrate;
+mod cli;
 mod demo;
 mod explore;
+mod ipc_set;
 mod monitor;
-mod pacer;
 mod plots;
-mod poking;
 mod run;
 mod set;
 mod supervisor;
 mod task;
-mod task_metrics;
 mod train;
-mod truth_log;
 
+use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+/// poke: learning primitive actions through object exploration (Omrčen, Ude, Kos), on a simulated Hoap-3 and PA-10
+#[derive(Parser, Debug)]
+#[command(name = "poke", version, arg_required_else_help = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-const USAGE: &str = "\
-poke: learning primitive actions through object exploration (Omrčen, Ude, Kos), on a simulated Hoap-3
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Start the process set and move the pusher along a commanded path
+    Run(run::RunArgs),
+    /// The robot calibrates the camera with its pusher marker (paper Sec. III)
+    Calibrate(calibrate::CalibrateArgs),
+    /// Poke the object at random, then where the model is least certain; record the responses (paper Sec. IV)
+    Explore(explore::ExploreArgs),
+    /// Push the object along a task's waypoints with a learned model, closed loop (paper Sec. V)
+    Task(task::TaskArgs),
+    /// Train the three networks on a poke data set and report (paper Sec. IV)
+    Train(train::TrainArgs),
+    /// The whole paper in simulation: calibrate, explore, train, run the tasks, write a report
+    Demo(demo::DemoArgs),
+}
 
-usage: poke <command> [options]
-
-commands:
-  run        start the process set and move the pusher along a commanded path
-             poke run [--lockstep|--realtime] [--robot hoap3|pa10] [--duration S] [--domain NAME]
-  calibrate  the robot calibrates the camera with its pusher marker (paper Sec. III)
-             poke calibrate [--robot hoap3] [--grid 8] [--out FILE]
-  explore    poke the object at random, then where the model is least certain; record the responses (paper Sec. IV)
-             poke explore --pokes N [--robot pa10] [--object square] [--out DIR] [--calibration FILE]
-  demo       the whole paper in simulation: calibrate, explore, train, run the tasks, write a report
-             poke demo [--out DIR] [--pokes 400] [--hoap3-pokes 100] [--skip-hoap3]
-  task       push the object along a task's waypoints with a learned model, closed loop (paper Sec. V)
-             poke task --task square --model FILE [--calibration FILE] [--out DIR] [--online-update]
-  train      train the three networks on a poke data set and report (paper Sec. IV)
-             poke train --data-set pokes.csv --object square --out DIR
-
-Run `poke <command> --help` for a command's options.
-";
+/// `poke train`'s options alone (the demo trains through them).
+#[derive(Parser, Debug)]
+#[command(name = "train")]
+pub(crate) struct TrainCli {
+    #[command(flatten)]
+    pub(crate) args: train::TrainArgs,
+}
 
 fn main() -> ExitCode {
     poke_runtime::process::install_termination_handler();
-    let mut argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.is_empty() || argv[0] == "--help" || argv[0] == "-h" || argv[0] == "help" {
-        print!("{USAGE}");
-        return if argv.is_empty() { ExitCode::from(2) } else { ExitCode::SUCCESS };
-    }
-    let command = argv.remove(0);
-    let result = match command.as_str() {
-        "run" => run::main(argv),
-        "train" => train::main(argv),
-        "calibrate" => calibrate::main(argv),
-        "explore" => explore::main(argv),
-        "task" => task::main(argv),
-        "demo" => demo::main(argv),
-        other => Err(run::CommandError::Usage(format!("unknown command {other:?}; see poke --help"))),
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Run(a) => run::main(a).map_err(Into::into),
+        Command::Calibrate(a) => calibrate::main(a),
+        Command::Explore(a) => explore::main(a),
+        Command::Task(a) => task::main(a),
+        Command::Train(a) => train::main(a).map_err(Into::into),
+        Command::Demo(a) => demo::main(a).map_err(Into::into),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(run::CommandError::Usage(e)) => {
-            eprintln!("poke: error: {e}");
-            ExitCode::from(2)
-        }
-        Err(run::CommandError::Failed(e)) => {
-            eprintln!("poke: error: {e}");
-            ExitCode::from(1)
+        Err(e) => {
+            eprintln!("poke: error: {e:#}");
+            let usage = e.downcast_ref::<cli::UsageError>().is_some()
+                || matches!(e.downcast_ref::<run::CommandError>(), Some(run::CommandError::Usage(_)));
+            ExitCode::from(if usage { 2 } else { 1 })
         }
     }
 }

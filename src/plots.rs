@@ -6,7 +6,7 @@
 //! - [`fig11_contacts_svg`]: the point `phi` and angle `alpha` of contact of
 //!   each poke of the task.
 
-use crate::task_metrics::TruthSample;
+use poke_executive::TruthSample;
 use std::fmt::Write as _;
 
 /// One panel's data-to-pixel mapping.

@@ -3,43 +3,60 @@
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use poke_runtime::client::{ClientError, ControllerClient, StepGate};
-use poke_runtime::process::{self, Args};
+use poke_runtime::process;
+use std::path::PathBuf;
 use poke_contract::*;
 use poke_description::RobotDescription;
 use std::time::{Duration, Instant};
 
 /// A command's failure: bad usage (exit 2) or a failed run (exit 1).
+#[derive(Debug, thiserror::Error)]
 pub enum CommandError {
+    /// Bad usage.
+    #[error("{0}")]
     Usage(String),
+    /// A failed run.
+    #[error("{0}")]
     Failed(String),
 }
 
-/// True (after printing `usage`) if `argv` asks for help (`--help` or `-h`).
-pub fn print_help_if_asked(argv: &[String], usage: &str) -> bool {
-    let asked = argv.iter().any(|a| a == "--help" || a == "-h");
-    if asked {
-        print!("{usage}");
-    }
-    asked
+/// `poke run`: start the process set and move the pusher along a commanded path.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Simulated time, one tick per controller command, as fast as the CPUs allow (the default)
+    #[arg(long, conflicts_with = "realtime")]
+    lockstep: bool,
+    /// Wall-clock 1 kHz
+    #[arg(long)]
+    realtime: bool,
+    /// hoap3 or pa10, or a robot description file
+    #[arg(long, value_name = "NAME", default_value = "hoap3")]
+    robot: String,
+    /// Object on the table
+    #[arg(long, value_name = "NAME", default_value = "square")]
+    object: String,
+    /// Stop after S seconds of robot time (0 = until Ctrl-C)
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = crate::cli::seconds)]
+    duration: f64,
+    /// iceoryx2 domain
+    #[arg(long, value_name = "NAME", default_value = "default", value_parser = crate::cli::domain)]
+    domain: Domain,
+    /// Pusher speed along the path, m/s, in (0, 0.5]
+    #[arg(long, value_name = "V", default_value_t = 0.05, value_parser = crate::cli::speed)]
+    speed: f64,
+    /// Write the run's summary (lockstep speed, tracking) as JSON
+    #[arg(long, value_name = "FILE")]
+    json: Option<String>,
+    /// Realtime: rt_control writes its wake-up latency histogram summary (JSON) to FILE
+    #[arg(long, value_name = "FILE", requires = "realtime")]
+    latency: Option<PathBuf>,
+    /// Do not render camera frames
+    #[arg(long)]
+    no_camera: bool,
+    /// Directory with robots/ objects/ config/
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
 }
-
-const USAGE: &str = "\
-poke run: start the process set and move the pusher along a commanded path
-
-usage: poke run [options]
-
-  --lockstep            simulated time, one tick per controller command, as fast as the CPUs allow (default)
-  --realtime            wall-clock 1 kHz
-  --robot NAME          hoap3 (default) or pa10, or a robot description file
-  --object NAME         object on the table (default: square)
-  --duration S          stop after S seconds of robot time (default: 10; 0 = until Ctrl-C)
-  --domain NAME         iceoryx2 domain (default: default)
-  --speed V             pusher speed along the path, m/s (default: 0.05)
-  --json FILE           write the run's summary (lockstep speed, tracking) as JSON
-  --latency FILE        realtime: rt_control writes its wake-up latency histogram summary (JSON) to FILE
-  --no-camera           do not render camera frames
-  --data DIR            directory with robots/ objects/ config/
-";
 
 struct RunOptions {
     set: SetOptions,
@@ -48,38 +65,15 @@ struct RunOptions {
     json: Option<String>,
 }
 
-fn parse(argv: Vec<String>) -> Result<RunOptions, String> {
-    let mut a =
-        Args::parse(argv, &["--lockstep", "--realtime", "--no-camera"]).map_err(|e| e.to_string())?;
-    let domain = a.domain().map_err(|e| e.to_string())?;
-    let mut set = SetOptions::new(domain);
-    let lockstep = a.flag("--lockstep");
-    let realtime = a.flag("--realtime");
-    if lockstep && realtime {
-        return Err("--lockstep and --realtime exclude each other".into());
-    }
-    set.lockstep = !realtime;
-    if let Some(r) = a.value("--robot") {
-        set.robot = r;
-    }
-    if let Some(o) = a.value("--object") {
-        set.object = o;
-    }
-    set.data = a.value("--data");
-    set.camera = !a.flag("--no-camera");
-    let duration_s = a
-        .parsed("--duration", 10.0f64, "a number of seconds >= 0", |v: f64| v.is_finite() && v >= 0.0)
-        .map_err(|e| e.to_string())?;
-    let speed = a
-        .parsed("--speed", 0.05f64, "a speed in m/s in (0, 0.5]", |v: f64| v > 0.0 && v <= 0.5)
-        .map_err(|e| e.to_string())?;
-    let json = a.value("--json");
-    set.latency_report = a.value("--latency").map(Into::into);
-    if set.latency_report.is_some() && set.lockstep {
-        return Err("--latency measures the controller's wake-up latency: it needs --realtime".into());
-    }
-    a.finish().map_err(|e| e.to_string())?;
-    Ok(RunOptions { set, duration_s, speed, json })
+fn options(a: RunArgs) -> RunOptions {
+    let mut set = SetOptions::new(a.domain);
+    set.lockstep = !a.realtime;
+    set.robot = a.robot;
+    set.object = a.object;
+    set.data = a.data;
+    set.camera = !a.no_camera;
+    set.latency_report = a.latency;
+    RunOptions { set, duration_s: a.duration, speed: a.speed, json: a.json }
 }
 
 /// Loads the robot description named like the processes do.
@@ -108,11 +102,8 @@ pub fn demo_path(desc: &RobotDescription) -> Vec<Vector3<f64>> {
     ]
 }
 
-pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if print_help_if_asked(&argv, USAGE) {
-        return Ok(());
-    }
-    let opts = parse(argv).map_err(CommandError::Usage)?;
+pub fn main(args: RunArgs) -> Result<(), CommandError> {
+    let opts = options(args);
     let desc = load_robot(&opts.set).map_err(CommandError::Failed)?;
     let path = demo_path(&desc);
 

@@ -206,12 +206,35 @@ impl RunningSet {
         }
     }
 
+    /// Runs an executive on the set ([`catch_panic`]): its panic is
+    /// returned as an error, with the set still there to be stopped.
+    pub fn run_executive<T>(&mut self, what: &str, work: impl FnOnce(&mut RunningSet) -> anyhow::Result<T>) -> anyhow::Result<T> {
+        catch_panic(what, || work(self))
+    }
+
     /// Stops all processes, reaps them, removes what dead nodes left, and
     /// lists any files of the domain that are still there.
     pub fn shutdown(&mut self) -> ShutdownReport {
         let exits = self.procs.stop_all(Duration::from_secs(5));
         let (cleaned_nodes, _) = cleanup_dead_nodes(&self.domain);
         ShutdownReport { exits, cleaned_nodes, leftovers: Vec::new() }
+    }
+}
+
+/// Runs `work` (an executive), catching a panic in it: a panic becomes an
+/// error naming `what` and the panic's message, so that the caller still
+/// stops the set cleanly and exits non-zero.
+pub fn catch_panic<T>(what: &str, work: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "(no message)".into());
+            Err(anyhow::anyhow!("{what} panicked: {msg}"))
+        }
     }
 }
 
@@ -222,4 +245,20 @@ pub fn finish(set: RunningSet, mut report: ShutdownReport) -> ShutdownReport {
     report.cleaned_nodes += release_domain(&domain);
     report.leftovers = leftovers(&domain);
     report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panicking_executive_becomes_an_error_naming_it() {
+        let r: anyhow::Result<()> = catch_panic("the task loop", || panic!("planner exploded"));
+        let e = r.unwrap_err().to_string();
+        assert_eq!(e, "the task loop panicked: planner exploded");
+        let r: anyhow::Result<u8> = catch_panic("x", || Ok(3));
+        assert_eq!(r.unwrap(), 3);
+        let r: anyhow::Result<u8> = catch_panic("x", || Err(anyhow::anyhow!("plain failure")));
+        assert_eq!(r.unwrap_err().to_string(), "plain failure");
+    }
 }

@@ -8,33 +8,67 @@ use learner::curve::LearningCurve;
 use learner::figures::{fig7_svg, learning_curve_svg, Fig7Options};
 use learner::report::{TrainReport, MOVING_THRESHOLD};
 use learner::{parse_row, DatasetError, Encoding, Footprint, PokeDataset, PokeRecord, QuasiStaticModel, SearchConfig, MAX_HIDDEN};
-use poke_runtime::process::{self, ArgError, Args};
+use poke_runtime::process;
 use poke_description::ObjectDescription;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const USAGE: &str = "\
-poke train: train the three response networks (vx, vy, omega) of one object on a poke data set,
-compare them with the quasi-static baseline, save the model and write the report and figures
+/// `poke train`: train the three response networks (vx, vy, omega) of one
+/// object on a poke data set, compare them with the quasi-static baseline,
+/// save the model and write the report and figures.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// The poke data set (CSV, learner/src/dataset.rs)
+    #[arg(long, value_name = "FILE.csv")]
+    data_set: PathBuf,
+    /// The object: objects/NAME.toml or a description file [default: the data set's only object]
+    #[arg(long, value_name = "NAME|FILE")]
+    object: Option<String>,
+    /// Output directory: model_<object>.toml, train_report.md, train_report.json, fig7_<object>.svg
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    out: PathBuf,
+    /// The input encodings compared; the model saved is periodic unless raw
+    #[arg(long, value_name = "E", default_value = "both", value_parser = ["periodic", "raw", "both"])]
+    encoding: String,
+    /// Seed of the split, initial weights and bootstrap
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seed: u64,
+    /// Architecture grid 1..H1MAX x 1..H2MAX
+    #[arg(long, value_name = "H1MAX,H2MAX", default_value = "15,8", value_parser = grid)]
+    grid: [usize; 2],
+    /// Fraction of the pokes held out for validation, in (0, 1)
+    #[arg(long, value_name = "F", default_value_t = 0.3, value_parser = fraction)]
+    validation: f64,
+    /// Learning curve: data set of random pokes
+    #[arg(long, value_name = "A.csv", requires = "curve_active")]
+    curve_random: Option<PathBuf>,
+    /// Learning curve: data set of actively chosen pokes; writes learning_curve.json and learning_curve.svg
+    #[arg(long, value_name = "B.csv", requires = "curve_random")]
+    curve_active: Option<PathBuf>,
+    /// Architecture grid of the learning curve
+    #[arg(long, value_name = "H1,H2", default_value = "8,4", value_parser = grid)]
+    curve_grid: [usize; 2],
+    /// Directory with objects/ [default: the checkout]
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+}
 
-usage: poke train --data-set FILE.csv [options]
+/// An architecture grid `H1MAX,H2MAX`.
+fn grid(v: &str) -> Result<[usize; 2], String> {
+    let parsed: Vec<Option<usize>> = v.split(',').map(|p| p.trim().parse::<usize>().ok()).collect();
+    match parsed.as_slice() {
+        [Some(h1), Some(h2)] if (1..=MAX_HIDDEN).contains(h1) && (1..=MAX_HIDDEN).contains(h2) => Ok([*h1, *h2]),
+        _ => Err(format!("allowed H1MAX,H2MAX with each in 1..={MAX_HIDDEN}, e.g. 15,8")),
+    }
+}
 
-  --data-set FILE       the poke data set (CSV, learner/src/dataset.rs); required
-  --object NAME|FILE    the object: objects/NAME.toml or a description file
-                        (default: the data set's only object)
-  --out DIR             output directory (default: .); writes model_<object>.toml,
-                        train_report.md, train_report.json, fig7_<object>.svg
-  --encoding E          periodic, raw or both (default: both; the model saved is periodic
-                        unless --encoding raw)
-  --seed N              seed of the split, initial weights and bootstrap (default: 1)
-  --grid H1MAX,H2MAX    architecture grid 1..H1MAX x 1..H2MAX (default: 15,8)
-  --validation F        fraction of the pokes held out for validation, in (0, 1) (default: 0.3)
-  --curve-random A.csv  learning curve: data set of random pokes (needs --curve-active)
-  --curve-active B.csv  learning curve: data set of actively chosen pokes (needs --curve-random);
-                        writes learning_curve.json and learning_curve.svg
-  --curve-grid H1,H2    architecture grid of the learning curve (default: 8,4)
-  --data DIR            directory with objects/ (default: the checkout)
-";
+/// A fraction in (0, 1).
+fn fraction(v: &str) -> Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(f) if f > 0.0 && f < 1.0 => Ok(f),
+        _ => Err("allowed a fraction in (0, 1)".into()),
+    }
+}
 
 /// The search time `poke train` aims at for 400 pokes (one encoding).
 const TARGET_SECONDS: f64 = 60.0;
@@ -52,53 +86,25 @@ struct TrainOptions {
     data: Option<String>,
 }
 
-fn parse_grid(a: &mut Args, name: &str, default: [usize; 2]) -> Result<[usize; 2], ArgError> {
-    let Some(v) = a.value(name) else { return Ok(default) };
-    let parsed: Vec<Option<usize>> = v.split(',').map(|p| p.trim().parse::<usize>().ok()).collect();
-    match parsed.as_slice() {
-        [Some(h1), Some(h2)] if (1..=MAX_HIDDEN).contains(h1) && (1..=MAX_HIDDEN).contains(h2) => Ok([*h1, *h2]),
-        _ => Err(ArgError::Invalid {
-            option: name.into(),
-            value: v,
-            allowed: format!("H1MAX,H2MAX with each in 1..={MAX_HIDDEN}, e.g. 15,8"),
-        }),
+fn options(a: TrainArgs) -> TrainOptions {
+    let encodings = match a.encoding.as_str() {
+        "periodic" => vec![Encoding::Periodic],
+        "raw" => vec![Encoding::Raw],
+        _ => vec![Encoding::Periodic, Encoding::Raw],
+    };
+    let curve = a.curve_random.zip(a.curve_active);
+    TrainOptions {
+        data_set: a.data_set,
+        object: a.object,
+        out: a.out,
+        encodings,
+        seed: a.seed,
+        grid: a.grid,
+        validation: a.validation,
+        curve,
+        curve_grid: a.curve_grid,
+        data: a.data,
     }
-}
-
-fn parse(argv: Vec<String>) -> Result<TrainOptions, String> {
-    let mut a = Args::parse(argv, &[]).map_err(|e| e.to_string())?;
-    let data_set = a.value("--data-set").map(PathBuf::from);
-    let object = a.value("--object");
-    let out = PathBuf::from(a.value("--out").unwrap_or_else(|| ".".into()));
-    let encodings = match a.value("--encoding").as_deref() {
-        None | Some("both") => vec![Encoding::Periodic, Encoding::Raw],
-        Some("periodic") => vec![Encoding::Periodic],
-        Some("raw") => vec![Encoding::Raw],
-        Some(other) => {
-            return Err(ArgError::Invalid {
-                option: "--encoding".into(),
-                value: other.into(),
-                allowed: "periodic, raw or both".into(),
-            }
-            .to_string())
-        }
-    };
-    let seed = a.parsed("--seed", 1u64, "an integer in 0..=18446744073709551615", |_| true).map_err(|e| e.to_string())?;
-    let grid = parse_grid(&mut a, "--grid", [15, 8]).map_err(|e| e.to_string())?;
-    let curve_grid = parse_grid(&mut a, "--curve-grid", [8, 4]).map_err(|e| e.to_string())?;
-    let validation = a
-        .parsed("--validation", 0.3f64, "a fraction in (0, 1)", |v: f64| v > 0.0 && v < 1.0)
-        .map_err(|e| e.to_string())?;
-    let curve = match (a.value("--curve-random"), a.value("--curve-active")) {
-        (None, None) => None,
-        (Some(r), Some(x)) => Some((PathBuf::from(r), PathBuf::from(x))),
-        (Some(_), None) => return Err("--curve-random needs --curve-active (the learning curve compares both)".into()),
-        (None, Some(_)) => return Err("--curve-active needs --curve-random (the learning curve compares both)".into()),
-    };
-    let data = a.value("--data");
-    a.finish().map_err(|e| e.to_string())?;
-    let data_set = data_set.ok_or("--data-set FILE.csv is required (see poke train --help)")?;
-    Ok(TrainOptions { data_set, object, out, encodings, seed, grid, validation, curve, curve_grid, data })
 }
 
 /// Every bad row of a data-set file (at most `limit` listed), and how many there are.
@@ -199,11 +205,8 @@ fn write(path: &Path, text: &str, files: &mut Vec<String>) -> Result<(), Command
 }
 
 /// Entry point of `poke train` (exit 2 on usage errors, 1 on failures).
-pub fn main(argv: Vec<String>) -> Result<(), CommandError> {
-    if crate::run::print_help_if_asked(&argv, USAGE) {
-        return Ok(());
-    }
-    let opts = parse(argv).map_err(CommandError::Usage)?;
+pub fn main(args: TrainArgs) -> Result<(), CommandError> {
+    let opts = options(args);
     let t0 = Instant::now();
     let records = load_data_set(&opts.data_set)?;
     let obj_path = object_path(&opts, &records)?;

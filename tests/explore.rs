@@ -95,8 +95,9 @@ fn explore_without_pokes_is_a_usage_error() {
     let o = Command::new(bin("poke")).args(["explore", "--robot", "pa10"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--pokes N is required"), "{err}");
+    assert!(err.contains("required arguments were not provided") && err.contains("--pokes <N>"), "{err}");
     let o = Command::new(bin("poke")).args(["explore", "--pokes", "0"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--pokes \"0\": allowed an integer 1..=1000000"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("invalid value '0' for '--pokes <N>'") && err.contains("1..=1000000"), "{err}");
 }

@@ -352,13 +352,14 @@ fn corrupt_csv_fails_with_the_line_numbers() {
 fn usage_errors_exit_2() {
     let out = poke_train(&["--data-set", "x.csv", "--frobnicate", "1"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown option \"--frobnicate\""));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unexpected argument '--frobnicate' found"));
     let out = poke_train(&["--out", "x"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--data-set FILE.csv is required"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("required arguments were not provided") && err.contains("--data-set <FILE.csv>"), "{err}");
     let out = poke_train(&["--data-set", "x.csv", "--grid", "40,2"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--grid \"40,2\": allowed H1MAX,H2MAX with each in 1..=32"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid value '40,2' for '--grid <H1MAX,H2MAX>': allowed H1MAX,H2MAX with each in 1..=32"));
     let out = poke_train(&["--data-set", "x.csv", "--curve-random", "a.csv"]);
     assert_eq!(out.status.code(), Some(2));
     let out = poke_train(&["--data-set", "x.csv", "--encoding", "polar"]);

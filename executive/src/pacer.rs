@@ -2,17 +2,26 @@
 //! which ticks a client's waits look at the world (CONTRACT.md, "Timing
 //! modes").
 
-use poke_runtime::client::StepGate;
-use poke_contract::*;
+use crate::step_control::StepControl;
+use poke_runtime::client::ClientError;
 use std::time::Duration;
 
 /// Frame period assumed before the client has measured one, ticks (30 Hz).
-pub(crate) const DEFAULT_FRAME_TICKS: u64 = 33;
+pub const DEFAULT_FRAME_TICKS: u64 = 33;
+
+/// Why pacing failed.
+#[derive(Debug, thiserror::Error)]
+#[error("pacing the simulator to tick {tick}: {source}")]
+pub struct PaceError {
+    /// The tick the simulator was to reach.
+    pub tick: u64,
+    /// Why it did not.
+    pub source: ClientError,
+}
 
 /// Lets simulated time pass for a client's wait loops.
-pub(crate) struct Pacer {
-    /// The step permits, and the newest joint state.
-    pub(crate) gate: StepGate,
+#[derive(Debug, Clone)]
+pub struct Pacer {
     /// The simulator waits for our permits (it was started parked).
     paced: bool,
     /// The tick the simulator is parked at, once paced.
@@ -22,16 +31,20 @@ pub(crate) struct Pacer {
 }
 
 impl Pacer {
-    /// A pacer on `node`; `paced` if the simulator was started parked
-    /// ([`crate::set::RunningSet::paced`]).
-    pub(crate) fn new(node: &iceoryx2::node::Node<Ipc>, paced: bool, timeout: Duration) -> Result<Self, String> {
-        Ok(Pacer { gate: StepGate::new(node).map_err(|e| e.to_string())?, paced, parked_at: 0, timeout })
+    /// A pacer; `paced` if the simulator was started parked.
+    pub fn new(paced: bool, timeout: Duration) -> Self {
+        Pacer { paced, parked_at: 0, timeout }
+    }
+
+    /// Whether the simulator waits for this client's permits.
+    pub fn paced(&self) -> bool {
+        self.paced
     }
 
     /// The tick of the newest joint state: paced, the tick the simulator is
     /// parked at, after which what the client sends takes effect.
-    pub(crate) fn tick(&mut self) -> u64 {
-        self.gate.latest_state().map_or(0, |s| s.tick)
+    pub fn tick(&self, gate: &mut impl StepControl) -> u64 {
+        gate.latest_state().map_or(0, |s| s.tick)
     }
 
     /// Lets time pass while a wait loop waits for something, once per loop.
@@ -42,14 +55,14 @@ impl Pacer {
     /// with that tick. Every wait then sees the world at the same ticks, and
     /// what it sends takes effect at the same ticks, in every run, however
     /// busy the machine is. Unpaced: sleeps 1 ms of wall time.
-    pub(crate) fn pace(&mut self, period_ticks: u64) -> Result<(), String> {
+    pub fn pace(&mut self, gate: &mut impl StepControl, period_ticks: u64) -> Result<(), PaceError> {
         if !self.paced {
             std::thread::sleep(Duration::from_millis(1));
             return Ok(());
         }
         let period = period_ticks.max(1);
         let next = (self.parked_at / period + 1) * period;
-        let state = self.gate.park_at(next, self.timeout).map_err(|e| format!("pacing the simulator to tick {next}: {e}"))?;
+        let state = gate.park_at(next, self.timeout).map_err(|source| PaceError { tick: next, source })?;
         self.parked_at = state.tick;
         Ok(())
     }
@@ -58,16 +71,16 @@ impl Pacer {
     /// CPUs given to it). Paced, time stands still anyway between
     /// [`Pacer::pace`] calls; otherwise the simulator is held at its current
     /// tick and released after.
-    pub(crate) fn parked<R>(&mut self, work: impl FnOnce() -> R) -> R {
+    pub fn parked<R>(&mut self, gate: &mut impl StepControl, work: impl FnOnce() -> R) -> R {
         if self.paced {
             return work();
         }
-        let tick = self.gate.latest_state().map(|s| s.tick);
+        let tick = gate.latest_state().map(|s| s.tick);
         if let Some(tick) = tick {
-            self.gate.hold_at(tick);
+            gate.hold_at(tick);
         }
         let r = work();
-        self.gate.release();
+        gate.release();
         r
     }
 }

@@ -1,0 +1,294 @@
+//! A live poking session against the running set: the waits for a settled
+//! pose, following a poke's phases and measuring its response, resetting the
+//! object. Shared by the exploration [`crate::Campaign`] and the
+//! [`crate::TaskRun`].
+//!
+//! Everything here sees the object through perception only; the one
+//! sim-only service it uses is the object reset, standing in for a person
+//! who puts the object back.
+
+use crate::ctx::Ctx;
+use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
+use crate::pose_stream::PoseStream;
+use crate::region::Region;
+use crate::running_set::{RunningSet, SetError};
+use learner::measure::{MeasureConfig, MeasureError, PokeMeasurement, PoseSample};
+use learner::poke_geometry::{PokeGeometry, PokeSetup};
+use learner::SplitMix64;
+use poke_contract::*;
+use poke_description::ObjectDescription;
+use std::f64::consts::PI;
+use std::time::{Duration, Instant};
+
+/// Robot time to wait for a settled pose before resetting the object, ns.
+pub const SETTLE_TIMEOUT_NS: u64 = 5_000_000_000;
+/// Robot time after the push end to wait for a settled pose, ns.
+pub const AFTER_TIMEOUT_NS: u64 = 3_000_000_000;
+/// Robot time without a settled pose after which the pusher is parked out of view, ns.
+pub const PARK_AFTER_NS: u64 = 500_000_000;
+/// Wall-clock limit of any single wait (processes stuck), s.
+pub const WALL_TIMEOUT_S: u64 = 120;
+
+/// How a sent poke ended.
+#[derive(Debug, Clone, Copy)]
+pub enum Outcome {
+    /// Done, with its final status.
+    Done(PokeStatus),
+    /// Aborted by the controller, with its final status.
+    Aborted(PokeStatus),
+}
+
+/// The running set, its pacing, and the pose stream seen so far.
+pub struct Session<S: RunningSet> {
+    /// The running set.
+    pub set: S,
+    /// Pacing of a lockstep simulator.
+    pub pacer: Pacer,
+    /// The perceived poses.
+    pub poses: PoseStream,
+}
+
+impl<S: RunningSet> Session<S> {
+    /// A session over `set`, paced if `paced`.
+    pub fn new(set: S, paced: bool, measure: &MeasureConfig) -> Result<Self, MeasureError> {
+        Ok(Session { set, pacer: Pacer::new(paced, Duration::from_secs(WALL_TIMEOUT_S)), poses: PoseStream::new(measure)? })
+    }
+
+    /// Drains the pose topic; true if a new sample arrived.
+    pub fn poll_poses(&mut self) -> bool {
+        let set = &mut self.set;
+        self.poses.poll(|| set.receive_pose())
+    }
+
+    /// Robot time of the newest joint state (1 kHz; it advances even when no
+    /// camera frame arrives), ns.
+    pub fn robot_now_ns(&mut self) -> u64 {
+        self.set.latest_state().map(|s| s.stamp.t_ns).unwrap_or(0).max(self.poses.latest_t_ns)
+    }
+
+    /// The tick of the newest joint state ([`Pacer::tick`]).
+    pub fn tick(&mut self) -> u64 {
+        self.pacer.tick(&mut self.set)
+    }
+
+    /// Lets time pass in a wait loop ([`Pacer::pace`]), a camera frame
+    /// period (measured from the pose stream) at a time.
+    pub fn pace(&mut self) -> Result<(), SetError> {
+        let period = self.poses.frame_period_ns.map_or(DEFAULT_FRAME_TICKS, |ns| ns / TICK_NS);
+        Ok(self.pacer.pace(&mut self.set, period)?)
+    }
+
+    /// Runs `work` with simulated time standing still ([`Pacer::parked`]).
+    pub fn parked<R>(&mut self, work: impl FnOnce() -> R) -> R {
+        self.pacer.parked(&mut self.set, work)
+    }
+
+    /// Waits for a settled valid pose newer than `after_ns`; `None` if none came
+    /// within [`SETTLE_TIMEOUT_NS`] of robot time. If none comes within
+    /// [`PARK_AFTER_NS`], the pusher is parked out of the camera's view first.
+    pub fn wait_settled(&mut self, after_ns: u64, c: &mut Ctx) -> Result<Option<[f64; 3]>, SetError> {
+        let wall = Instant::now();
+        let mut t_start = self.robot_now_ns().max(after_ns);
+        let mut parks = 0;
+        loop {
+            self.set.check()?;
+            self.poll_poses();
+            if self.poses.latest_t_ns > after_ns {
+                if let Some(pose) = self.poses.settled {
+                    return Ok(Some(pose));
+                }
+            }
+            let now = self.robot_now_ns();
+            if parks < 2 && now > t_start + PARK_AFTER_NS {
+                c.park_attempt(self, None, parks)?;
+                parks += 1;
+                t_start = self.robot_now_ns();
+            }
+            if now > t_start + SETTLE_TIMEOUT_NS {
+                return Ok(None);
+            }
+            if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
+                return Err(SetError::WallTimeout { what: "no object pose from perception".into(), seconds: WALL_TIMEOUT_S });
+            }
+            self.pace()?;
+        }
+    }
+
+    /// The pusher's current position (nominal kinematics), from the controller's status.
+    pub fn pusher_position(&mut self) -> Result<[f64; 3], SetError> {
+        let wall = Instant::now();
+        loop {
+            if let Some(s) = self.set.controller_status() {
+                return Ok(s.pusher_nominal);
+            }
+            self.set.check()?;
+            if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
+                return Err(SetError::WallTimeout { what: "no controller status".into(), seconds: WALL_TIMEOUT_S });
+            }
+            self.pace()?;
+        }
+    }
+
+    /// Puts the object back at the home pose (sim only: a person doing it).
+    /// Returns the robot time of the reset.
+    pub fn reset_object(
+        &mut self,
+        region: &Region,
+        object: &ObjectDescription,
+        setups: &[PokeSetup],
+        rng: &mut SplitMix64,
+        id: u64,
+    ) -> Result<u64, SetError> {
+        let mut home = region.home();
+        // A pusher that cannot pass over the object must not stand where it is put.
+        if !setups[0].lift_over {
+            let tip = self.pusher_position()?;
+            let need = object.circumradius() + setups[0].pusher_radius + 0.01;
+            let d = [home[0] - tip[0], home[1] - tip[1]];
+            let n = d[0].hypot(d[1]);
+            if n < need && tip[2] < object.height() + 0.01 {
+                let u = if n > 1e-6 { [d[0] / n, d[1] / n] } else { [1.0, 0.0] };
+                home = [
+                    (tip[0] + u[0] * need).clamp(region.min[0], region.max[0]),
+                    (tip[1] + u[1] * need).clamp(region.min[1], region.max[1]),
+                ];
+            }
+        }
+        let pose = [home[0], home[1], rng.uniform(-PI, PI)];
+        let reply = self.set.reset_object(SimReset { request_id: id, object_pose: pose })?;
+        if reply.accepted != 1 {
+            return Err(SetError::ResetRefused { pose });
+        }
+        self.poses.settle.clear();
+        self.poses.settled = None;
+        self.poses.last_known = Some(pose);
+        Ok(reply.tick * 1_000_000)
+    }
+
+    /// Follows the poke's phases until it is done or aborted, reading poses on the way.
+    pub fn follow(&mut self, poke_id: u64) -> Result<Outcome, SetError> {
+        self.follow_watching(poke_id, |_| false).map(|(outcome, _)| outcome)
+    }
+
+    /// [`Session::follow`], showing `watch` every valid pose perceived during
+    /// the push: when it says so, the push is ended there (a `PokeCut`). Also
+    /// returns whether a cut was delivered.
+    ///
+    /// Paced, the watch sees each frame's pose at the tick perception's result
+    /// is delivered (one frame period after its exposure), and the controller
+    /// takes a cut on the next tick: the reaction is the same in every run.
+    pub fn follow_watching(
+        &mut self,
+        poke_id: u64,
+        mut watch: impl FnMut(&PoseSample) -> bool,
+    ) -> Result<(Outcome, bool), SetError> {
+        let wall = Instant::now();
+        let mut pushing_since: Option<u64> = None;
+        let mut cut = false;
+        loop {
+            self.set.check()?;
+            let seen = self.poses.samples.len();
+            self.poll_poses();
+            if let Some(t0) = pushing_since {
+                if !cut && self.poses.samples[seen..].iter().any(|s| s.valid && s.t_ns >= t0 && watch(s)) {
+                    cut = self.set.cut_poke(poke_id);
+                }
+            }
+            while let Some(s) = self.set.receive_poke_status() {
+                if s.poke_id != poke_id {
+                    continue;
+                }
+                match PokePhase::from_code(s.phase) {
+                    Some(PokePhase::Push) => pushing_since = Some(s.push_start_ns),
+                    Some(PokePhase::Retract) => pushing_since = None,
+                    Some(PokePhase::Done) => return Ok((Outcome::Done(s), cut)),
+                    Some(PokePhase::Aborted) => return Ok((Outcome::Aborted(s), cut)),
+                    _ => {}
+                }
+            }
+            if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
+                return Err(SetError::WallTimeout { what: format!("poke {poke_id} not done"), seconds: WALL_TIMEOUT_S });
+            }
+            self.pace()?;
+        }
+    }
+
+    /// Waits for the settled pose after the push and measures the response.
+    pub fn measure(
+        &mut self,
+        c: &mut Ctx,
+        status: &PokeStatus,
+        status_pose: [f64; 3],
+        travel: f64,
+        cfg: &MeasureConfig,
+    ) -> Result<Result<PokeMeasurement, MeasureError>, SetError> {
+        let wall = Instant::now();
+        let mut deadline = status.push_end_ns.max(self.robot_now_ns()) + AFTER_TIMEOUT_NS;
+        let mut park_at = self.robot_now_ns() + PARK_AFTER_NS;
+        let mut parks = 0;
+        let mut fresh = true;
+        loop {
+            if parks < 2 && self.robot_now_ns() > park_at {
+                let latest = self.poses.samples.iter().rev().find(|s| s.valid).map(|s| s.pose).unwrap_or(status_pose);
+                c.park_attempt(self, Some(latest), parks)?;
+                parks += 1;
+                park_at = self.robot_now_ns() + PARK_AFTER_NS;
+                deadline = self.robot_now_ns() + AFTER_TIMEOUT_NS;
+            }
+            if fresh {
+                let m = PokeMeasurement::from_samples(&self.poses.samples, status.push_start_ns, status.push_end_ns, travel, cfg);
+                match m {
+                    Err(MeasureError::NotSettledAfter { .. }) if self.robot_now_ns() < deadline => {}
+                    other => return Ok(other),
+                }
+            }
+            self.set.check()?;
+            fresh = self.poll_poses();
+            if !fresh && self.robot_now_ns() >= deadline {
+                fresh = true;
+            }
+            if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
+                return Err(SetError::WallTimeout {
+                    what: format!("robot time did not advance {} s past the push end", AFTER_TIMEOUT_NS / 1_000_000_000),
+                    seconds: WALL_TIMEOUT_S,
+                });
+            }
+            self.pace()?;
+        }
+    }
+
+    /// Sends the poke `g` with `tool` at `speed` as request `poke_id`.
+    pub fn send_poke(&mut self, g: &PokeGeometry, tool: usize, speed: f64, poke_id: u64) -> Result<PokeReply, SetError> {
+        let mut req = PokeRequest {
+            poke_id,
+            tool: tool as u32,
+            start: g.start,
+            direction: g.direction,
+            push_length: g.push_length,
+            speed,
+            push_height: g.push_height,
+            approach_height: g.approach_height,
+            n_via: g.via.len() as u32,
+            ..PokeRequest::default()
+        };
+        for (k, v) in g.via.iter().enumerate() {
+            req.via[k] = *v;
+        }
+        self.poses.trim_before(self.poses.latest_t_ns.saturating_sub(2_000_000_000));
+        self.set.send_poke(req)
+    }
+}
+
+/// The names of the quality flags set in `flags` ("VALID|NO_CONTACT"; "-" if none).
+pub fn flag_names(flags: u32) -> String {
+    use learner::quality;
+    let names = [
+        (quality::VALID, "VALID"),
+        (quality::MARKER_LOST, "MARKER_LOST"),
+        (quality::NO_CONTACT, "NO_CONTACT"),
+        (quality::OUT_OF_REACH, "OUT_OF_REACH"),
+        (quality::ABORTED, "ABORTED"),
+    ];
+    let v: Vec<&str> = names.iter().filter(|(b, _)| flags & b != 0).map(|(_, n)| *n).collect();
+    if v.is_empty() { "-".into() } else { v.join("|") }
+}

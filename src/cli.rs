@@ -1,0 +1,42 @@
+//! Value parsers shared by the subcommands' options.
+
+use poke_contract::Domain;
+
+/// A wrong use of a command that its parser could not catch (a task file
+/// that does not load, say): reported like a parser error, exit status 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// An iceoryx2 domain name.
+pub fn domain(s: &str) -> Result<Domain, String> {
+    Domain::new(s).map_err(|e| format!("allowed 1..={} characters of A-Z a-z 0-9 _ - ({e})", Domain::MAX_LEN))
+}
+
+/// A pusher speed in m/s in (0, 0.5].
+pub fn speed(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 0.5 => Ok(v),
+        _ => Err("allowed a speed in m/s in (0, 0.5]".into()),
+    }
+}
+
+/// A number of seconds >= 0.
+pub fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err("allowed a number of seconds >= 0".into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parsers_refuse_values_outside_their_range() {
+        assert!(domain("a b").is_err() && domain("ok_1").is_ok());
+        assert!(speed("0").is_err() && speed("0.6").is_err() && speed("nan").is_err() && speed("0.5").is_ok());
+        assert!(seconds("-1").is_err() && seconds("inf").is_err() && seconds("0").is_ok());
+    }
+}
