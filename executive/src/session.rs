@@ -292,3 +292,94 @@ pub fn flag_names(flags: u32) -> String {
     let v: Vec<&str> = names.iter().filter(|(b, _)| flags & b != 0).map(|(_, n)| *n).collect();
     if v.is_empty() { "-".into() } else { v.join("|") }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::VecDeque;
+
+    /// A scripted running set: the joint-state tick advances with each
+    /// permit; poke statuses come from a queue.
+    #[derive(Default)]
+    struct Script {
+        tick: u64,
+        parks: Vec<u64>,
+        statuses: VecDeque<PokeStatus>,
+        cuts: Vec<u64>,
+    }
+
+    impl crate::StepControl for Script {
+        fn latest_state(&mut self) -> Option<JointState> {
+            Some(JointState { tick: self.tick, ..JointState::default() })
+        }
+        fn park_at(&mut self, tick: u64, _: Duration) -> Result<JointState, poke_runtime::client::ClientError> {
+            self.parks.push(tick);
+            self.tick = tick;
+            Ok(JointState { tick, ..JointState::default() })
+        }
+        fn hold_at(&mut self, _: u64) {}
+        fn release(&mut self) {}
+    }
+
+    impl RunningSet for Script {
+        fn check(&mut self) -> Result<(), SetError> {
+            Ok(())
+        }
+        fn receive_pose(&mut self) -> Option<ObjectPoseEstimate> {
+            None
+        }
+        fn receive_poke_status(&mut self) -> Option<PokeStatus> {
+            // One status per frame period.
+            if self.parks.len() >= 1 { self.statuses.pop_front() } else { None }
+        }
+        fn send_poke(&mut self, req: PokeRequest) -> Result<PokeReply, SetError> {
+            Ok(PokeReply { poke_id: req.poke_id, accepted: 1, ..PokeReply::default() })
+        }
+        fn cut_poke(&mut self, poke_id: u64) -> bool {
+            self.cuts.push(poke_id);
+            true
+        }
+        fn reset_object(&mut self, req: SimReset) -> Result<SimResetReply, SetError> {
+            Ok(SimResetReply { request_id: req.request_id, accepted: 1, ..SimResetReply::default() })
+        }
+        fn controller_status(&mut self) -> Option<ControllerStatus> {
+            None
+        }
+        fn new_goal_id(&mut self) -> u64 {
+            1
+        }
+        fn send_goal(&mut self, _: &PusherGoal) -> Result<(), poke_runtime::client::ClientError> {
+            Ok(())
+        }
+        fn poll_goal(&mut self, _: u64) -> Option<Result<(), poke_runtime::client::ClientError>> {
+            Some(Ok(()))
+        }
+    }
+
+    fn status(poke_id: u64, phase: PokePhase) -> PokeStatus {
+        PokeStatus { poke_id, phase: phase.code(), ..PokeStatus::default() }
+    }
+
+    #[test]
+    fn a_followed_poke_ends_with_its_own_done_status_paced_a_frame_at_a_time() {
+        let mut set = Script::default();
+        set.statuses.extend([status(7, PokePhase::Done), status(3, PokePhase::Push), status(3, PokePhase::Done)]);
+        let mut s = Session::new(set, true, &MeasureConfig::default()).unwrap();
+        match s.follow(3).unwrap() {
+            Outcome::Done(st) => assert_eq!(st.poke_id, 3),
+            Outcome::Aborted(_) => panic!("the poke was done, not aborted"),
+        }
+        // Paced: the simulator was parked at multiples of the default frame period.
+        assert!(!s.set.parks.is_empty());
+        assert!(s.set.parks.iter().enumerate().all(|(k, &t)| t == (k as u64 + 1) * DEFAULT_FRAME_TICKS), "{:?}", s.set.parks);
+        assert!(s.set.cuts.is_empty(), "no watch, no cut");
+    }
+
+    #[test]
+    fn an_aborted_poke_is_reported_as_aborted() {
+        let mut set = Script::default();
+        set.statuses.extend([status(5, PokePhase::Aborted)]);
+        let mut s = Session::new(set, true, &MeasureConfig::default()).unwrap();
+        assert!(matches!(s.follow(5).unwrap(), Outcome::Aborted(st) if st.poke_id == 5));
+    }
+}
