@@ -15,11 +15,8 @@ fn run(args: &[&str]) -> (std::process::ExitStatus, String, String) {
 }
 
 fn json_number(json: &str, key: &str) -> f64 {
-    let k = format!("\"{key}\": ");
-    let i = json.find(&k).unwrap_or_else(|| panic!("no key {key} in {json}")) + k.len();
-    let rest = &json[i..];
-    let end = rest.find([',', '}']).unwrap();
-    rest[..end].trim().parse().unwrap_or_else(|_| panic!("{key}: {:?} is not a number", &rest[..end]))
+    let v: serde_json::Value = serde_json::from_str(json).unwrap_or_else(|e| panic!("not JSON ({e}): {json}"));
+    v.get(key).unwrap_or_else(|| panic!("no key {key} in {json}")).as_f64().unwrap_or_else(|| panic!("{key}: {:?} is not a number", v[key]))
 }
 
 #[test]
