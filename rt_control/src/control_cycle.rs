@@ -20,10 +20,10 @@ use poke_contract::*;
 use poke_description::RobotDescription;
 
 /// Cycles without a joint state carrying a new tick after which the state
-/// counts as stale (`controller_faults::STALE_STATE`).
-pub const STALE_TICKS: u64 = 10;
-/// Status period, ticks.
-pub const STATUS_PERIOD: u64 = 10;
+/// counts as stale (`controller_faults::STALE_STATE`): the contract's rule.
+pub const STALE_TICKS: u64 = poke_contract::timing::STALE_STATE_TICKS;
+/// Status period, ticks: the contract's rule.
+pub const STATUS_PERIOD: u64 = poke_contract::timing::STATUS_PERIOD_TICKS;
 /// Most tools the controller drives.
 pub const MAX_TOOLS: usize = 4;
 /// Goals waiting for the next usable joint state.

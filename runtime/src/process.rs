@@ -194,7 +194,7 @@ pub struct HeartbeatPublisher {
 
 impl HeartbeatPublisher {
     /// Period of the heartbeat, ns of wall-clock time.
-    pub const PERIOD_NS: u64 = 100_000_000;
+    pub const PERIOD_NS: u64 = poke_contract::timing::HEARTBEAT_PERIOD_NS;
 
     /// Creates the heartbeat publisher of a process (state `Starting`).
     pub fn new(node: &Node<Ipc>, process: ProcessKind) -> Result<Self, ServiceOpenError> {
