@@ -3,7 +3,10 @@
 //! Format: UTF-8, `\n` line ends, a header row [`PokeDataset::HEADER`], then
 //! one row per [`PokeRecord`] with the columns in header order. Floats are
 //! written in Rust's shortest round-trip form (`NaN` for a missing response),
-//! `flags` in decimal, `source` as `commanded` or `observed`.
+//! `flags` in decimal, `source` as `commanded` or `observed`. Rows are
+//! written and split into fields by the `csv` crate (no field of a valid
+//! record needs quotes, so a row is plain comma-separated text); each line is
+//! one row, so errors name the line.
 //!
 //! Crash safety: [`PokeDataset::append`] writes one whole row with its `\n`
 //! and fsyncs before returning. A row without its final `\n` can therefore only
@@ -12,7 +15,6 @@
 
 use crate::record::{PokeRecord, RecordError, Source};
 use poke_numeric::SplitMix64;
-use std::fmt;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -65,9 +67,10 @@ pub struct LoadedDataset {
 }
 
 /// Why a data-set file could not be opened, read or appended to.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     /// An operating-system error.
+    #[error("{}: {op} failed: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -77,6 +80,7 @@ pub enum DatasetError {
         source: std::io::Error,
     },
     /// The first line is not the data-set header.
+    #[error("{} line 1: header {found:?} is not the poke data-set header {:?}", path.display(), PokeDataset::HEADER)]
     Header {
         /// The file.
         path: PathBuf,
@@ -84,6 +88,7 @@ pub enum DatasetError {
         found: String,
     },
     /// A row has the wrong number of columns.
+    #[error("{} line {line}: {found} columns, expected {} ({})", path.display(), COLUMNS.len(), PokeDataset::HEADER)]
     ColumnCount {
         /// The file.
         path: PathBuf,
@@ -93,6 +98,7 @@ pub enum DatasetError {
         found: usize,
     },
     /// A cell could not be parsed or is out of range.
+    #[error("{} line {line}, column {column} ({name}) = {value:?}: {reason}", path.display())]
     Field {
         /// The file.
         path: PathBuf,
@@ -108,6 +114,7 @@ pub enum DatasetError {
         reason: String,
     },
     /// A row is not valid UTF-8.
+    #[error("{} line {line}: not valid UTF-8", path.display())]
     Utf8 {
         /// The file.
         path: PathBuf,
@@ -115,100 +122,87 @@ pub enum DatasetError {
         line: usize,
     },
     /// A record given to [`PokeDataset::append`] is invalid; nothing was written.
+    #[error("record not appended: {0}")]
     Record(RecordError),
 }
-
-impl fmt::Display for DatasetError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DatasetError::Io { path, op, source } => {
-                write!(f, "{}: {op} failed: {source}", path.display())
-            }
-            DatasetError::Header { path, found } => write!(
-                f,
-                "{} line 1: header {found:?} is not the poke data-set header {:?}",
-                path.display(),
-                PokeDataset::HEADER
-            ),
-            DatasetError::ColumnCount { path, line, found } => write!(
-                f,
-                "{} line {line}: {found} columns, expected {} ({})",
-                path.display(),
-                COLUMNS.len(),
-                PokeDataset::HEADER
-            ),
-            DatasetError::Field { path, line, column, name, value, reason } => write!(
-                f,
-                "{} line {line}, column {column} ({name}) = {value:?}: {reason}",
-                path.display()
-            ),
-            DatasetError::Utf8 { path, line } => {
-                write!(f, "{} line {line}: not valid UTF-8", path.display())
-            }
-            DatasetError::Record(e) => write!(f, "record not appended: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for DatasetError {}
 
 fn io_err<'a>(path: &'a Path, op: &'static str) -> impl FnOnce(std::io::Error) -> DatasetError + 'a {
     move |source| DatasetError::Io { path: path.to_path_buf(), op, source }
 }
 
-/// Formats one record as a CSV row with its trailing `\n`.
+/// One CSV row of `fields` with its trailing `\n`, quoted where CSV needs it
+/// (no field of a valid record or of the header needs quotes).
+fn csv_row<const N: usize>(fields: [&str; N]) -> String {
+    let mut writer = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    // Into memory: no I/O error; N fields in every row: no record-length error.
+    writer.write_record(fields).expect("a CSV row written into memory");
+    let bytes = writer.into_inner().expect("a CSV row flushed into memory");
+    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
+}
+
+/// Formats one record as a CSV row with its trailing `\n`. Floats are
+/// written in Rust's shortest round-trip form (`NaN` for a missing response).
 pub fn format_row(r: &PokeRecord) -> String {
-    format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{}\n",
-        r.object,
-        r.phi,
-        r.alpha,
-        r.speed,
-        r.push_length,
-        r.vx,
-        r.vy,
-        r.omega,
-        r.flags,
-        r.t_start_ns,
-        r.t_end_ns,
-        r.source.as_str()
-    )
+    csv_row([
+        &r.object,
+        &r.phi.to_string(),
+        &r.alpha.to_string(),
+        &r.speed.to_string(),
+        &r.push_length.to_string(),
+        &r.vx.to_string(),
+        &r.vy.to_string(),
+        &r.omega.to_string(),
+        &r.flags.to_string(),
+        &r.t_start_ns.to_string(),
+        &r.t_end_ns.to_string(),
+        r.source.as_str(),
+    ])
+}
+
+/// The CSV fields of one line (without its `\n`). No field of the data set
+/// holds a line break, so a line is one record; an empty line has no field.
+fn line_fields(path: &Path, line: usize, text: &[u8]) -> Result<csv::StringRecord, DatasetError> {
+    let mut reader = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(text);
+    let mut fields = csv::StringRecord::new();
+    // Reading from memory (with any number of fields allowed) fails only on
+    // invalid UTF-8.
+    reader.read_record(&mut fields).map_err(|_| DatasetError::Utf8 { path: path.into(), line })?;
+    Ok(fields)
 }
 
 /// Parses one CSV row (without its `\n`); `line` is only used in errors.
 pub fn parse_row(path: &Path, line: usize, text: &str) -> Result<PokeRecord, DatasetError> {
-    let cells: Vec<&str> = text.split(',').collect();
+    record_from_fields(path, line, &line_fields(path, line, text.as_bytes())?)
+}
+
+/// The record of one row's fields; `line` is only used in errors.
+fn record_from_fields(path: &Path, line: usize, cells: &csv::StringRecord) -> Result<PokeRecord, DatasetError> {
     if cells.len() != COLUMNS.len() {
         return Err(DatasetError::ColumnCount { path: path.into(), line, found: cells.len() });
     }
+    let cell = |column: usize| cells.get(column).unwrap_or_default();
     let field_err = |column: usize, reason: String| DatasetError::Field {
         path: path.into(),
         line,
         column: column + 1,
         name: COLUMNS[column],
-        value: cells[column].to_string(),
+        value: cell(column).to_string(),
         reason,
     };
     let float = |column: usize| -> Result<f64, DatasetError> {
-        cells[column]
-            .trim()
-            .parse::<f64>()
-            .map_err(|_| field_err(column, "not a number".into()))
+        cell(column).trim().parse::<f64>().map_err(|_| field_err(column, "not a number".into()))
     };
     let int = |column: usize| -> Result<u64, DatasetError> {
-        cells[column]
-            .trim()
-            .parse::<u64>()
-            .map_err(|_| field_err(column, "not a non-negative integer".into()))
+        cell(column).trim().parse::<u64>().map_err(|_| field_err(column, "not a non-negative integer".into()))
     };
     let flags = int(8)?;
     if flags > u32::MAX as u64 {
         return Err(field_err(8, "must fit in 32 bits".into()));
     }
-    let source = Source::parse(cells[11].trim())
-        .ok_or_else(|| field_err(11, "must be `commanded` or `observed`".into()))?;
+    let source =
+        Source::parse(cell(11).trim()).ok_or_else(|| field_err(11, "must be `commanded` or `observed`".into()))?;
     let record = PokeRecord {
-        object: cells[0].to_string(),
+        object: cell(0).to_string(),
         phi: float(1)?,
         alpha: float(2)?,
         speed: float(3)?,
@@ -236,6 +230,11 @@ fn split_lines(content: &[u8]) -> (Vec<&[u8]>, Option<&[u8]>) {
     (lines, tail)
 }
 
+/// A line without its `\r` line end, if it has one.
+fn trim_cr(line: &[u8]) -> &[u8] {
+    line.strip_suffix(b"\r").unwrap_or(line)
+}
+
 /// Parsed file content: the records, a truncated tail `(line, text)`, and
 /// whether a complete header line was present.
 type Parsed = (Vec<PokeRecord>, Option<(usize, String)>, bool);
@@ -258,15 +257,17 @@ fn parse_content(
             }),
         };
     }
-    let header = std::str::from_utf8(lines[0]).map_err(|_| DatasetError::Utf8 { path: path.into(), line: 1 })?;
-    if header.trim_end_matches('\r') != PokeDataset::HEADER {
-        return Err(DatasetError::Header { path: path.into(), found: header.chars().take(200).collect() });
+    let header = line_fields(path, 1, trim_cr(lines[0]))?;
+    if !header.iter().eq(COLUMNS) {
+        return Err(DatasetError::Header {
+            path: path.into(),
+            found: String::from_utf8_lossy(trim_cr(lines[0])).chars().take(200).collect(),
+        });
     }
     let mut records = Vec::with_capacity(lines.len().saturating_sub(1));
     for (i, raw) in lines.iter().enumerate().skip(1) {
         let line = i + 1;
-        let text = std::str::from_utf8(raw).map_err(|_| DatasetError::Utf8 { path: path.into(), line })?;
-        records.push(parse_row(path, line, text.trim_end_matches('\r'))?);
+        records.push(record_from_fields(path, line, &line_fields(path, line, trim_cr(raw))?)?);
     }
     let truncated = tail.map(|t| (lines.len() + 1, String::from_utf8_lossy(t).into_owned()));
     Ok((records, truncated, true))
@@ -300,7 +301,7 @@ impl PokeDataset {
             repair = Some(TruncationRepair { line, fragment, file_repaired: true });
         }
         if !has_header {
-            file.write_all(format!("{}\n", Self::HEADER).as_bytes()).map_err(io_err(path, "write"))?;
+            file.write_all(csv_row(COLUMNS).as_bytes()).map_err(io_err(path, "write"))?;
             file.sync_all().map_err(io_err(path, "fsync"))?;
             sync_parent_dir(path);
         }
@@ -456,6 +457,42 @@ mod tests {
         assert_eq!(back[1].vy.to_bits(), r2.vy.to_bits());
         let text = std::fs::read_to_string(&p).unwrap();
         assert!(text.starts_with(PokeDataset::HEADER));
+    }
+
+    #[test]
+    fn a_recorded_data_set_rewritten_through_reader_and_writer_is_byte_identical() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/pokes_square_pa10_random.csv");
+        let original = std::fs::read(&src).unwrap();
+        let records = PokeDataset::load(&src).unwrap();
+        assert_eq!(records.len(), 202);
+        let p = tmp_path("rewrite.csv");
+        let mut ds = PokeDataset::open_or_create(&p).unwrap();
+        for r in &records {
+            ds.append(r).unwrap();
+        }
+        drop(ds);
+        let rewritten = std::fs::read(&p).unwrap();
+        assert!(rewritten == original, "{}", String::from_utf8_lossy(&rewritten));
+        // A missing response and the extreme floats keep their spelling.
+        let mut r = record(1);
+        (r.flags, r.vx, r.vy, r.omega) = (0, f64::NAN, 1e-300, -5e-324);
+        assert_eq!(
+            format_row(&r),
+            format!("square,0.1,-0.29,0.02,0.03,NaN,{},{},0,1000,1500,observed\n", 1e-300, -5e-324)
+        );
+        assert_eq!(csv_row(COLUMNS), format!("{}\n", PokeDataset::HEADER));
+    }
+
+    #[test]
+    fn quoted_fields_and_crlf_line_ends_are_read() {
+        let p = tmp_path("quoted.csv");
+        let good = format_row(&record(2));
+        let quoted = good.replacen("square", "\"square\"", 1).replace('\n', "\r\n");
+        std::fs::write(&p, format!("{}\r\n{quoted}{good}", PokeDataset::HEADER)).unwrap();
+        assert_eq!(PokeDataset::load(&p).unwrap(), vec![record(2), record(2)]);
+        // An empty line is a row without columns.
+        std::fs::write(&p, format!("{}\n{good}\n{good}", PokeDataset::HEADER)).unwrap();
+        assert!(matches!(PokeDataset::load(&p), Err(DatasetError::ColumnCount { line: 3, found: 0, .. })));
     }
 
     #[test]
