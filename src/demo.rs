@@ -19,7 +19,8 @@ use crate::run::CommandError;
 use crate::set::SetOptions;
 use crate::calibrate::ensure_calibration;
 use crate::task::{load_task, print_task, run_task, TaskJson, TaskOptions};
-use learner::{json_num, json_str, PokeDataset, PokeModel};
+use learner::{PokeDataset, PokeModel};
+use serde_json::json;
 use poke_contract::Domain;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -314,7 +315,7 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
                         names[i],
                         m.nets[i].hidden1(),
                         m.nets[i].hidden2(),
-                        json_num(m.meta.validation_rmse[i])
+                        json!(m.meta.validation_rmse[i])
                     )
                 })
                 .collect();
@@ -325,16 +326,16 @@ fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64)
     let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| serde_json::to_string(&TaskJson::new(t)).unwrap_or_default())).collect();
     let errors: Vec<String> = std::iter::once(("pa10", pa10))
         .chain(hoap3.map(|h| ("hoap3", h)))
-        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json_str(e))))
+        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json!(e))))
         .collect();
-    let notes: Vec<String> = std::iter::once(pa10).chain(hoap3).flat_map(|p| p.notes.iter().map(|n| json_str(n))).collect();
+    let notes: Vec<String> = std::iter::once(pa10).chain(hoap3).flat_map(|p| p.notes.iter().map(|n| json!(n).to_string())).collect();
     format!(
         "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}, \"notes\": [{}]}}\n",
         pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
         pa10.calibration_points,
-        json_num(pa10.calibration_rms_m),
+        json!(pa10.calibration_rms_m),
         tasks.join(", "),
-        json_num(wall_s),
+        json!(wall_s),
         o.pokes,
         hoap3.map_or(0, |h| h.pokes_explored),
         errors.join(", "),

@@ -22,10 +22,9 @@
 use crate::dataset::split_indices;
 use crate::evaluation::{evaluate, ResponseErrors};
 use crate::record::PokeRecord;
-use crate::report::{json_num, json_str, num, Table};
+use crate::report::{json_document, num, Table};
 use crate::search::{search, SearchConfig, SearchError, MIN_POKES};
-use core::fmt;
-use std::fmt::Write as _;
+use serde::Serialize;
 use std::time::Instant;
 
 /// The training sizes of the curve (those a series has are used).
@@ -72,9 +71,10 @@ pub struct CurveSeries {
 }
 
 /// Why the curve could not be computed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CurveError {
     /// A series has fewer training pokes than the smallest size.
+    #[error("learning curve: {series} data set: {found} usable training pokes of the object: need at least {needed}")]
     TooFewPokes {
         /// The series (`random`, `active`).
         series: &'static str,
@@ -84,6 +84,7 @@ pub enum CurveError {
         needed: usize,
     },
     /// The evaluation set is too small.
+    #[error("learning curve: evaluation set has {found} pokes: need at least {needed}")]
     EvaluationTooSmall {
         /// Pokes in it.
         found: usize,
@@ -91,6 +92,7 @@ pub enum CurveError {
         needed: usize,
     },
     /// A search failed.
+    #[error("learning curve: {series}, n = {n}: {error}")]
     Search {
         /// The series.
         series: &'static str,
@@ -101,22 +103,6 @@ pub enum CurveError {
     },
 }
 
-impl fmt::Display for CurveError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CurveError::TooFewPokes { series, found, needed } => write!(
-                f,
-                "learning curve: {series} data set: {found} usable training pokes of the object: need at least {needed}"
-            ),
-            CurveError::EvaluationTooSmall { found, needed } => {
-                write!(f, "learning curve: evaluation set has {found} pokes: need at least {needed}")
-            }
-            CurveError::Search { series, n, error } => write!(f, "learning curve: {series}, n = {n}: {error}"),
-        }
-    }
-}
-
-impl std::error::Error for CurveError {}
 
 /// The learning curves of random and active exploration.
 #[derive(Debug, Clone, PartialEq)]
@@ -284,55 +270,77 @@ impl LearningCurve {
 
     /// The curve as one JSON document (`learning_curve.json`; non-finite numbers as `null`).
     pub fn to_json(&self) -> String {
-        let mut s = format!(
-            "{{\n  \"object\": {},\n  \"evaluation_set\": {},\n  \"evaluation_description\": {},\n  \
-             \"n_evaluation\": {},\n  \"n_evaluation_moving\": {},\n  \"hidden1\": [{}, {}],\n  \"hidden2\": [{}, {}],\n  \
-             \"seed\": {},\n  \"moving_threshold\": {},\n  \"series\": [",
-            json_str(&self.object),
-            json_str(match self.evaluation_set {
+        json_document(&CurveJson {
+            object: &self.object,
+            evaluation_set: match self.evaluation_set {
                 EvaluationSet::RandomTail { .. } => "random_tail",
                 EvaluationSet::UnionSplit => "union_split",
-            }),
-            json_str(&self.evaluation_description()),
-            self.n_evaluation,
-            self.n_evaluation_moving,
-            self.hidden1[0],
-            self.hidden1[1],
-            self.hidden2[0],
-            self.hidden2[1],
-            self.seed,
-            json_num(self.moving_threshold)
-        );
-        for (k, ser) in self.series.iter().enumerate() {
-            let pts: Vec<String> = ser
-                .points
+            },
+            evaluation_description: self.evaluation_description(),
+            n_evaluation: self.n_evaluation,
+            n_evaluation_moving: self.n_evaluation_moving,
+            hidden1: self.hidden1,
+            hidden2: self.hidden2,
+            seed: self.seed,
+            moving_threshold: self.moving_threshold,
+            series: self
+                .series
                 .iter()
-                .map(|p| {
-                    format!(
-                        "{{\"n\": {}, \"direction_median_deg\": {}, \"direction_p90_deg\": {}, \"speed_rel_median\": {}, \
-                         \"omega_rmse\": {}, \"still_speed_mean\": {}, \"seconds\": {}}}",
-                        p.n,
-                        json_num(p.errors.direction_median_deg),
-                        json_num(p.errors.direction_p90_deg),
-                        json_num(p.errors.speed_rel_median),
-                        json_num(p.errors.omega_rmse),
-                        json_num(p.errors.still_speed_mean),
-                        json_num(p.seconds)
-                    )
+                .map(|s| SeriesJson {
+                    name: &s.name,
+                    available: s.available,
+                    points: s
+                        .points
+                        .iter()
+                        .map(|p| PointJson {
+                            n: p.n,
+                            direction_median_deg: p.errors.direction_median_deg,
+                            direction_p90_deg: p.errors.direction_p90_deg,
+                            speed_rel_median: p.errors.speed_rel_median,
+                            omega_rmse: p.errors.omega_rmse,
+                            still_speed_mean: p.errors.still_speed_mean,
+                            seconds: p.seconds,
+                        })
+                        .collect(),
                 })
-                .collect();
-            let _ = write!(
-                s,
-                "{}\n    {{\"name\": {}, \"available\": {}, \"points\": [\n      {}\n    ]}}",
-                if k > 0 { "," } else { "" },
-                json_str(&ser.name),
-                ser.available,
-                pts.join(",\n      ")
-            );
-        }
-        s += "\n  ]\n}\n";
-        s
+                .collect(),
+        })
     }
+}
+
+/// A [`LearningCurve`] as written in `learning_curve.json`.
+#[derive(Serialize)]
+struct CurveJson<'a> {
+    object: &'a str,
+    evaluation_set: &'static str,
+    evaluation_description: String,
+    n_evaluation: usize,
+    n_evaluation_moving: usize,
+    hidden1: [usize; 2],
+    hidden2: [usize; 2],
+    seed: u64,
+    moving_threshold: f64,
+    series: Vec<SeriesJson<'a>>,
+}
+
+/// One [`CurveSeries`] in `learning_curve.json`.
+#[derive(Serialize)]
+struct SeriesJson<'a> {
+    name: &'a str,
+    available: usize,
+    points: Vec<PointJson>,
+}
+
+/// One [`CurvePoint`] in `learning_curve.json`.
+#[derive(Serialize)]
+struct PointJson {
+    n: usize,
+    direction_median_deg: f64,
+    direction_p90_deg: f64,
+    speed_rel_median: f64,
+    omega_rmse: f64,
+    still_speed_mean: f64,
+    seconds: f64,
 }
 
 /// Predicts no motion (used to count the moving evaluation pokes).
@@ -381,6 +389,24 @@ mod tests {
         }
         let js = c.to_json();
         assert!(js.contains("\"evaluation_set\": \"union_split\"") && !js.contains("NaN"), "{js}");
+        let v: serde_json::Value = serde_json::from_str(&js).unwrap();
+        let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        assert_eq!(
+            keys,
+            [
+                "evaluation_description", "evaluation_set", "hidden1", "hidden2", "moving_threshold", "n_evaluation",
+                "n_evaluation_moving", "object", "seed", "series"
+            ]
+        );
+        let s = &v["series"][1];
+        assert_eq!((s["name"].as_str(), s["available"].as_u64()), (Some("active"), Some(c.series[1].available as u64)));
+        let mut keys: Vec<&str> = s["points"][0].as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        assert_eq!(
+            keys,
+            ["direction_median_deg", "direction_p90_deg", "n", "omega_rmse", "seconds", "speed_rel_median", "still_speed_mean"]
+        );
         assert!(c.to_markdown().contains("| 100 |"));
     }
 

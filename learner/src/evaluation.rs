@@ -4,7 +4,7 @@ use crate::record::PokeRecord;
 use crate::response::ResponseModel;
 
 /// Error statistics of a model against recorded (or simulated) pokes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ResponseErrors {
     /// Pokes evaluated.
     pub n: usize,
@@ -82,23 +82,9 @@ pub fn evaluate<M: ResponseModel>(model: &M, pokes: &[PokeRecord], moving_thresh
 }
 
 impl ResponseErrors {
-    /// One JSON object (a single line) with every field.
+    /// One JSON object (a single line) with every field (non-finite numbers as `null`).
     pub fn to_json(&self) -> String {
-        format!(
-            "{{\"n\":{},\"n_moving\":{},\"direction_median_deg\":{:.4},\"direction_p90_deg\":{:.4},\
-             \"speed_rel_median\":{:.5},\"speed_rel_p90\":{:.5},\"omega_rmse\":{:.5},\"omega_rms\":{:.5},\
-             \"omega_median_abs\":{:.5},\"still_speed_mean\":{:.5}}}",
-            self.n,
-            self.n_moving,
-            self.direction_median_deg,
-            self.direction_p90_deg,
-            self.speed_rel_median,
-            self.speed_rel_p90,
-            self.omega_rmse,
-            self.omega_rms,
-            self.omega_median_abs,
-            self.still_speed_mean
-        )
+        serde_json::to_string(self).expect("response errors serialize to JSON")
     }
 }
 

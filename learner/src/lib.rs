@@ -65,7 +65,6 @@ pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
 pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};
 pub use observed::{ObservedPokeDetector, ObserverConfig, StickSample};
 pub use record::{quality, PokeRecord, RecordError, Source};
-pub use report::{json_num, json_str};
 pub use response::ResponseModel;
 pub use poke_numeric::SplitMix64;
 pub use samples::Samples;

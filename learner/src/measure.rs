@@ -28,7 +28,6 @@
 //! Pokes that point away from the object leave it still and give `[0, 0, 0]`.
 
 use crate::record::quality;
-use core::fmt;
 use poke_contract::ObjectPoseEstimate;
 
 /// Most samples a [`SettleDetector`] window holds.
@@ -89,9 +88,10 @@ impl Default for MeasureConfig {
 }
 
 /// A value of [`MeasureConfig`] or of a measurement's input out of range.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MeasureError {
     /// A configuration field is out of range.
+    #[error("measure.{field} = {value}: must be {allowed}")]
     Config {
         /// The field.
         field: &'static str,
@@ -101,16 +101,19 @@ pub enum MeasureError {
         allowed: &'static str,
     },
     /// The pusher's travel after contact is not finite and > 0.
+    #[error("travel after contact = {value} m: must be finite and > 0")]
     Travel {
         /// The travel, m.
         value: f64,
     },
     /// No valid sample before the push start.
+    #[error("no valid object pose before the push start (t = {push_start_ns} ns)")]
     NoPoseBefore {
         /// The push start, ns.
         push_start_ns: u64,
     },
     /// No settled window of valid samples after the push end + delay.
+    #[error("object pose not settled after the push: {samples} samples after the delay, {valid} valid")]
     NotSettledAfter {
         /// Samples at or after the push end + delay.
         samples: usize,
@@ -119,23 +122,6 @@ pub enum MeasureError {
     },
 }
 
-impl fmt::Display for MeasureError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MeasureError::Config { field, value, allowed } => write!(f, "measure.{field} = {value}: must be {allowed}"),
-            MeasureError::Travel { value } => write!(f, "travel after contact = {value} m: must be finite and > 0"),
-            MeasureError::NoPoseBefore { push_start_ns } => {
-                write!(f, "no valid object pose before the push start (t = {push_start_ns} ns)")
-            }
-            MeasureError::NotSettledAfter { samples, valid } => write!(
-                f,
-                "object pose not settled after the push: {samples} samples after the delay, {valid} valid"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for MeasureError {}
 
 impl MeasureConfig {
     /// Checks every field.

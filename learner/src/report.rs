@@ -24,7 +24,7 @@ use crate::evaluation::{evaluate, ResponseErrors};
 use crate::record::PokeRecord;
 use crate::response::ResponseModel;
 use crate::search::{search, ArchitectureResult, SearchConfig, SearchError, SearchResult};
-use core::fmt;
+use serde::Serialize;
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -33,7 +33,7 @@ use std::time::Instant;
 pub const MOVING_THRESHOLD: f64 = 0.05;
 
 /// How well pokes that do not move the object are predicted.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StillStats {
     /// Still pokes (true `|(vx, vy)| <= threshold`, finite response).
     pub n: usize,
@@ -101,28 +101,44 @@ impl ModelScore {
 
     /// The score as one JSON object (non-finite numbers as `null`).
     pub fn to_json(&self) -> String {
-        let e = &self.errors;
-        format!(
-            "{{\"name\":{},\"n\":{},\"n_moving\":{},\"direction_median_deg\":{},\"direction_p90_deg\":{},\
-             \"speed_rel_median\":{},\"speed_rel_p90\":{},\"omega_rmse_moving\":{},\"omega_rms_moving\":{},\
-             \"omega_rmse_all\":{},\"omega_rms_all\":{},\"still\":{{\"n\":{},\"mean_predicted_speed\":{},\
-             \"predicted_still_fraction\":{},\"omega_rms_predicted\":{}}}}}",
-            json_str(&self.name),
-            e.n,
-            e.n_moving,
-            json_num(e.direction_median_deg),
-            json_num(e.direction_p90_deg),
-            json_num(e.speed_rel_median),
-            json_num(e.speed_rel_p90),
-            json_num(self.omega_rmse_moving),
-            json_num(self.omega_rms_moving),
-            json_num(e.omega_rmse),
-            json_num(e.omega_rms),
-            self.still.n,
-            json_num(self.still.mean_predicted_speed),
-            json_num(self.still.predicted_still_fraction),
-            json_num(self.still.omega_rms_predicted),
-        )
+        serde_json::to_string(&ScoreJson::from(self)).expect("a score serializes to JSON")
+    }
+}
+
+/// A [`ModelScore`] as written in JSON.
+#[derive(Serialize)]
+struct ScoreJson<'a> {
+    name: &'a str,
+    n: usize,
+    n_moving: usize,
+    direction_median_deg: f64,
+    direction_p90_deg: f64,
+    speed_rel_median: f64,
+    speed_rel_p90: f64,
+    omega_rmse_moving: f64,
+    omega_rms_moving: f64,
+    omega_rmse_all: f64,
+    omega_rms_all: f64,
+    still: &'a StillStats,
+}
+
+impl<'a> From<&'a ModelScore> for ScoreJson<'a> {
+    fn from(s: &'a ModelScore) -> Self {
+        let e = &s.errors;
+        ScoreJson {
+            name: &s.name,
+            n: e.n,
+            n_moving: e.n_moving,
+            direction_median_deg: e.direction_median_deg,
+            direction_p90_deg: e.direction_p90_deg,
+            speed_rel_median: e.speed_rel_median,
+            speed_rel_p90: e.speed_rel_p90,
+            omega_rmse_moving: s.omega_rmse_moving,
+            omega_rms_moving: s.omega_rms_moving,
+            omega_rmse_all: e.omega_rmse,
+            omega_rms_all: e.omega_rms,
+            still: &s.still,
+        }
     }
 }
 
@@ -146,7 +162,7 @@ pub struct EncodingRun {
 }
 
 /// How many pokes the data set had and how they were used.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct PokeCounts {
     /// Records in the data set (every object).
     pub rows: usize,
@@ -161,9 +177,10 @@ pub struct PokeCounts {
 }
 
 /// Why [`TrainReport::train`] could not run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrainError {
     /// A setting is out of range.
+    #[error("{field} = {value}: {allowed}")]
     Setting {
         /// The setting's name.
         field: &'static str,
@@ -173,6 +190,7 @@ pub enum TrainError {
         allowed: &'static str,
     },
     /// The search failed (configuration, too few pokes).
+    #[error("{encoding} search: {error}")]
     Search {
         /// The encoding searched.
         encoding: Encoding,
@@ -181,16 +199,6 @@ pub enum TrainError {
     },
 }
 
-impl fmt::Display for TrainError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TrainError::Setting { field, value, allowed } => write!(f, "{field} = {value}: {allowed}"),
-            TrainError::Search { encoding, error } => write!(f, "{encoding} search: {error}"),
-        }
-    }
-}
-
-impl std::error::Error for TrainError {}
 
 /// Everything `poke train` reports about one training.
 #[derive(Debug, Clone, PartialEq)]
@@ -464,101 +472,110 @@ impl TrainReport {
     /// The report as one JSON document (`train_report.json`; non-finite numbers as `null`).
     /// `files` lists the files written.
     pub fn to_json(&self, files: &[String]) -> String {
-        let c = &self.counts;
-        let mut s = format!(
-            "{{\n  \"object\": {},\n  \"data_set\": {},\n  \"seed\": {},\n  \"validation_fraction\": {},\n  \
-             \"hidden1\": [{}, {}],\n  \"hidden2\": [{}, {}],\n  \"moving_threshold\": {},\n  \
-             \"pokes\": {{\"rows\": {}, \"of_object\": {}, \"usable\": {}, \"train\": {}, \"validation\": {}}},\n  \
-             \"encodings\": [",
-            json_str(&self.object),
-            json_str(&self.data_set),
-            self.seed,
-            json_num(self.validation_fraction),
-            self.hidden1[0],
-            self.hidden1[1],
-            self.hidden2[0],
-            self.hidden2[1],
-            json_num(self.moving_threshold),
-            c.rows,
-            c.of_object,
-            c.usable,
-            c.train,
-            c.validation
-        );
-        for (k, r) in self.runs.iter().enumerate() {
-            let nets: Vec<String> = r
-                .selected
-                .iter()
-                .map(|a| {
-                    format!(
-                        "{{\"output\": {}, \"hidden1\": {}, \"hidden2\": {}, \"n_params\": {}, \"train_rmse\": {}, \
-                         \"validation_rmse\": {}, \"iterations\": {}}}",
-                        json_str(a.output.as_str()),
-                        a.hidden1,
-                        a.hidden2,
-                        a.n_params,
-                        json_num(a.report.train_rmse),
-                        json_num(a.report.validation_rmse),
-                        a.report.iterations
-                    )
-                })
-                .collect();
-            let _ = write!(
-                s,
-                "{}\n    {{\"encoding\": {}, \"saved\": {}, \"architectures_per_output\": {}, \"ensemble_members\": {}, \
-                 \"search_seconds\": {}, \"ensemble_seconds\": {},\n     \"nets\": [{}],\n     \"score\": {}}}",
-                if k > 0 { "," } else { "" },
-                json_str(r.encoding.as_str()),
-                k == 0,
-                r.grid_size,
-                r.ensemble_members,
-                json_num(r.search_seconds),
-                json_num(r.ensemble_seconds),
-                nets.join(", "),
-                r.score.to_json()
-            );
-        }
-        let files: Vec<String> = files.iter().map(|f| json_str(f)).collect();
-        let _ = write!(
-            s,
-            "\n  ],\n  \"baseline\": {{\"friction_radius\": {}, \"mu_pusher\": {}, \"score\": {}}},\n  \
-             \"total_seconds\": {},\n  \"files\": [{}]\n}}\n",
-            json_num(self.friction_radius),
-            json_num(self.mu_pusher),
-            self.baseline.to_json(),
-            json_num(self.total_seconds),
-            files.join(", ")
-        );
-        s
+        let encodings = self
+            .runs
+            .iter()
+            .enumerate()
+            .map(|(k, r)| EncodingJson {
+                encoding: r.encoding,
+                saved: k == 0,
+                architectures_per_output: r.grid_size,
+                ensemble_members: r.ensemble_members,
+                search_seconds: r.search_seconds,
+                ensemble_seconds: r.ensemble_seconds,
+                nets: r
+                    .selected
+                    .iter()
+                    .map(|a| NetJson {
+                        output: a.output.as_str(),
+                        hidden1: a.hidden1,
+                        hidden2: a.hidden2,
+                        n_params: a.n_params,
+                        train_rmse: a.report.train_rmse,
+                        validation_rmse: a.report.validation_rmse,
+                        iterations: a.report.iterations,
+                    })
+                    .collect(),
+                score: ScoreJson::from(&r.score),
+            })
+            .collect();
+        json_document(&ReportJson {
+            object: &self.object,
+            data_set: &self.data_set,
+            seed: self.seed,
+            validation_fraction: self.validation_fraction,
+            hidden1: self.hidden1,
+            hidden2: self.hidden2,
+            moving_threshold: self.moving_threshold,
+            pokes: &self.counts,
+            encodings,
+            baseline: BaselineJson {
+                friction_radius: self.friction_radius,
+                mu_pusher: self.mu_pusher,
+                score: ScoreJson::from(&self.baseline),
+            },
+            total_seconds: self.total_seconds,
+            files,
+        })
     }
 }
 
-/// A number for JSON: shortest round-trip form, `null` if not finite.
-pub fn json_num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        "null".into()
-    }
+/// A [`TrainReport`] as written in `train_report.json`.
+#[derive(Serialize)]
+struct ReportJson<'a> {
+    object: &'a str,
+    data_set: &'a str,
+    seed: u64,
+    validation_fraction: f64,
+    hidden1: [usize; 2],
+    hidden2: [usize; 2],
+    moving_threshold: f64,
+    pokes: &'a PokeCounts,
+    encodings: Vec<EncodingJson<'a>>,
+    baseline: BaselineJson<'a>,
+    total_seconds: f64,
+    files: &'a [String],
 }
 
-/// A JSON string literal.
-pub fn json_str(s: &str) -> String {
-    let mut o = String::with_capacity(s.len() + 2);
-    o.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(o, "\\u{:04x}", c as u32);
-            }
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
+/// One [`EncodingRun`] in `train_report.json`.
+#[derive(Serialize)]
+struct EncodingJson<'a> {
+    encoding: Encoding,
+    saved: bool,
+    architectures_per_output: usize,
+    ensemble_members: usize,
+    search_seconds: f64,
+    ensemble_seconds: f64,
+    nets: Vec<NetJson>,
+    score: ScoreJson<'a>,
+}
+
+/// One selected network in `train_report.json`.
+#[derive(Serialize)]
+struct NetJson {
+    output: &'static str,
+    hidden1: usize,
+    hidden2: usize,
+    n_params: usize,
+    train_rmse: f64,
+    validation_rmse: f64,
+    iterations: usize,
+}
+
+/// The baseline in `train_report.json`.
+#[derive(Serialize)]
+struct BaselineJson<'a> {
+    friction_radius: f64,
+    mu_pusher: f64,
+    score: ScoreJson<'a>,
+}
+
+/// A JSON document of `value`: indented, with a final line end; non-finite
+/// numbers are written as `null` (serde_json's rule).
+pub(crate) fn json_document<T: Serialize>(value: &T) -> String {
+    // The documents are structs of strings, integers, floats and sequences of
+    // them: serializing cannot fail.
+    serde_json::to_string_pretty(value).expect("a report serializes to JSON") + "\n"
 }
 
 /// A number for a table: `-` if not finite.
@@ -713,15 +730,6 @@ mod tests {
     }
 
     #[test]
-    fn json_helpers_escape_and_write_null() {
-        assert_eq!(json_str("a\"b\\c\nd\u{1}"), "\"a\\\"b\\\\c\\nd\\u0001\"");
-        assert_eq!(json_num(f64::NAN), "null");
-        assert_eq!(json_num(f64::INFINITY), "null");
-        assert_eq!(json_num(0.25), "0.25");
-        assert_eq!(json_num(1e-7), "0.0000001");
-    }
-
-    #[test]
     fn report_scores_the_networks_and_the_baseline_on_the_held_out_pokes() {
         let truth = QuasiStaticModel::new(&Footprint::rectangle(0.09, 0.09), 0.3).unwrap();
         let mut pokes = baseline_pokes(&truth, "square", 200, 31);
@@ -767,6 +775,55 @@ mod tests {
         assert!(md.ends_with("\nextra\n"));
         let js = r.to_json(&["a.toml".into()]);
         assert!(js.contains("\"saved\": true") && js.contains("\"saved\": false") && !js.contains("NaN"), "{js}");
+        // Every key of the report, at every level.
+        let v: serde_json::Value = serde_json::from_str(&js).unwrap();
+        let keys = |v: &serde_json::Value| -> Vec<String> {
+            let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+            k.sort();
+            k
+        };
+        let sorted = |k: &[&str]| -> Vec<String> {
+            let mut k: Vec<String> = k.iter().map(|s| s.to_string()).collect();
+            k.sort();
+            k
+        };
+        assert_eq!(
+            keys(&v),
+            sorted(&[
+                "object", "data_set", "seed", "validation_fraction", "hidden1", "hidden2", "moving_threshold", "pokes",
+                "encodings", "baseline", "total_seconds", "files"
+            ])
+        );
+        assert_eq!(keys(&v["pokes"]), sorted(&["rows", "of_object", "usable", "train", "validation"]));
+        assert_eq!(v["pokes"]["validation"], 60);
+        assert_eq!(v["hidden1"], serde_json::json!([4, 8]));
+        assert_eq!(v["files"], serde_json::json!(["a.toml"]));
+        let e = &v["encodings"][1];
+        assert_eq!(
+            keys(e),
+            sorted(&[
+                "encoding", "saved", "architectures_per_output", "ensemble_members", "search_seconds",
+                "ensemble_seconds", "nets", "score"
+            ])
+        );
+        assert_eq!((e["encoding"].as_str(), e["saved"].as_bool()), (Some("raw"), Some(false)));
+        assert_eq!(
+            keys(&e["nets"][2]),
+            sorted(&["output", "hidden1", "hidden2", "n_params", "train_rmse", "validation_rmse", "iterations"])
+        );
+        assert_eq!(e["nets"][2]["output"], "omega");
+        let score_keys = sorted(&[
+            "name", "n", "n_moving", "direction_median_deg", "direction_p90_deg", "speed_rel_median", "speed_rel_p90",
+            "omega_rmse_moving", "omega_rms_moving", "omega_rmse_all", "omega_rms_all", "still",
+        ]);
+        assert_eq!(keys(&e["score"]), score_keys);
+        assert_eq!(keys(&v["baseline"]), sorted(&["friction_radius", "mu_pusher", "score"]));
+        assert_eq!(keys(&v["baseline"]["score"]), score_keys);
+        assert_eq!(
+            keys(&v["baseline"]["score"]["still"]),
+            sorted(&["n", "mean_predicted_speed", "predicted_still_fraction", "omega_rms_predicted"])
+        );
+        assert_eq!(v["baseline"]["score"]["omega_rmse_all"].as_f64(), Some(r.baseline.errors.omega_rmse));
     }
 
     #[test]
