@@ -11,14 +11,14 @@
 //! companion tip) at a point does not depend on the way there.
 
 use crate::{ChainError, JointVector, KinematicChain, TaskController, TaskTarget};
-use core::fmt;
 use nalgebra::Vector3;
 use poke_description::{RobotDescription, TipMap};
 
 /// Why [`companion_tip_map`] failed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CompanionMapError {
     /// A tool index is out of range or both are the same.
+    #[error("companion tip map: tools (active {active}, other {other}) must be two different indices in 0..{tools}")]
     Tools {
         /// The active tool.
         active: usize,
@@ -28,17 +28,25 @@ pub enum CompanionMapError {
         tools: usize,
     },
     /// A grid size below 2.
+    #[error("companion tip map: grid n = {n:?}: must be >= 2 on both axes")]
     Grid {
         /// The requested points per axis.
         n: [usize; 2],
     },
     /// The kinematic chain could not be built.
+    #[error("companion tip map: {0}")]
     Chain(ChainError),
     /// The task controller could not be built for the chain.
+    #[error("companion tip map: {0}")]
     Controller(crate::ControllerError),
     /// The tabulated map is inconsistent (e.g. an empty reach box).
+    #[error("companion tip map: {0}")]
     Map(poke_description::TipMapError),
     /// The controller did not bring the tip to a grid point.
+    #[error(
+        "companion tip map: the tip did not reach grid point {point:?} (error {:.1} mm > 1 mm): is it in the tool's reach box?",
+        .error * 1e3
+    )]
     NotReached {
         /// The grid point (x, y, z), m.
         point: [f64; 3],
@@ -46,28 +54,6 @@ pub enum CompanionMapError {
         error: f64,
     },
 }
-
-impl fmt::Display for CompanionMapError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CompanionMapError::Tools { active, other, tools } => write!(
-                f,
-                "companion tip map: tools (active {active}, other {other}) must be two different indices in 0..{tools}"
-            ),
-            CompanionMapError::Grid { n } => write!(f, "companion tip map: grid n = {n:?}: must be >= 2 on both axes"),
-            CompanionMapError::Chain(e) => write!(f, "companion tip map: {e}"),
-            CompanionMapError::Controller(e) => write!(f, "companion tip map: {e}"),
-            CompanionMapError::Map(e) => write!(f, "companion tip map: {e}"),
-            CompanionMapError::NotReached { point, error } => write!(
-                f,
-                "companion tip map: the tip did not reach grid point {point:?} (error {:.1} mm > 1 mm): is it in the tool's reach box?",
-                error * 1e3
-            ),
-        }
-    }
-}
-
-impl std::error::Error for CompanionMapError {}
 
 /// Control period of the kinematic model, s.
 const DT: f64 = 1e-3;

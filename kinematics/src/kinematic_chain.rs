@@ -1,7 +1,6 @@
 //! Forward kinematics and Jacobians of a robot description's DH chain with
 //! one of its tools, in fixed-size storage (no heap allocation per call).
 
-use core::fmt;
 use nalgebra::{Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 use poke_contract::MAX_JOINTS;
 use poke_description::{DhConvention, DhRow, RobotDescription};
@@ -58,9 +57,10 @@ impl ArmPoints {
 }
 
 /// A kinematic chain could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ChainError {
     /// The tool index is not a tool of the description.
+    #[error("tool = {index}: must be < {count} (the number of tools of the description)")]
     Tool {
         /// The requested index.
         index: usize,
@@ -68,27 +68,12 @@ pub enum ChainError {
         count: usize,
     },
     /// The description has no joint or more than [`MAX_JOINTS`].
+    #[error("joints = {count}: must be in 1..={MAX_JOINTS}")]
     JointCount {
         /// The description's joint count.
         count: usize,
     },
 }
-
-impl fmt::Display for ChainError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ChainError::Tool { index, count } => {
-                write!(
-                    f,
-                    "tool = {index}: must be < {count} (the number of tools of the description)"
-                )
-            }
-            ChainError::JointCount { count } => write!(f, "joints = {count}: must be in 1..={MAX_JOINTS}"),
-        }
-    }
-}
-
-impl std::error::Error for ChainError {}
 
 /// The DH transform of one row.
 fn dh_transform(convention: DhConvention, a: f64, alpha: f64, d: f64, theta: f64) -> Isometry3<f64> {

@@ -9,7 +9,6 @@
 use crate::calibration::Calibration;
 use crate::config::BlendConfig;
 use crate::tracker::MarkerObservation;
-use core::fmt;
 
 /// A blended pusher position.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,7 +24,8 @@ pub struct PusherFix {
 }
 
 /// An invalid blend setting.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("pusher blend {field} = {value}: must be {allowed}")]
 pub struct BlendError {
     /// Field name.
     pub field: &'static str,
@@ -34,14 +34,6 @@ pub struct BlendError {
     /// The allowed range in words.
     pub allowed: &'static str,
 }
-
-impl fmt::Display for BlendError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "pusher blend {} = {}: must be {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl std::error::Error for BlendError {}
 
 /// The vision/kinematics blend.
 #[derive(Debug, Clone, Copy, PartialEq)]

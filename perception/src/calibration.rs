@@ -32,7 +32,6 @@
 use crate::distortion::LensDistortion;
 use crate::homography::{dlt_2d, normalization_2d, normalization_3d, null_vector, FitError, Homography, MIN_DLT_RATIO};
 use poke_numeric::lm::{self, LmOptions};
-use core::fmt;
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -197,9 +196,10 @@ pub struct CalibrationReport {
 }
 
 /// Why a calibration could not be fitted.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrationError {
     /// Too few samples for the model.
+    #[error("calibration samples = {n}: must be >= {min}")]
     TooFewPoints {
         /// Samples given (after outlier rejection, if that is where it failed).
         n: usize,
@@ -207,11 +207,13 @@ pub enum CalibrationError {
         min: usize,
     },
     /// A sample has a NaN or infinite coordinate.
+    #[error("calibration sample[{index}] is not finite")]
     NotFinite {
         /// Sample index.
         index: usize,
     },
     /// A sample's pixel lies outside the image.
+    #[error("calibration sample[{index}].image = ({:.1}, {:.1}): must lie inside the image", .pixel[0], .pixel[1])]
     OutsideImage {
         /// Sample index.
         index: usize,
@@ -219,11 +221,16 @@ pub enum CalibrationError {
         pixel: [f64; 2],
     },
     /// The sample heights span more than one plane but too little for a camera.
+    #[error(
+        "calibration sample heights span {:.4} m: must be <= {PLANE_TOLERANCE} m (one plane) or >= {MIN_HEIGHT_SPAN} m (camera)",
+        .span
+    )]
     HeightSpan {
         /// Span found, m.
         span: f64,
     },
     /// The reference height is outside the valid range of the model.
+    #[error("calibration reference_height = {value} m: must be in {:.4} ..= {:.4} m", .range[0], .range[1])]
     ReferenceHeight {
         /// The height given, m.
         value: f64,
@@ -231,56 +238,27 @@ pub enum CalibrationError {
         range: [f64; 2],
     },
     /// An image size of zero.
+    #[error("calibration image_size = {}x{}: must be non-zero", .size[0], .size[1])]
     ImageSize {
         /// The size given.
         size: [u32; 2],
     },
     /// A distortion-centre prior that is not a positive, finite number.
+    #[error("calibration centre_sigma_px = {value}: must be > 0 and finite")]
     CentreSigma {
         /// The value given, pixels.
         value: f64,
     },
     /// The DLT failed (degenerate points).
+    #[error("calibration: {0}")]
     Fit(FitError),
 }
 
-impl fmt::Display for CalibrationError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CalibrationError::TooFewPoints { n, min } => write!(f, "calibration samples = {n}: must be >= {min}"),
-            CalibrationError::NotFinite { index } => write!(f, "calibration sample[{index}] is not finite"),
-            CalibrationError::OutsideImage { index, pixel } => write!(
-                f,
-                "calibration sample[{index}].image = ({:.1}, {:.1}): must lie inside the image",
-                pixel[0], pixel[1]
-            ),
-            CalibrationError::HeightSpan { span } => write!(
-                f,
-                "calibration sample heights span {:.4} m: must be <= {PLANE_TOLERANCE} m (one plane) or >= {MIN_HEIGHT_SPAN} m (camera)",
-                span
-            ),
-            CalibrationError::ReferenceHeight { value, range } => write!(
-                f,
-                "calibration reference_height = {value} m: must be in {:.4} ..= {:.4} m",
-                range[0], range[1]
-            ),
-            CalibrationError::ImageSize { size } => {
-                write!(f, "calibration image_size = {}x{}: must be non-zero", size[0], size[1])
-            }
-            CalibrationError::CentreSigma { value } => {
-                write!(f, "calibration centre_sigma_px = {value}: must be > 0 and finite")
-            }
-            CalibrationError::Fit(e) => write!(f, "calibration: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for CalibrationError {}
-
 /// Why a pixel could not be mapped to a plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum MapError {
     /// The plane height is outside what the calibration maps.
+    #[error("plane height z = {z} m: the calibration maps {:.4} ..= {:.4} m", .range[0], .range[1])]
     Height {
         /// Height asked for, m.
         z: f64,
@@ -288,56 +266,43 @@ pub enum MapError {
         range: [f64; 2],
     },
     /// The lens distortion cannot be inverted at this pixel.
+    #[error("pixel ({:.1}, {:.1}): lens distortion not invertible there", .pixel[0], .pixel[1])]
     Distortion {
         /// The pixel.
         pixel: [f64; 2],
     },
     /// The pixel's ray is parallel to the plane, or the input is not finite.
+    #[error("pixel ray parallel to the plane or input not finite")]
     Degenerate,
 }
 
-impl fmt::Display for MapError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MapError::Height { z, range } => {
-                write!(f, "plane height z = {z} m: the calibration maps {:.4} ..= {:.4} m", range[0], range[1])
-            }
-            MapError::Distortion { pixel } => {
-                write!(f, "pixel ({:.1}, {:.1}): lens distortion not invertible there", pixel[0], pixel[1])
-            }
-            MapError::Degenerate => write!(f, "pixel ray parallel to the plane or input not finite"),
-        }
-    }
-}
-
-impl std::error::Error for MapError {}
+/// How the text of a calibration is named in errors when it did not come
+/// from a file.
+const CALIBRATION_ORIGIN: &str = "calibration file";
 
 /// Why a calibration file was refused.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrationLoadError {
-    /// The file could not be read or written.
-    Io {
+    /// The file could not be read, its text is not valid TOML for this
+    /// schema, or its `version` is not [`CALIBRATION_VERSION`].
+    #[error(transparent)]
+    File(#[from] poke_description::ConfigError),
+    /// The file could not be written.
+    #[error("calibration file {path}: {reason}")]
+    Write {
         /// The path.
         path: String,
         /// The operating system's message.
         reason: String,
     },
-    /// Not valid TOML for this schema.
-    Parse {
-        /// toml's message.
-        reason: String,
-    },
-    /// `version` is not [`CALIBRATION_VERSION`].
-    Version {
-        /// Version found.
-        found: u32,
-    },
     /// `kind` is not `plane` or `camera`.
+    #[error("calibration file kind = {found:?}: must be \"plane\" or \"camera\"")]
     Kind {
         /// Kind found.
         found: String,
     },
     /// A value out of range.
+    #[error("calibration file {field} = {value}: must be {allowed}")]
     Value {
         /// Field name.
         field: &'static str,
@@ -347,33 +312,12 @@ pub enum CalibrationLoadError {
         allowed: &'static str,
     },
     /// `arm` is not 16 hex digits.
+    #[error("calibration file arm = {found:?}: must be 16 hex digits")]
     Arm {
         /// The value found.
         found: String,
     },
 }
-
-impl fmt::Display for CalibrationLoadError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CalibrationLoadError::Io { path, reason } => write!(f, "calibration file {path}: {reason}"),
-            CalibrationLoadError::Parse { reason } => write!(f, "calibration file: {reason}"),
-            CalibrationLoadError::Version { found } => write!(
-                f,
-                "calibration file version = {found}: this build reads version {CALIBRATION_VERSION}"
-            ),
-            CalibrationLoadError::Kind { found } => {
-                write!(f, "calibration file kind = {found:?}: must be \"plane\" or \"camera\"")
-            }
-            CalibrationLoadError::Value { field, value, allowed } => {
-                write!(f, "calibration file {field} = {value}: must be {allowed}")
-            }
-            CalibrationLoadError::Arm { found } => write!(f, "calibration file arm = {found:?}: must be 16 hex digits"),
-        }
-    }
-}
-
-impl std::error::Error for CalibrationLoadError {}
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -804,11 +748,13 @@ impl Calibration {
 
     /// Parses and validates a calibration file's text.
     pub fn from_toml_str(text: &str) -> Result<Calibration, CalibrationLoadError> {
-        let f: CalibrationFile =
-            toml::from_str(text).map_err(|e| CalibrationLoadError::Parse { reason: e.to_string() })?;
-        if f.version != CALIBRATION_VERSION {
-            return Err(CalibrationLoadError::Version { found: f.version });
-        }
+        Self::parse(text, CALIBRATION_ORIGIN)
+    }
+
+    /// Parses and validates the text; `origin` names it in errors of the file.
+    fn parse(text: &str, origin: &str) -> Result<Calibration, CalibrationLoadError> {
+        let f: CalibrationFile = poke_description::parse_toml(text, origin)?;
+        poke_description::check_version(origin, f.version, CALIBRATION_VERSION)?;
         let kind = match f.kind.as_str() {
             "plane" => CalibrationKind::Plane,
             "camera" => CalibrationKind::Camera,
@@ -911,15 +857,13 @@ impl Calibration {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), CalibrationLoadError> {
         let path = path.as_ref();
         std::fs::write(path, self.to_toml_string())
-            .map_err(|e| CalibrationLoadError::Io { path: path.display().to_string(), reason: e.to_string() })
+            .map_err(|e| CalibrationLoadError::Write { path: path.display().to_string(), reason: e.to_string() })
     }
 
     /// Reads and validates a calibration file.
     pub fn load(path: impl AsRef<Path>) -> Result<Calibration, CalibrationLoadError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| CalibrationLoadError::Io { path: path.display().to_string(), reason: e.to_string() })?;
-        Self::from_toml_str(&text)
+        let (text, origin) = poke_description::read_toml_text(path.as_ref())?;
+        Self::parse(&text, &origin)
     }
 }
 

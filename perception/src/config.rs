@@ -2,7 +2,6 @@
 //! and velocity-filter settings. Parsed with serde + toml, validated with
 //! errors that name the field, the value and the allowed range.
 
-use core::fmt;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -182,27 +181,20 @@ pub struct PerceptionConfig {
     pub demonstrator: Option<DemonstratorConfig>,
 }
 
+/// How the text of a perception configuration is named in errors when it
+/// did not come from a file.
+const PERCEPTION_CONFIG_ORIGIN: &str = "perception config";
+
 /// Why a perception configuration was refused.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    Io {
-        /// The path.
-        path: String,
-        /// The operating system's message.
-        reason: String,
-    },
-    /// Not valid TOML for this schema (toml's message names key and line).
-    Parse {
-        /// toml's message.
-        reason: String,
-    },
-    /// `version` is not [`PERCEPTION_CONFIG_VERSION`].
-    Version {
-        /// The version found.
-        found: u32,
-    },
+    /// The file could not be read, its text is not valid TOML for this schema
+    /// (toml's message names key and line), or its `version` is not
+    /// [`PERCEPTION_CONFIG_VERSION`].
+    #[error(transparent)]
+    File(#[from] poke_description::ConfigError),
     /// A value outside its allowed range.
+    #[error("perception config {field} = {value}: must be {allowed}")]
     Value {
         /// Field path, e.g. `class[2].hue[0]` or `tracker.min_fill`.
         field: String,
@@ -212,40 +204,18 @@ pub enum ConfigError {
         allowed: &'static str,
     },
     /// A colour class the tracker needs is missing.
+    #[error("perception config: colour class {name:?} is missing ([[class]] name = {name:?})")]
     MissingClass {
         /// Its name.
         name: &'static str,
     },
     /// Two colour classes have the same name.
+    #[error("perception config: colour class {name:?} is defined twice")]
     DuplicateClass {
         /// The name.
         name: String,
     },
 }
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ConfigError::Io { path, reason } => write!(f, "cannot read {path}: {reason}"),
-            ConfigError::Parse { reason } => write!(f, "perception config: {reason}"),
-            ConfigError::Version { found } => write!(
-                f,
-                "perception config version = {found}: this build reads version {PERCEPTION_CONFIG_VERSION}"
-            ),
-            ConfigError::Value { field, value, allowed } => {
-                write!(f, "perception config {field} = {value}: must be {allowed}")
-            }
-            ConfigError::MissingClass { name } => {
-                write!(f, "perception config: colour class {name:?} is missing ([[class]] name = {name:?})")
-            }
-            ConfigError::DuplicateClass { name } => {
-                write!(f, "perception config: colour class {name:?} is defined twice")
-            }
-        }
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 pub(crate) fn check(field: impl Into<String>, value: f64, ok: bool, allowed: &'static str) -> Result<(), ConfigError> {
     if ok && value.is_finite() {
@@ -312,25 +282,26 @@ pub fn hsv(r: f64, g: f64, b: f64) -> (f64, f64, f64) {
 impl PerceptionConfig {
     /// Reads and validates a configuration file.
     pub fn load(path: impl AsRef<Path>) -> Result<PerceptionConfig, ConfigError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Io { path: path.display().to_string(), reason: e.to_string() })?;
-        Self::from_toml_str(&text)
+        let (text, origin) = poke_description::read_toml_text(path.as_ref())?;
+        Self::parse(&text, &origin)
     }
 
     /// Parses and validates a configuration (the format of `config/perception.toml`).
     pub fn from_toml_str(text: &str) -> Result<PerceptionConfig, ConfigError> {
-        let cfg: PerceptionConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Parse { reason: e.to_string() })?;
+        Self::parse(text, PERCEPTION_CONFIG_ORIGIN)
+    }
+
+    /// Parses and validates the text; `origin` names it in errors of the file.
+    fn parse(text: &str, origin: &str) -> Result<PerceptionConfig, ConfigError> {
+        let cfg: PerceptionConfig = poke_description::parse_toml(text, origin)?;
+        poke_description::check_version(origin, cfg.version, PERCEPTION_CONFIG_VERSION)?;
         cfg.validate()?;
         Ok(cfg)
     }
 
-    /// Checks every value.
+    /// Checks every value (and the version).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.version != PERCEPTION_CONFIG_VERSION {
-            return Err(ConfigError::Version { found: self.version });
-        }
+        poke_description::check_version(PERCEPTION_CONFIG_ORIGIN, self.version, PERCEPTION_CONFIG_VERSION)?;
         let im = &self.image;
         check("image.width", im.width as f64, (16..=8192).contains(&im.width), "in 16..=8192 px")?;
         check("image.height", im.height as f64, (16..=8192).contains(&im.height), "in 16..=8192 px")?;

@@ -2,7 +2,6 @@
 //! by Levenberg–Marquardt on the reprojection error.
 
 use poke_numeric::lm::{self, LmOptions};
-use core::fmt;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Vector3};
 
 /// A homography that maps (ideal, undistorted) image pixels to points of a
@@ -14,9 +13,10 @@ pub struct Homography {
 }
 
 /// Why a homography could not be fitted.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FitError {
     /// The two point lists have different lengths.
+    #[error("point lists: {image} image points but {plane} plane points: must be equal")]
     LengthMismatch {
         /// Number of image points.
         image: usize,
@@ -24,6 +24,7 @@ pub enum FitError {
         plane: usize,
     },
     /// Fewer points than the fit needs.
+    #[error("point count = {n}: must be >= {min}")]
     TooFewPoints {
         /// Points given.
         n: usize,
@@ -31,12 +32,16 @@ pub enum FitError {
         min: usize,
     },
     /// A coordinate is NaN or infinite.
+    #[error("point[{index}] is not finite")]
     NotFinite {
         /// Index of the point.
         index: usize,
     },
     /// The points do not determine the mapping (collinear, coincident):
     /// `ratio` is the second-smallest / largest singular value of the DLT system.
+    #[error(
+        "point configuration is degenerate (singular value ratio = {ratio:.3e}: must be >= {min:.0e}); spread the points over the plane"
+    )]
     Degenerate {
         /// The singular value ratio found.
         ratio: f64,
@@ -44,27 +49,9 @@ pub enum FitError {
         min: f64,
     },
     /// The fitted matrix is singular.
+    #[error("the fitted mapping is singular")]
     Singular,
 }
-
-impl fmt::Display for FitError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            FitError::LengthMismatch { image, plane } => {
-                write!(f, "point lists: {image} image points but {plane} plane points: must be equal")
-            }
-            FitError::TooFewPoints { n, min } => write!(f, "point count = {n}: must be >= {min}"),
-            FitError::NotFinite { index } => write!(f, "point[{index}] is not finite"),
-            FitError::Degenerate { ratio, min } => write!(
-                f,
-                "point configuration is degenerate (singular value ratio = {ratio:.3e}: must be >= {min:.0e}); spread the points over the plane"
-            ),
-            FitError::Singular => write!(f, "the fitted mapping is singular"),
-        }
-    }
-}
-
-impl std::error::Error for FitError {}
 
 /// Hartley normalization of 2-D points: a similarity moving the centroid to
 /// the origin and scaling the mean distance to √2.

@@ -3,7 +3,6 @@
 use crate::calibration::{Calibration, MapError};
 use crate::config::PoseConfig;
 use crate::tracker::{MarkerGeometry, MarkerStatus, Observation};
-use core::fmt;
 use nalgebra::{Matrix2, SMatrix, Vector2};
 
 /// Where the object's two markers are, in the object frame (plain input; the
@@ -48,7 +47,8 @@ impl ObjectMarkers {
 }
 
 /// An invalid [`ObjectMarkers`] value.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("object markers {field} = {value}: must be {allowed}")]
 pub struct MarkersError {
     /// The field, e.g. `radius`.
     pub field: &'static str,
@@ -57,14 +57,6 @@ pub struct MarkersError {
     /// The allowed range in words.
     pub allowed: &'static str,
 }
-
-impl fmt::Display for MarkersError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "object markers {} = {}: must be {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl std::error::Error for MarkersError {}
 
 /// Which object marker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,9 +68,10 @@ pub enum Marker {
 }
 
 /// Why no pose was produced.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum PoseError {
     /// A marker's observation is not `Ok`.
+    #[error("object marker {which:?}: {}", .status.name())]
     Marker {
         /// Which marker.
         which: Marker,
@@ -86,6 +79,7 @@ pub enum PoseError {
         status: MarkerStatus,
     },
     /// A marker's centroid could not be mapped to the markers' plane.
+    #[error("object marker {which:?}: {error}")]
     Map {
         /// Which marker.
         which: Marker,
@@ -93,6 +87,7 @@ pub enum PoseError {
         error: MapError,
     },
     /// The measured marker distance disagrees with the known one: a wrong blob.
+    #[error("object marker distance = {measured:.4} m: expected {expected:.4} m +- {tolerance:.4}")]
     Distance {
         /// Measured distance, m.
         measured: f64,
@@ -102,21 +97,6 @@ pub enum PoseError {
         tolerance: f64,
     },
 }
-
-impl fmt::Display for PoseError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PoseError::Marker { which, status } => write!(f, "object marker {which:?}: {}", status.name()),
-            PoseError::Map { which, error } => write!(f, "object marker {which:?}: {error}"),
-            PoseError::Distance { measured, expected, tolerance } => write!(
-                f,
-                "object marker distance = {measured:.4} m: expected {expected:.4} m +- {tolerance:.4}"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for PoseError {}
 
 /// A measured object pose.
 #[derive(Debug, Clone, Copy, PartialEq)]

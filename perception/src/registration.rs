@@ -10,7 +10,6 @@
 //! two is the registration; its residual at the marks says how well one
 //! affine map covers the arm's error field. Pure: no I/O.
 
-use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 
 /// The determinants of `A` a registration may have: a map close to a rigid
@@ -32,44 +31,35 @@ pub struct Registration {
 }
 
 /// Why [`Registration::fit`] failed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RegistrationError {
     /// Fewer than three marks were seen.
+    #[error("registration: {n} table marks to fit: must be >= 3")]
     TooFewMarks {
         /// Marks seen.
         n: usize,
     },
     /// A position is not finite.
+    #[error("registration: mark pair {index} is not finite")]
     NotFinite {
         /// Index of the pair.
         index: usize,
     },
     /// The marks seen lie (nearly) on one line.
+    #[error("registration: the table marks seen lie on one line")]
     Collinear,
     /// The fitted map is far from a rigid motion (determinant outside
     /// [`DETERMINANT_RANGE`]).
+    #[error(
+        "registration: the fitted map's determinant is {determinant:.3}: must be in {}..{} (marks paired wrongly?)",
+        DETERMINANT_RANGE[0],
+        DETERMINANT_RANGE[1]
+    )]
     NotNearRigid {
         /// Determinant of `A`.
         determinant: f64,
     },
 }
-
-impl fmt::Display for RegistrationError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            RegistrationError::TooFewMarks { n } => write!(f, "registration: {n} table marks to fit: must be >= 3"),
-            RegistrationError::NotFinite { index } => write!(f, "registration: mark pair {index} is not finite"),
-            RegistrationError::Collinear => write!(f, "registration: the table marks seen lie on one line"),
-            RegistrationError::NotNearRigid { determinant } => write!(
-                f,
-                "registration: the fitted map's determinant is {determinant:.3}: must be in {}..{} (marks paired wrongly?)",
-                DETERMINANT_RANGE[0], DETERMINANT_RANGE[1]
-            ),
-        }
-    }
-}
-
-impl std::error::Error for RegistrationError {}
 
 impl Registration {
     /// The identity (robot frame = table frame).

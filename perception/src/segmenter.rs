@@ -10,7 +10,6 @@
 //! Pixel coordinates: the centre of pixel (column i, row j) is at (i, j).
 
 use crate::config::{ColourClass, SegmenterConfig, MAX_CLASSES};
-use core::fmt;
 
 const LUT_BITS: u32 = 6;
 const LUT_SIZE: usize = 1 << (3 * LUT_BITS);
@@ -50,9 +49,10 @@ pub struct Blob {
 }
 
 /// A frame the segmenter cannot read.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SegmentError {
     /// Width or height is zero or larger than the segmenter was built for.
+    #[error("frame size = {width}x{height}: must be 1..={max_width} x 1..={max_height}")]
     Size {
         /// Width given.
         width: usize,
@@ -64,6 +64,7 @@ pub enum SegmentError {
         max_height: usize,
     },
     /// stride < width × 3.
+    #[error("frame stride = {stride} bytes: must be >= {min}")]
     Stride {
         /// Stride given, bytes.
         stride: usize,
@@ -71,6 +72,7 @@ pub enum SegmentError {
         min: usize,
     },
     /// The pixel buffer is shorter than stride × (height − 1) + width × 3.
+    #[error("frame pixels length = {len} bytes: must be >= {required}")]
     Truncated {
         /// Length given, bytes.
         len: usize,
@@ -78,23 +80,6 @@ pub enum SegmentError {
         required: usize,
     },
 }
-
-impl fmt::Display for SegmentError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SegmentError::Size { width, height, max_width, max_height } => write!(
-                f,
-                "frame size = {width}x{height}: must be 1..={max_width} x 1..={max_height}"
-            ),
-            SegmentError::Stride { stride, min } => write!(f, "frame stride = {stride} bytes: must be >= {min}"),
-            SegmentError::Truncated { len, required } => {
-                write!(f, "frame pixels length = {len} bytes: must be >= {required}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SegmentError {}
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Acc {

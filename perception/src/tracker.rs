@@ -5,7 +5,6 @@
 use crate::calibration::Calibration;
 use crate::config::{ConfigError, PerceptionConfig, TrackerConfig};
 use crate::segmenter::{Blob, Segmenter};
-use core::fmt;
 use poke_contract::{FrameHeader, PixelFormat};
 
 /// What became of one marker in a frame.
@@ -112,14 +111,16 @@ impl Observation {
 }
 
 /// A frame the tracker refuses.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
     /// `format` is not the `Rgb8` code.
+    #[error("frame.format = {value}: expected {} (Rgb8)", PixelFormat::Rgb8.code())]
     Format {
         /// The code found.
         value: u32,
     },
     /// `width` differs from the configured width.
+    #[error("frame.width = {value} px: expected {expected}")]
     Width {
         /// Width found.
         value: u32,
@@ -127,6 +128,7 @@ pub enum FrameError {
         expected: u32,
     },
     /// `height` differs from the configured height.
+    #[error("frame.height = {value} px: expected {expected}")]
     Height {
         /// Height found.
         value: u32,
@@ -134,6 +136,7 @@ pub enum FrameError {
         expected: u32,
     },
     /// `stride` < width × 3.
+    #[error("frame.stride = {value} bytes: must be >= {min}")]
     Stride {
         /// Stride found, bytes.
         value: u32,
@@ -141,6 +144,7 @@ pub enum FrameError {
         min: u32,
     },
     /// Fewer pixel bytes than stride × (height − 1) + width × 3.
+    #[error("frame pixels = {len} bytes: expected >= {required} (truncated)")]
     Truncated {
         /// Bytes given.
         len: usize,
@@ -148,26 +152,6 @@ pub enum FrameError {
         required: usize,
     },
 }
-
-impl fmt::Display for FrameError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            FrameError::Format { value } => write!(
-                f,
-                "frame.format = {value}: expected {} (Rgb8)",
-                PixelFormat::Rgb8.code()
-            ),
-            FrameError::Width { value, expected } => write!(f, "frame.width = {value} px: expected {expected}"),
-            FrameError::Height { value, expected } => write!(f, "frame.height = {value} px: expected {expected}"),
-            FrameError::Stride { value, min } => write!(f, "frame.stride = {value} bytes: must be >= {min}"),
-            FrameError::Truncated { len, required } => {
-                write!(f, "frame pixels = {len} bytes: expected >= {required} (truncated)")
-            }
-        }
-    }
-}
-
-impl std::error::Error for FrameError {}
 
 /// Radius and plane height of a marker, for its expected image area.
 #[derive(Debug, Clone, Copy, PartialEq)]

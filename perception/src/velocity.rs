@@ -3,16 +3,16 @@
 //! the newest sample, with heading unwrapping. Fixed-size storage only.
 
 use crate::config::VelocityConfig;
-use core::fmt;
 use nalgebra::{SMatrix, SVector};
 
 /// Largest fit window, samples.
 pub const MAX_WINDOW: usize = 32;
 
 /// A sample the filter refuses.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum VelocityError {
     /// A pose component is NaN or infinite.
+    #[error("velocity filter pose[{index}] = {value}: must be finite")]
     NotFinite {
         /// Component index (0 x, 1 y, 2 heading).
         index: usize,
@@ -20,6 +20,7 @@ pub enum VelocityError {
         value: f64,
     },
     /// The time is not after the previous sample's.
+    #[error("velocity filter t = {t_ns} ns: must be > the previous sample's {last_ns} ns")]
     TimeNotIncreasing {
         /// Time given, ns.
         t_ns: u64,
@@ -27,21 +28,6 @@ pub enum VelocityError {
         last_ns: u64,
     },
 }
-
-impl fmt::Display for VelocityError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            VelocityError::NotFinite { index, value } => {
-                write!(f, "velocity filter pose[{index}] = {value}: must be finite")
-            }
-            VelocityError::TimeNotIncreasing { t_ns, last_ns } => {
-                write!(f, "velocity filter t = {t_ns} ns: must be > the previous sample's {last_ns} ns")
-            }
-        }
-    }
-}
-
-impl std::error::Error for VelocityError {}
 
 #[derive(Debug, Clone, Copy)]
 struct Sample {

@@ -217,15 +217,22 @@ fn calibration_file_round_trips_and_bad_files_are_refused() {
     assert_eq!(Calibration::load(&path).unwrap(), cal);
     let _ = std::fs::remove_file(&path);
     let e = Calibration::from_toml_str(&text.replace("version = 1", "version = 2")).unwrap_err();
-    assert_eq!(e, CalibrationLoadError::Version { found: 2 });
+    assert_eq!(
+        e,
+        CalibrationLoadError::File(poke_description::ConfigError::Version { origin: "calibration file".into(), found: 2, expected: 1 })
+    );
     let e = Calibration::from_toml_str(&text.replace("kind = \"camera\"", "kind = \"fisheye\"")).unwrap_err();
     assert!(matches!(e, CalibrationLoadError::Kind { .. }));
     let e = Calibration::from_toml_str(&text.replace("scale = 320.0", "scale = nan")).unwrap_err();
     assert!(e.to_string().contains("distortion.scale = NaN"), "{e}");
     let e = Calibration::from_toml_str(&text.replace("scale = 320.0", "scale = -1.0")).unwrap_err();
     assert!(e.to_string().contains("distortion.scale = -1"), "{e}");
-    assert!(matches!(Calibration::from_toml_str("version = 1"), Err(CalibrationLoadError::Parse { .. })));
-    assert!(Calibration::load("/nonexistent/calibration.toml").is_err());
+    assert!(matches!(
+        Calibration::from_toml_str("version = 1"),
+        Err(CalibrationLoadError::File(poke_description::ConfigError::Parse { .. }))
+    ));
+    let e = Calibration::load("/nonexistent/calibration.toml").unwrap_err();
+    assert!(e.to_string().starts_with("/nonexistent/calibration.toml: cannot read: "), "{e}");
 }
 
 fn seg_config() -> SegmenterConfig {
@@ -354,7 +361,10 @@ fn perception_config_parses_and_names_bad_fields() {
     assert_eq!(e, ConfigError::MissingClass { name: "pusher" });
     let e = PerceptionConfig::from_toml_str(&text.replace("window = 7", "window = 99")).unwrap_err();
     assert!(e.to_string().contains("velocity.window = 99"), "{e}");
-    assert!(matches!(PerceptionConfig::from_toml_str("version = 1"), Err(ConfigError::Parse { .. })));
+    let e = PerceptionConfig::from_toml_str("version = 1").unwrap_err();
+    assert!(matches!(&e, ConfigError::File(poke_description::ConfigError::Parse { origin, .. }) if origin == "perception config"), "{e}");
+    let e = PerceptionConfig::from_toml_str(&text.replace("version = 1", "version = 3")).unwrap_err();
+    assert_eq!(e.to_string(), "perception config: version = 3: this build reads version 1");
     // The optional [demonstrator] table.
     assert!(cfg.demonstrator.is_some_and(|d| d.stick_radius > 0.0));
     let e = PerceptionConfig::from_toml_str(&text.replace("marker_height = 0.06 ", "marker_height = -0.1 ")).unwrap_err();

@@ -138,29 +138,18 @@ pub struct CameraModel {
     pub background_rgb: [u8; 3],
 }
 
+/// How the text of a camera configuration is named in errors when it did not
+/// come from a file.
+const CAMERA_CONFIG_ORIGIN: &str = "camera config";
+
 /// Why `config/camera.toml` was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CameraConfigError {
-    /// The file could not be read.
-    #[error("cannot read {path}: {reason}")]
-    Io {
-        /// The path.
-        path: String,
-        /// The operating system's message.
-        reason: String,
-    },
-    /// The text is not valid TOML for this schema.
-    #[error("camera config: {reason}")]
-    Parse {
-        /// toml's message (names the key and line).
-        reason: String,
-    },
-    /// `version` is not [`CAMERA_CONFIG_VERSION`].
-    #[error("camera config version = {found}: this build reads version {CAMERA_CONFIG_VERSION}")]
-    Version {
-        /// The version found.
-        found: u32,
-    },
+    /// The file could not be read, its text is not valid TOML for this
+    /// schema (toml's message names the key and line), or its `version` is
+    /// not [`CAMERA_CONFIG_VERSION`].
+    #[error(transparent)]
+    File(#[from] poke_description::ConfigError),
     /// A value is outside its allowed range.
     #[error("camera config {field} = {value}: must be {allowed}")]
     Value {
@@ -297,21 +286,19 @@ fn check(field: &'static str, value: f64, ok: bool, allowed: &'static str) -> Re
 impl CameraModel {
     /// Reads and validates a camera configuration file.
     pub fn load(path: impl AsRef<Path>) -> Result<CameraModel, CameraConfigError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| CameraConfigError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::from_toml_str(&text)
+        let (text, origin) = poke_description::read_toml_text(path.as_ref())?;
+        Self::parse(&text, &origin)
     }
 
     /// Parses and validates a camera configuration (the format of `config/camera.toml`).
     pub fn from_toml_str(text: &str) -> Result<CameraModel, CameraConfigError> {
-        let file: FileConfig =
-            toml::from_str(text).map_err(|e| CameraConfigError::Parse { reason: e.to_string() })?;
-        if file.version != CAMERA_CONFIG_VERSION {
-            return Err(CameraConfigError::Version { found: file.version });
-        }
+        Self::parse(text, CAMERA_CONFIG_ORIGIN)
+    }
+
+    /// Parses and validates the text; `origin` names it in errors of the file.
+    fn parse(text: &str, origin: &str) -> Result<CameraModel, CameraConfigError> {
+        let file: FileConfig = poke_description::parse_toml(text, origin)?;
+        poke_description::check_version(origin, file.version, CAMERA_CONFIG_VERSION)?;
         let i = &file.intrinsics;
         check("intrinsics.width", i.width as f64, (16..=8192).contains(&i.width), "in 16..=8192 px")?;
         check("intrinsics.height", i.height as f64, (16..=8192).contains(&i.height), "in 16..=8192 px")?;

@@ -54,7 +54,7 @@ fn bad_camera_config_names_field_and_value() {
     let bad = CONFIG.replace("blur = \"gauss3\"", "blur = \"soft\"");
     assert!(matches!(CameraModel::from_toml_str(&bad), Err(CameraConfigError::Blur { .. })));
     let bad = CONFIG.replace("version = 1", "version = 9");
-    assert!(matches!(CameraModel::from_toml_str(&bad), Err(CameraConfigError::Version { found: 9 })));
+    assert!(matches!(CameraModel::from_toml_str(&bad), Err(CameraConfigError::File(poke_description::ConfigError::Version { found: 9, .. }))));
 }
 
 #[test]
