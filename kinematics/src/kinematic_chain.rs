@@ -401,7 +401,7 @@ mod tests {
     #[test]
     fn hoap3_forward_kinematics_matches_hand_written_product() {
         let desc = hoap3();
-        let mut rng = Lcg::new(11);
+        let mut rng = SplitMix64::new(11);
         for tool in 0..desc.tools.len() {
             let chain = KinematicChain::nominal(&desc, tool).unwrap();
             for _ in 0..50 {
@@ -509,7 +509,7 @@ mod tests {
         // T_i = Rz(theta) Tz(d) Tx(a) Rx(alpha).
         let desc = pa10();
         let chain = KinematicChain::nominal(&desc, 0).unwrap();
-        let mut rng = Lcg::new(5);
+        let mut rng = SplitMix64::new(5);
         for _ in 0..50 {
             let q = random_q(&desc, &mut rng);
             let base = desc.base.isometry();
@@ -527,7 +527,7 @@ mod tests {
     }
 
     fn check_jacobian(desc: &RobotDescription, seed: u64) {
-        let mut rng = Lcg::new(seed);
+        let mut rng = SplitMix64::new(seed);
         for tool in 0..desc.tools.len() {
             let chain = KinematicChain::nominal(desc, tool).unwrap();
             for _ in 0..30 {
@@ -628,7 +628,7 @@ mod tests {
     fn marker_is_above_the_tip_along_the_axis() {
         let desc = hoap3();
         let chain = KinematicChain::nominal(&desc, 1).unwrap();
-        let q = random_q(&desc, &mut Lcg::new(3));
+        let q = random_q(&desc, &mut SplitMix64::new(3));
         let tp = chain.tip(&q);
         let m = chain.marker_position(&q);
         assert!(((m - tp.position) - tp.axis * desc.tools[1].marker_height).norm() < 1e-15);

@@ -115,11 +115,11 @@ pub fn symmetric_eigen<const M: usize>(mut a: SMatrix<f64, M, M>) -> (SVector<f6
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::Lcg;
+    use crate::test_support::SplitMix64;
 
     #[test]
     fn eigen_decomposition_reconstructs_the_matrix() {
-        let mut rng = Lcg::new(7);
+        let mut rng = SplitMix64::new(7);
         for _ in 0..100 {
             let b = SMatrix::<f64, 5, 5>::from_fn(|_, _| rng.uniform(-1.0, 1.0));
             let a = b * b.transpose();
@@ -132,7 +132,7 @@ mod tests {
 
     #[test]
     fn exact_inverse_is_moore_penrose_and_damping_only_near_singularity() {
-        let mut rng = Lcg::new(8);
+        let mut rng = SplitMix64::new(8);
         for _ in 0..50 {
             let j = SMatrix::<f64, 3, 7>::from_fn(|_, c| if c < 5 { rng.uniform(-0.3, 0.3) } else { 0.0 });
             let p = PseudoInverse::new(&j, 0.01, 0.001);

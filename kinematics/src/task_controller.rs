@@ -343,7 +343,7 @@ mod tests {
     fn secondary_term_leaves_the_tip_unchanged_to_first_order() {
         for desc in [hoap3(), pa10()] {
             let chain = KinematicChain::nominal(&desc, 0).unwrap();
-            let mut rng = Lcg::new(21);
+            let mut rng = SplitMix64::new(21);
             let mut worst: f64 = 0.0;
             for _ in 0..200 {
                 let q = random_q(&desc, &mut rng);
@@ -446,7 +446,7 @@ mod tests {
         for desc in [hoap3(), pa10()] {
             let chain = KinematicChain::nominal(&desc, 0).unwrap();
             let mut ctl = TaskController::new(&desc, chain).unwrap();
-            let mut rng = Lcg::new(99);
+            let mut rng = SplitMix64::new(99);
             for k in 0..2000 {
                 // Random configurations far enough inside every limit that the
                 // slow-down zone allows the full joint speed.

@@ -1,11 +1,13 @@
 //! Helpers shared by the unit tests of this crate and of the crates above it
-//! (feature `test-support`): the robot files, a small deterministic random
-//! generator, random and ready configurations, a controller for a tool.
+//! (feature `test-support`): the robot files, the project's deterministic
+//! random generator, random and ready configurations, a controller for a tool.
 
 use crate::kinematic_chain::{JointVector, KinematicChain};
 use crate::task_controller::TaskController;
 use poke_description::RobotDescription;
 use std::path::Path;
+
+pub use poke_numeric::SplitMix64;
 
 /// Loads `robots/<name>.toml` of the workspace.
 pub fn robot(name: &str) -> RobotDescription {
@@ -35,30 +37,8 @@ pub fn ready_q(desc: &RobotDescription) -> JointVector {
     q
 }
 
-/// Linear congruential generator (deterministic tests without a crate).
-pub struct Lcg(u64);
-
-impl Lcg {
-    /// A generator with a seed.
-    pub fn new(seed: u64) -> Self {
-        Lcg(seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407))
-    }
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next_f64()
-    }
-}
-
 /// A random configuration inside the joint limits.
-pub fn random_q(desc: &RobotDescription, rng: &mut Lcg) -> JointVector {
+pub fn random_q(desc: &RobotDescription, rng: &mut SplitMix64) -> JointVector {
     let mut q = JointVector::zeros();
     for (i, j) in desc.joints.iter().enumerate() {
         q[i] = rng.uniform(j.min, j.max);

@@ -373,11 +373,8 @@ mod tests {
     fn the_ring_search_finds_the_same_nearest_free_points_as_a_scan_of_the_grid() {
         // Discs of obstacles, points inside, on the edge and outside the
         // box, coarse and fine grids, and a grid with fewer than 8 free points.
-        let mut seed = 7u64;
-        let mut uniform = |lo: f64, hi: f64| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
-        };
+        let mut rng = poke_numeric::SplitMix64::new(7);
+        let mut uniform = |lo: f64, hi: f64| rng.uniform(lo, hi);
         let mut compared = 0;
         for (cell, r) in [(0.004, 0.03), (0.01, 0.05), (0.02, 0.12), (0.05, 0.135)] {
             let c = [uniform(-0.05, 0.05), uniform(-0.05, 0.05)];
