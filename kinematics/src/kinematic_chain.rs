@@ -1,7 +1,6 @@
 //! Forward kinematics and Jacobians of a robot description's DH chain with
 //! one of its tools, in fixed-size storage (no heap allocation per call).
 
-use core::fmt;
 use nalgebra::{Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 use poke_contract::MAX_JOINTS;
 use poke_description::{DhConvention, DhRow, RobotDescription};
@@ -58,9 +57,10 @@ impl ArmPoints {
 }
 
 /// A kinematic chain could not be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ChainError {
     /// The tool index is not a tool of the description.
+    #[error("tool = {index}: must be < {count} (the number of tools of the description)")]
     Tool {
         /// The requested index.
         index: usize,
@@ -68,27 +68,12 @@ pub enum ChainError {
         count: usize,
     },
     /// The description has no joint or more than [`MAX_JOINTS`].
+    #[error("joints = {count}: must be in 1..={MAX_JOINTS}")]
     JointCount {
         /// The description's joint count.
         count: usize,
     },
 }
-
-impl fmt::Display for ChainError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ChainError::Tool { index, count } => {
-                write!(
-                    f,
-                    "tool = {index}: must be < {count} (the number of tools of the description)"
-                )
-            }
-            ChainError::JointCount { count } => write!(f, "joints = {count}: must be in 1..={MAX_JOINTS}"),
-        }
-    }
-}
-
-impl std::error::Error for ChainError {}
 
 /// The DH transform of one row.
 fn dh_transform(convention: DhConvention, a: f64, alpha: f64, d: f64, theta: f64) -> Isometry3<f64> {
@@ -416,7 +401,7 @@ mod tests {
     #[test]
     fn hoap3_forward_kinematics_matches_hand_written_product() {
         let desc = hoap3();
-        let mut rng = Lcg::new(11);
+        let mut rng = SplitMix64::new(11);
         for tool in 0..desc.tools.len() {
             let chain = KinematicChain::nominal(&desc, tool).unwrap();
             for _ in 0..50 {
@@ -524,7 +509,7 @@ mod tests {
         // T_i = Rz(theta) Tz(d) Tx(a) Rx(alpha).
         let desc = pa10();
         let chain = KinematicChain::nominal(&desc, 0).unwrap();
-        let mut rng = Lcg::new(5);
+        let mut rng = SplitMix64::new(5);
         for _ in 0..50 {
             let q = random_q(&desc, &mut rng);
             let base = desc.base.isometry();
@@ -542,7 +527,7 @@ mod tests {
     }
 
     fn check_jacobian(desc: &RobotDescription, seed: u64) {
-        let mut rng = Lcg::new(seed);
+        let mut rng = SplitMix64::new(seed);
         for tool in 0..desc.tools.len() {
             let chain = KinematicChain::nominal(desc, tool).unwrap();
             for _ in 0..30 {
@@ -643,7 +628,7 @@ mod tests {
     fn marker_is_above_the_tip_along_the_axis() {
         let desc = hoap3();
         let chain = KinematicChain::nominal(&desc, 1).unwrap();
-        let q = random_q(&desc, &mut Lcg::new(3));
+        let q = random_q(&desc, &mut SplitMix64::new(3));
         let tp = chain.tip(&q);
         let m = chain.marker_position(&q);
         assert!(((m - tp.position) - tp.axis * desc.tools[1].marker_height).norm() < 1e-15);
