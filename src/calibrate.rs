@@ -11,6 +11,7 @@
 //! Evaluation only: in simulation the true marker positions (ground truth)
 //! are compared too, and reported separately. The fit never sees them.
 
+use anyhow::{anyhow, Context as _};
 use poke_executive::{Pacer, DEFAULT_FRAME_TICKS};
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
@@ -81,7 +82,7 @@ pub struct CalibrateResult {
 /// `poke calibrate`: runs the calibration, prints its result.
 pub fn main(args: CalibrateArgs) -> anyhow::Result<()> {
     let opts = options(args);
-    let r = calibrate(&opts).map_err(anyhow::Error::msg)?;
+    let r = calibrate(&opts)?;
     print_result(&opts, &r);
     Ok(())
 }
@@ -144,11 +145,11 @@ pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
 const MAX_PLANE_RMS: f64 = 0.005;
 
 /// Runs the calibration against a freshly started set and saves it.
-pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
+pub fn calibrate(opts: &CalibrateOptions) -> anyhow::Result<CalibrateResult> {
     let wall = Instant::now();
     let desc = crate::run::load_robot(&opts.set)?;
     let data = process::data_root(opts.set.data.clone());
-    let pconfig = PerceptionConfig::load(data.join("config/perception.toml")).map_err(|e| e.to_string())?;
+    let pconfig = PerceptionConfig::load(data.join("config/perception.toml"))?;
     // Calibrate on a clear table: the object goes to the table corner
     // farthest from the arm's reachable box (a person moving it aside).
     let mut set_opts = opts.set.clone();
@@ -204,7 +205,7 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
             Err(e) => last_error = format!("distortion {terms:?}: {e}"),
         }
     }
-    let mut fit = fit.ok_or_else(|| format!("calibration fit failed: {last_error}"))?;
+    let mut fit = fit.ok_or_else(|| anyhow!("calibration fit failed: {last_error}"))?;
     // The registration to the table's frame, from its reference marks.
     let mut registration_note = None;
     match &table {
@@ -215,10 +216,10 @@ pub fn calibrate(opts: &CalibrateOptions) -> Result<CalibrateResult, String> {
         Err(e) => registration_note = Some(format!("no registration to the table: {e}")),
     }
     if let Some(parent) = opts.out.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;
     }
     fit.calibration.arm = Some(arm_fingerprint(&desc, opts.set.accurate_arm()));
-    fit.calibration.save(&opts.out).map_err(|e| e.to_string())?;
+    fit.calibration.save(&opts.out)?;
     // Evaluation only: mapped centroids against the true marker positions.
     let (mut sq, mut max, mut ksq, mut unmapped, mut rsq) = (0.0, 0.0f64, 0.0, 0usize, 0.0);
     for (image, truth, nominal) in &truth_pairs {
@@ -265,7 +266,7 @@ fn table_mark_pixels(
     tracker: &mut Tracker,
     label: u8,
     cfg: &PerceptionConfig,
-) -> Result<Vec<[f64; 2]>, String> {
+) -> anyhow::Result<Vec<[f64; 2]>> {
     let start = Instant::now();
     loop {
         set.check()?;
@@ -282,9 +283,9 @@ fn table_mark_pixels(
             }
         }
         if start.elapsed() > Duration::from_secs(20) {
-            return Err("no camera frame to look for the table's marks in".into());
+            return Err(anyhow!("no camera frame to look for the table's marks in"));
         }
-        pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
+        pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
     }
 }
 
@@ -299,7 +300,7 @@ const MAX_MARK_DISTANCE: f64 = 0.08;
 /// the table plane (z = 0) through `cal` and paired with the nearest known
 /// mark within 5 cm; marks more than [`MAX_MARK_DISTANCE`] from the region
 /// the `samples` cover are left out.
-fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, samples: &[CalibrationSample]) -> Result<Registration, String> {
+fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, samples: &[CalibrationSample]) -> anyhow::Result<Registration> {
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
     for s in samples {
@@ -330,7 +331,7 @@ fn register(cal: &Calibration, pixels: &[[f64; 2]], table: &TableDescription, sa
         }
     }
     Registration::fit(&pairs).map_err(|e| {
-        format!(
+        anyhow!(
             "{e} (of {} marks in {}; {far} seen more than {:.0} cm from the calibrated region)",
             table.marks.len(),
             table.origin,
@@ -345,17 +346,17 @@ fn run_points(
     pconfig: &PerceptionConfig,
     opts: &CalibrateOptions,
     table: Option<&TableDescription>,
-) -> Result<Pairs, String> {
+) -> anyhow::Result<Pairs> {
     let node = &set.node;
-    let mut client = ControllerClient::new(node).map_err(|e| e.to_string())?;
-    let frames = camera_image(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
-    let states = joint_state(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
-    let truth = ground_truth(node).map_err(|e| e.to_string())?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
-    let mut tracker = Tracker::new(pconfig).map_err(|e| e.to_string())?;
-    let mut gate = StepGate::new(node).map_err(|e| e.to_string())?;
+    let mut client = ControllerClient::new(node)?;
+    let frames = camera_image(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let states = joint_state(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let truth = ground_truth(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let mut tracker = Tracker::new(pconfig)?;
+    let mut gate = StepGate::new(node)?;
     let gate = &mut gate;
     let mut pacer = Pacer::new(set.paced, Duration::from_secs(60));
-    let chain = KinematicChain::nominal(desc, 0).map_err(|e| e.to_string())?;
+    let chain = KinematicChain::nominal(desc, 0)?;
     let tool = &desc.tools[0];
     let mark_pixels = match table.and_then(|t| tracker.class_label(&t.marker_class)) {
         // Without a frame the calibration goes on, without a registration.
@@ -364,7 +365,7 @@ fn run_points(
     };
     // Calibrated with tool 0: its marker's colour class is the one tracked.
     let label = tracker.class_label(&tool.marker_class).ok_or_else(|| {
-        format!("robot {} tool[0].marker_class = {:?}: no colour class of that name in the perception config", desc.name, tool.marker_class)
+        anyhow!("robot {} tool[0].marker_class = {:?}: no colour class of that name in the perception config", desc.name, tool.marker_class)
     })?;
     tracker.set_pusher_label(label);
     let z0 = desc.control.pushing_height;
@@ -382,7 +383,7 @@ fn run_points(
             for j in 0..n {
                 set.check()?;
                 if process::termination_requested() {
-                    return Err("interrupted".into());
+                    return Err(anyhow!("interrupted"));
                 }
                 // Boustrophedon order keeps the moves short.
                 let jj = if i % 2 == 0 { j } else { n - 1 - j };
@@ -397,17 +398,17 @@ fn run_points(
                     ..PusherGoal::default()
                 };
                 goal.points[0] = [target.x, target.y, target.z];
-                client.send_goal(&goal, Duration::from_secs(10)).map_err(|e| e.to_string())?;
+                client.send_goal(&goal, Duration::from_secs(10))?;
                 let start = Instant::now();
                 let done = loop {
                     if let Some(r) = client.poll_goal(goal.goal_id, |_| {}) {
-                        break r.map_err(|e| e.to_string())?;
+                        break r?;
                     }
                     set.check()?;
                     if start.elapsed() > Duration::from_secs(60) {
-                        return Err(format!("the arm did not reach {target:?} within 60 s of wall time"));
+                        return Err(anyhow!("the arm did not reach {target:?} within 60 s of wall time"));
                     }
-                    pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
+                    pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
                 };
                 // Let the arm settle, then take a frame exposed after that.
                 let settle_ns = done.stamp.t_ns + 100_000_000;
@@ -446,9 +447,9 @@ fn run_points(
                         break;
                     }
                     if start.elapsed() > Duration::from_secs(20) {
-                        return Err(format!("no camera frame after the arm settled at {target:?}"));
+                        return Err(anyhow!("no camera frame after the arm settled at {target:?}"));
                     }
-                    pacer.pace(gate, DEFAULT_FRAME_TICKS).map_err(|e| e.to_string())?;
+                    pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
                 }
                 let (image, marker) = got.unwrap();
                 if !image[0].is_finite() {
@@ -500,7 +501,7 @@ fn dump_ppm(dir: &str, index: usize, h: &FrameHeader, pixels: &[u8]) {
 /// changed since, or the deliberate error was on and is now off) or records
 /// none (made by an older poke); a `given` one made for another arm is an
 /// error, and one that records none is used with a warning.
-pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> Result<PathBuf, String> {
+pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions, grid: usize) -> anyhow::Result<PathBuf> {
     let p = match given {
         Some(p) => p.clone(),
         None => out.join(format!("calibration_{}.toml", crate::explore::robot_stem(&set.robot))),
@@ -511,7 +512,7 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
         match (given.is_some(), made_for) {
             (_, Ok(Some(arm))) if arm == want => return Ok(p),
             (true, Ok(Some(arm))) => {
-                return Err(format!(
+                return Err(anyhow!(
                     "--calibration {}: made for another arm (arm = {arm:016x}; {} here is {want:016x}: the robot file changed, or --no-kinematic-error differs): run `poke calibrate` again",
                     p.display(),
                     set.robot
@@ -521,7 +522,7 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
                 eprintln!("poke: warning: --calibration {} does not record the arm it was made for (an older poke); using it", p.display());
                 return Ok(p);
             }
-            (true, Err(e)) => return Err(format!("--calibration {}: {e}", p.display())),
+            (true, Err(e)) => return Err(anyhow!("--calibration {}: {e}", p.display())),
             (false, Ok(arm)) => println!(
                 "poke: {} was made for another arm ({}; {} here is {want:016x}): calibrating again",
                 p.display(),
@@ -531,7 +532,7 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
             (false, Err(e)) => println!("poke: {}: {e}: calibrating again", p.display()),
         }
     } else if given.is_some() {
-        return Err(format!("--calibration {}: no such file", p.display()));
+        return Err(anyhow!("--calibration {}: no such file", p.display()));
     } else {
         println!("poke: no calibration given: calibrating the camera first ({})", p.display());
     }
@@ -540,6 +541,7 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
     cset.object = set.object.clone();
     cset.data = set.data.clone();
     cset.full_set = false;
+    cset.record = set.record.as_ref().map(|r| r.with_suffix("calibrate"));
     if set.accurate_arm() {
         cset.sim_args.push("--no-kinematic-error".into());
     }
@@ -614,7 +616,7 @@ mod tests {
         assert_eq!(ensure_calibration(&given, &dir, &s, 8).unwrap(), path);
         cal.arm = Some(0x00ab);
         cal.save(&path).unwrap();
-        let e = ensure_calibration(&given, &dir, &s, 8).unwrap_err();
+        let e = ensure_calibration(&given, &dir, &s, 8).unwrap_err().to_string();
         assert!(e.contains("made for another arm (arm = 00000000000000ab;") && e.contains("poke calibrate"), "{e}");
         cal.arm = None;
         cal.save(&path).unwrap();

@@ -29,6 +29,33 @@ pub fn seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A camera frame rate of a recording, frames per second in 0..=1000.
+pub fn frame_rate(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=1000.0).contains(&v) => Ok(v),
+        _ => Err("allowed a rate in frames per second, 0..=1000 (0: no frames)".into()),
+    }
+}
+
+/// `--record FILE.mcap --record-camera-hz HZ` of `poke run`, `poke explore`
+/// and `poke task`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RecordFlags {
+    /// Record the set's topics to FILE.mcap (MCAP, for Foxglove) while it runs, by the poke_recorder process
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<std::path::PathBuf>,
+    /// Camera frames per second of robot time in the recording (0: none)
+    #[arg(long, value_name = "HZ", default_value_t = 5.0, value_parser = frame_rate, requires = "record")]
+    pub record_camera_hz: f64,
+}
+
+impl RecordFlags {
+    /// The recording these flags ask for.
+    pub fn recording(&self) -> Option<crate::set::Recording> {
+        crate::set::Recording::from_flags(self.record.clone(), self.record_camera_hz)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -38,5 +65,7 @@ mod tests {
         assert!(domain("a b").is_err() && domain("ok_1").is_ok());
         assert!(speed("0").is_err() && speed("0.6").is_err() && speed("nan").is_err() && speed("0.5").is_ok());
         assert!(seconds("-1").is_err() && seconds("inf").is_err() && seconds("0").is_ok());
+        assert!(frame_rate("-1").is_err() && frame_rate("1001").is_err() && frame_rate("nan").is_err());
+        assert!(frame_rate("0").is_ok() && frame_rate("5").is_ok());
     }
 }

@@ -15,11 +15,11 @@
 use crate::explore::{explore, ExploreOptions};
 use poke_executive::{CampaignOptions, TaskResult};
 use crate::plots::{fig10_rotation_svg, fig11_contacts_svg, fig8_path_svg};
-use crate::run::CommandError;
 use crate::set::SetOptions;
 use crate::calibrate::ensure_calibration;
 use crate::task::{load_task, print_task, run_task, TaskJson, TaskOptions};
-use learner::{json_num, json_str, PokeDataset, PokeModel};
+use anyhow::{anyhow, Context as _};
+use learner::{PokeDataset, PokeModel};
 use poke_contract::Domain;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -52,6 +52,12 @@ pub struct DemoArgs {
     /// Directory with robots/ objects/ config/ tasks/
     #[arg(long, value_name = "DIR")]
     data: Option<String>,
+    /// Record each stage's set to MCAP (Foxglove): one file per stage beside FILE, named FILE's stem, the robot and the stage: STEM_pa10_calibrate.mcap, STEM_pa10_explore_random.mcap, STEM_pa10_explore_active.mcap, STEM_pa10_task.mcap, STEM_hoap3_... (a calibration the demo finds already made is not recorded)
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Camera frames per second of robot time in the recordings (0: none)
+    #[arg(long, value_name = "HZ", default_value_t = 5.0, value_parser = crate::cli::frame_rate, requires = "record")]
+    record_camera_hz: f64,
 }
 
 struct DemoOptions {
@@ -63,6 +69,7 @@ struct DemoOptions {
     seed: u64,
     domain: String,
     data: Option<String>,
+    record: Option<crate::set::Recording>,
 }
 
 fn options(a: DemoArgs) -> DemoOptions {
@@ -75,6 +82,7 @@ fn options(a: DemoArgs) -> DemoOptions {
         seed: a.seed,
         domain: a.domain.name().to_string(),
         data: a.data,
+        record: crate::set::Recording::from_flags(a.record, a.record_camera_hz),
     }
 }
 
@@ -119,9 +127,9 @@ struct Part {
 /// demo trains on them and goes on.
 const MIN_POKES_TO_GO_ON: usize = 30;
 
-fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> Result<SetOptions, String> {
+fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> anyhow::Result<SetOptions> {
     let (domain, data) = (&o.domain, &o.data);
-    let d = Domain::new(&format!("{domain}_{suffix}")).map_err(|e| e.to_string())?;
+    let d = Domain::new(&format!("{domain}_{suffix}"))?;
     let mut s = SetOptions::new(d);
     s.robot = robot.into();
     s.object = object.into();
@@ -151,20 +159,20 @@ fn calibration_numbers(path: &Path) -> (usize, f64) {
 }
 
 /// Writes the rows of the data sets `parts` into `out` (replacing it).
-fn union(out: &Path, parts: &[PathBuf]) -> Result<usize, String> {
+fn union(out: &Path, parts: &[PathBuf]) -> anyhow::Result<usize> {
     let mut text = format!("{}\n", PokeDataset::HEADER);
     let mut n = 0;
     for p in parts {
-        for r in PokeDataset::load(p).map_err(|e| format!("{}: {e}", p.display()))? {
+        for r in PokeDataset::load(p).with_context(|| p.display().to_string())? {
             text.push_str(&learner::format_row(&r));
             n += 1;
         }
     }
-    std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
     Ok(n)
 }
 
-fn train(data_set: &Path, out: &Path, seed: u64, curve: Option<(&Path, &Path)>, data: &Option<String>) -> Result<PokeModel, String> {
+fn train(data_set: &Path, out: &Path, seed: u64, curve: Option<(&Path, &Path)>, data: &Option<String>) -> anyhow::Result<PokeModel> {
     let mut argv = vec![
         "--data-set".to_string(),
         data_set.display().to_string(),
@@ -180,11 +188,11 @@ fn train(data_set: &Path, out: &Path, seed: u64, curve: Option<(&Path, &Path)>, 
         argv.extend(["--data".into(), d.clone()]);
     }
     let args = <crate::TrainCli as clap::Parser>::try_parse_from(std::iter::once("train".to_string()).chain(argv))
-        .map_err(|e| format!("poke train: {e}"))?;
-    crate::train::main(args.args).map_err(|e| format!("poke train: {e}"))?;
+        .context("poke train")?;
+    crate::train::main(args.args).context("poke train")?;
     let obj = PokeDataset::load(data_set).ok().and_then(|r| r.first().map(|r| r.object.clone())).unwrap_or_default();
     let path = out.join(format!("model_{obj}.toml"));
-    PokeModel::load(&path).map_err(|e| format!("{}: {e}", path.display()))
+    PokeModel::load(&path).with_context(|| path.display().to_string())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -199,13 +207,14 @@ fn robot_part(
 ) -> Part {
     let mut part =
         Part { calibration_points: 0, calibration_rms_m: f64::NAN, pokes_explored: 0, model: None, task: None, error: None, notes: Vec::new() };
-    let r = (|| -> Result<(), String> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let r = (|| -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         st.begin(&format!(
             "{robot}: calibrate the camera ({})",
             if o.accurate_arm { "robot-driven, the arm matching its model" } else { "robot-driven: the fit absorbs the arm's kinematic error" }
         ));
-        let set = set_for(o, robot, robot, object)?;
+        let mut set = set_for(o, robot, robot, object)?;
+        set.record = o.record.as_ref().map(|r| r.with_suffix(robot));
         let cal = ensure_calibration(&None, dir, &set, 8)?;
         (part.calibration_points, part.calibration_rms_m) = calibration_numbers(&cal);
         st.end();
@@ -214,8 +223,10 @@ fn robot_part(
             st.begin(&format!("{robot}: explore {object}, {name} ({pokes} pokes)"));
             let cdir = dir.join(format!("explore_{name}"));
             let seed = o.seed.wrapping_add(sets.len() as u64 * 1000);
+            let mut eset = set.clone();
+            eset.record = o.record.as_ref().map(|r| r.with_suffix(&format!("{robot}_explore_{name}")));
             let opts = ExploreOptions {
-                set: set.clone(),
+                set: eset,
                 out: cdir.clone(),
                 calibration: Some(cal.clone()),
                 calibration_grid: 8,
@@ -224,7 +235,7 @@ fn robot_part(
                 truth: None,
                 accurate_arm: o.accurate_arm,
             };
-            match explore(&opts).map_err(|e| format!("{e:#}")) {
+            match explore(&opts) {
                 Ok(s) => {
                     part.pokes_explored += s.pokes_recorded + s.pokes_before;
                     sets.push(s.data_set);
@@ -232,13 +243,13 @@ fn robot_part(
                 // A campaign that stopped early: go on with the pokes it
                 // recorded (every row is on disk before the next poke), if
                 // there are enough to train on, and say so.
-                Err(e) if e != "interrupted" => {
+                Err(e) if !interrupted(&e) => {
                     let file = cdir.join(format!("pokes_{object}.csv"));
                     let n = PokeDataset::load(&file).map_or(0, |rows| rows.len());
                     if n < MIN_POKES_TO_GO_ON {
                         return Err(e);
                     }
-                    let note = format!("{robot} exploration ({name}) stopped after {n} of {pokes} pokes ({e}); trained on those");
+                    let note = format!("{robot} exploration ({name}) stopped after {n} of {pokes} pokes ({e:#}); trained on those");
                     println!("== poke demo: {note}");
                     part.notes.push(note);
                     part.pokes_explored += n;
@@ -253,8 +264,8 @@ fn robot_part(
         union(&all, &sets)?;
         let curve = if sets.len() == 2 { Some((sets[0].as_path(), sets[1].as_path())) } else { None };
         let model = match train(&all, dir, o.seed, curve, &o.data) {
-            Err(e) if curve.is_some() && e.contains("learning curve") => {
-                println!("== poke demo: no learning curve ({e}); training without it");
+            Err(e) if curve.is_some() && format!("{e:#}").contains("learning curve") => {
+                println!("== poke demo: no learning curve ({e:#}); training without it");
                 train(&all, dir, o.seed, None, &o.data)?
             }
             r => r?,
@@ -263,7 +274,7 @@ fn robot_part(
         part.model = Some(model);
         st.end();
         st.begin(&format!("{robot}: task {task_name}"));
-        let task = load_task(task_name, o.data.clone()).map_err(|e| format!("{e:#}"))?;
+        let task = load_task(task_name, o.data.clone())?;
         let topts = TaskOptions {
             online_update: task.online_update,
             task,
@@ -274,14 +285,17 @@ fn robot_part(
             data_set: Some(all),
             seed: o.seed,
             registration: true,
-            set: set_for(o, &format!("{robot}_task"), robot, object)?,
+            set: SetOptions {
+                record: o.record.as_ref().map(|r| r.with_suffix(&format!("{robot}_task"))),
+                ..set_for(o, &format!("{robot}_task"), robot, object)?
+            },
         };
-        let r = run_task(&topts).map_err(|e| format!("{e:#}"))?;
+        let r = run_task(&topts)?;
         print_task(&r);
         let fig_dir = dir;
         let title = format!("{} on {}: the object's path", r.object, r.robot);
         let poses: Vec<[f64; 3]> = r.pokes.iter().map(|p| p.pose).collect();
-        let w = |name: String, text: String| std::fs::write(fig_dir.join(&name), text).map_err(|e| format!("{name}: {e}"));
+        let w = |name: String, text: String| std::fs::write(fig_dir.join(&name), text).with_context(|| name.clone());
         w(format!("fig8_{}.svg", r.name), fig8_path_svg(&title, &r.polyline, &r.metrics.samples, &poses))?;
         w(format!("fig10_{}.svg", r.name), fig10_rotation_svg(&format!("{}: the object's rotation", r.name), &r.metrics.samples))?;
         let contacts: Vec<(f64, f64)> = r.pokes.iter().map(|p| (p.plan.phi, p.plan.alpha)).collect();
@@ -291,6 +305,7 @@ fn robot_part(
         Ok(())
     })();
     if let Err(e) = r {
+        let e = format!("{e:#}");
         if e == "interrupted" {
             part.error = Some(e);
             return part;
@@ -303,43 +318,75 @@ fn robot_part(
 }
 
 
-fn summary_json(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, wall_s: f64) -> String {
-    let models = match &pa10.model {
-        Some(m) => {
-            let names = ["vx", "vy", "omega"];
-            let v: Vec<String> = (0..3)
-                .map(|i| {
-                    format!(
-                        "\"{}\": {{\"hidden\": [{}, {}], \"val_rmse\": {}}}",
-                        names[i],
-                        m.nets[i].hidden1(),
-                        m.nets[i].hidden2(),
-                        json_num(m.meta.validation_rmse[i])
-                    )
-                })
-                .collect();
-            format!("{{{}}}", v.join(", "))
+/// Whether a stage's error is a requested stop.
+fn interrupted(e: &anyhow::Error) -> bool {
+    format!("{e:#}") == "interrupted"
+}
+
+/// One network of the demo's `summary.json` `models`.
+#[derive(serde::Serialize)]
+struct NetJson {
+    hidden: [usize; 2],
+    val_rmse: f64,
+}
+
+/// The three networks of the PA-10's model.
+#[derive(serde::Serialize)]
+struct ModelsJson {
+    vx: NetJson,
+    vy: NetJson,
+    omega: NetJson,
+}
+
+/// The PA-10's calibration in `summary.json`.
+#[derive(serde::Serialize)]
+struct CalibrationJson {
+    points: usize,
+    rms_error_m: f64,
+}
+
+/// Why a part stopped, per robot (absent: it did not).
+#[derive(serde::Serialize)]
+struct ErrorsJson<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pa10: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hoap3: Option<&'a str>,
+}
+
+/// The demo's `summary.json` (non-finite numbers become null).
+#[derive(serde::Serialize)]
+struct Summary<'a> {
+    pokes_explored: usize,
+    calibration: CalibrationJson,
+    models: Option<ModelsJson>,
+    tasks: Vec<TaskJson<'a>>,
+    wall_s: f64,
+    pokes_requested: usize,
+    hoap3_pokes_explored: usize,
+    errors: ErrorsJson<'a>,
+    notes: Vec<&'a str>,
+}
+
+impl<'a> Summary<'a> {
+    fn new(o: &DemoOptions, pa10: &'a Part, hoap3: Option<&'a Part>, wall_s: f64) -> Self {
+        let net = |m: &PokeModel, i: usize| NetJson {
+            hidden: [m.nets[i].hidden1(), m.nets[i].hidden2()],
+            val_rmse: m.meta.validation_rmse[i],
+        };
+        let parts = || std::iter::once(pa10).chain(hoap3);
+        Summary {
+            pokes_explored: pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
+            calibration: CalibrationJson { points: pa10.calibration_points, rms_error_m: pa10.calibration_rms_m },
+            models: pa10.model.as_ref().map(|m| ModelsJson { vx: net(m, 0), vy: net(m, 1), omega: net(m, 2) }),
+            tasks: parts().filter_map(|p| p.task.as_ref().map(TaskJson::new)).collect(),
+            wall_s,
+            pokes_requested: o.pokes,
+            hoap3_pokes_explored: hoap3.map_or(0, |h| h.pokes_explored),
+            errors: ErrorsJson { pa10: pa10.error.as_deref(), hoap3: hoap3.and_then(|h| h.error.as_deref()) },
+            notes: parts().flat_map(|p| p.notes.iter().map(String::as_str)).collect(),
         }
-        None => "null".into(),
-    };
-    let tasks: Vec<String> = std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref().map(|t| serde_json::to_string(&TaskJson::new(t)).unwrap_or_default())).collect();
-    let errors: Vec<String> = std::iter::once(("pa10", pa10))
-        .chain(hoap3.map(|h| ("hoap3", h)))
-        .filter_map(|(n, p)| p.error.as_ref().map(|e| format!("\"{n}\": {}", json_str(e))))
-        .collect();
-    let notes: Vec<String> = std::iter::once(pa10).chain(hoap3).flat_map(|p| p.notes.iter().map(|n| json_str(n))).collect();
-    format!(
-        "{{\"pokes_explored\": {}, \"calibration\": {{\"points\": {}, \"rms_error_m\": {}}}, \"models\": {models}, \"tasks\": [{}], \"wall_s\": {}, \"pokes_requested\": {}, \"hoap3_pokes_explored\": {}, \"errors\": {{{}}}, \"notes\": [{}]}}\n",
-        pa10.pokes_explored + hoap3.map_or(0, |h| h.pokes_explored),
-        pa10.calibration_points,
-        json_num(pa10.calibration_rms_m),
-        tasks.join(", "),
-        json_num(wall_s),
-        o.pokes,
-        hoap3.map_or(0, |h| h.pokes_explored),
-        errors.join(", "),
-        notes.join(", ")
-    )
+    }
 }
 
 fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(String, f64)], wall_s: f64) -> String {
@@ -424,9 +471,9 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
 }
 
 /// `poke demo ARGS`.
-pub fn main(args: DemoArgs) -> Result<(), CommandError> {
+pub fn main(args: DemoArgs) -> anyhow::Result<()> {
     let o = options(args);
-    std::fs::create_dir_all(&o.out).map_err(|e| CommandError::Failed(format!("cannot create {}: {e}", o.out.display())))?;
+    std::fs::create_dir_all(&o.out).with_context(|| format!("cannot create {}", o.out.display()))?;
     let logs = o.out.join("logs");
     println!("poke demo: the processes' logs go to {}", logs.display());
     crate::supervisor::set_child_log_dir(Some(logs));
@@ -444,7 +491,7 @@ pub fn main(args: DemoArgs) -> Result<(), CommandError> {
         &o.out.join("pa10"),
     );
     if pa10.error.as_deref() == Some("interrupted") {
-        return Err(CommandError::Failed("interrupted".into()));
+        return Err(anyhow!("interrupted"));
     }
     let hoap3 = if o.skip_hoap3 {
         None
@@ -459,15 +506,15 @@ pub fn main(args: DemoArgs) -> Result<(), CommandError> {
             &o.out.join("hoap3"),
         );
         if h.error.as_deref() == Some("interrupted") {
-            return Err(CommandError::Failed("interrupted".into()));
+            return Err(anyhow!("interrupted"));
         }
         Some(h)
     };
     let wall_s = wall.elapsed().as_secs_f64();
     let w = |name: &str, text: String| {
-        std::fs::write(o.out.join(name), text).map_err(|e| CommandError::Failed(format!("{name}: {e}")))
+        std::fs::write(o.out.join(name), text).with_context(|| name.to_string())
     };
-    w("summary.json", summary_json(&o, &pa10, hoap3.as_ref(), wall_s))?;
+    w("summary.json", serde_json::to_string_pretty(&Summary::new(&o, &pa10, hoap3.as_ref(), wall_s))? + "\n")?;
     w("report.md", report_md(&o, &pa10, hoap3.as_ref(), &st.times, wall_s))?;
     println!("\n== poke demo: results (wall {wall_s:.0} s; {} and {} in {})", "report.md", "summary.json", o.out.display());
     for p in std::iter::once(&pa10).chain(hoap3.as_ref()) {

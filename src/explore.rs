@@ -85,7 +85,8 @@ pub struct ExploreArgs {
     domain: Domain,
     /// Directory with robots/ objects/ config/
     #[arg(long, value_name = "DIR")]
-    data: Option<String>,
+    data: Option<String>,    #[command(flatten)]
+    record: crate::cli::RecordFlags,
 }
 
 /// Settings of a campaign.
@@ -124,6 +125,7 @@ fn options(a: ExploreArgs) -> ExploreOptions {
     set.robot = a.robot;
     set.object = a.object;
     set.data = a.data;
+    set.record = a.record.recording();
     set.lockstep = true;
     set.paced = true;
     set.full_set = true;
@@ -192,7 +194,7 @@ pub(crate) fn load_object(set: &SetOptions) -> anyhow::Result<ObjectDescription>
 /// Runs a campaign: calibrates if needed, starts the set, pokes until the
 /// data set holds `opts.campaign.pokes` rows, stops the set.
 pub fn explore(opts: &ExploreOptions) -> anyhow::Result<ExploreSummary> {
-    let desc = load_robot(&opts.set).map_err(anyhow::Error::msg)?;
+    let desc = load_robot(&opts.set)?;
     // The shape (footprint and height) is what vision knows of the object.
     let object = load_object(&opts.set)?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
@@ -209,13 +211,13 @@ pub fn explore(opts: &ExploreOptions) -> anyhow::Result<ExploreSummary> {
     }
     let setups = tool_setups(&desc, &object)?;
 
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &opts.set, opts.calibration_grid).map_err(anyhow::Error::msg)?;
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &opts.set, opts.calibration_grid)?;
 
     let mut set_opts = opts.set.clone();
     set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];
     set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
     let wall = Instant::now();
-    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30)).map_err(anyhow::Error::msg)?;
+    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
     println!(
         "poke explore: set ready in {:.1} s (domain {}, robot {}, object {}, calibration {}); {} pokes in {}, target {}",
         wall.elapsed().as_secs_f64(),

@@ -94,7 +94,7 @@ impl StepControl for IpcSet<'_> {
 
 impl RunningSet for IpcSet<'_> {
     fn check(&mut self) -> Result<(), SetError> {
-        self.procs.check().map_err(SetError::Exited)?;
+        self.procs.check()?;
         self.procs.monitor.poll();
         if process::termination_requested() {
             return Err(SetError::Interrupted);

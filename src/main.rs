@@ -43,6 +43,9 @@ enum Command {
     Train(train::TrainArgs),
     /// The whole paper in simulation: calibrate, explore, train, run the tasks, write a report
     Demo(demo::DemoArgs),
+    /// Tools on a running set: status, echo, goal; replay of a recording
+    #[command(flatten)]
+    Tools(poke_tools::ToolCommand),
 }
 
 /// `poke train`'s options alone (the demo trains through them).
@@ -57,19 +60,19 @@ fn main() -> ExitCode {
     poke_runtime::process::install_termination_handler();
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
-        Command::Run(a) => run::main(a).map_err(Into::into),
+        Command::Run(a) => run::main(a),
         Command::Calibrate(a) => calibrate::main(a),
         Command::Explore(a) => explore::main(a),
         Command::Task(a) => task::main(a),
-        Command::Train(a) => train::main(a).map_err(Into::into),
-        Command::Demo(a) => demo::main(a).map_err(Into::into),
+        Command::Train(a) => train::main(a),
+        Command::Demo(a) => demo::main(a),
+        Command::Tools(t) => poke_tools::run(t),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("poke: error: {e:#}");
-            let usage = e.downcast_ref::<cli::UsageError>().is_some()
-                || matches!(e.downcast_ref::<run::CommandError>(), Some(run::CommandError::Usage(_)));
+            let usage = e.downcast_ref::<cli::UsageError>().is_some();
             ExitCode::from(if usage { 2 } else { 1 })
         }
     }

@@ -12,12 +12,11 @@ pub struct Monitor {
 
 impl Monitor {
     /// Subscribes to the heartbeat topic.
-    pub fn new(node: &Node<Ipc>) -> Result<Self, String> {
-        let heartbeats = heartbeat(node)
-            .map_err(|e| e.to_string())?
+    pub fn new(node: &Node<Ipc>) -> anyhow::Result<Self> {
+        let heartbeats = heartbeat(node)?
             .subscriber_builder()
             .create()
-            .map_err(|e| format!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
         Ok(Monitor { heartbeats, latest: [None; 4] })
     }
 

@@ -3,22 +3,12 @@
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use poke_runtime::client::{ClientError, ControllerClient, StepGate};
+use anyhow::Context as _;
 use poke_runtime::process;
 use std::path::PathBuf;
 use poke_contract::*;
 use poke_description::RobotDescription;
 use std::time::{Duration, Instant};
-
-/// A command's failure: bad usage (exit 2) or a failed run (exit 1).
-#[derive(Debug, thiserror::Error)]
-pub enum CommandError {
-    /// Bad usage.
-    #[error("{0}")]
-    Usage(String),
-    /// A failed run.
-    #[error("{0}")]
-    Failed(String),
-}
 
 /// `poke run`: start the process set and move the pusher along a commanded path.
 #[derive(clap::Args, Debug)]
@@ -56,6 +46,8 @@ pub struct RunArgs {
     /// Directory with robots/ objects/ config/
     #[arg(long, value_name = "DIR")]
     data: Option<String>,
+    #[command(flatten)]
+    record: crate::cli::RecordFlags,
 }
 
 struct RunOptions {
@@ -73,14 +65,15 @@ fn options(a: RunArgs) -> RunOptions {
     set.data = a.data;
     set.camera = !a.no_camera;
     set.latency_report = a.latency;
+    set.record = a.record.recording();
     RunOptions { set, duration_s: a.duration, speed: a.speed, json: a.json }
 }
 
 /// Loads the robot description named like the processes do.
-pub fn load_robot(set: &SetOptions) -> Result<RobotDescription, String> {
+pub fn load_robot(set: &SetOptions) -> anyhow::Result<RobotDescription> {
     let data = process::data_root(set.data.clone());
     let path = process::data_file(&data, "robots", &set.robot);
-    RobotDescription::load(&path).map_err(|e| e.to_string())
+    Ok(RobotDescription::load(&path)?)
 }
 
 /// The path `poke run` commands: a rectangle at pushing height inside the
@@ -102,13 +95,13 @@ pub fn demo_path(desc: &RobotDescription) -> Vec<Vector3<f64>> {
     ]
 }
 
-pub fn main(args: RunArgs) -> Result<(), CommandError> {
+pub fn main(args: RunArgs) -> anyhow::Result<()> {
     let opts = options(args);
-    let desc = load_robot(&opts.set).map_err(CommandError::Failed)?;
+    let desc = load_robot(&opts.set)?;
     let path = demo_path(&desc);
 
     let wall_start = Instant::now();
-    let mut set = RunningSet::start(&opts.set, Duration::from_secs(30)).map_err(CommandError::Failed)?;
+    let mut set = RunningSet::start(&opts.set, Duration::from_secs(30))?;
     println!(
         "poke: {} processes ready in {:.2} s (domain {}, {} mode, robot {})",
         set.kinds.len(),
@@ -131,11 +124,10 @@ pub fn main(args: RunArgs) -> Result<(), CommandError> {
             println!("  {}", l.display());
         }
     }
-    let summary = result.map_err(CommandError::Failed)?;
+    let summary = result?;
     println!("{}", summary.text());
     if let Some(f) = &opts.json {
-        std::fs::write(f, summary.json() + "\n")
-            .map_err(|e| CommandError::Failed(format!("cannot write {f}: {e}")))?;
+        std::fs::write(f, serde_json::to_string(&SummaryJson::new(&summary))? + "\n").with_context(|| format!("cannot write {f}"))?;
     }
     Ok(())
 }
@@ -169,28 +161,46 @@ impl Summary {
             self.commands_rejected
         )
     }
-    fn json(&self) -> String {
-        format!(
-            "{{\"bench\":\"poke_run\",\"mode\":\"{}\",\"robot_s\":{:.4},\"wall_s\":{:.4},\"sim_s_per_wall_s\":{:.4},\"goals_done\":{},\"rms_tracking_error_m\":{:.6e},\"max_tracking_error_m\":{:.6e},\"max_axis_error_rad\":{:.6e},\"commands_rejected\":{}}}",
-            if self.lockstep { "lockstep" } else { "realtime" },
-            self.robot_s,
-            self.wall_s,
-            self.ratio(),
-            self.goals_done,
-            self.rms_error_m,
-            self.max_error_m,
-            self.max_axis_error_rad,
-            self.commands_rejected
-        )
+}
+
+/// The JSON summary of `poke run --json` (one line).
+#[derive(serde::Serialize)]
+struct SummaryJson {
+    bench: &'static str,
+    mode: &'static str,
+    robot_s: f64,
+    wall_s: f64,
+    sim_s_per_wall_s: f64,
+    goals_done: u64,
+    rms_tracking_error_m: f64,
+    max_tracking_error_m: f64,
+    max_axis_error_rad: f64,
+    commands_rejected: u64,
+}
+
+impl SummaryJson {
+    fn new(s: &Summary) -> Self {
+        SummaryJson {
+            bench: "poke_run",
+            mode: if s.lockstep { "lockstep" } else { "realtime" },
+            robot_s: s.robot_s,
+            wall_s: s.wall_s,
+            sim_s_per_wall_s: s.ratio(),
+            goals_done: s.goals_done,
+            rms_tracking_error_m: s.rms_error_m,
+            max_tracking_error_m: s.max_error_m,
+            max_axis_error_rad: s.max_axis_error_rad,
+            commands_rejected: s.commands_rejected,
+        }
     }
 }
 
-fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Result<Summary, String> {
-    let mut client = ControllerClient::new(&set.node).map_err(|e| e.to_string())?;
+fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> anyhow::Result<Summary> {
+    let mut client = ControllerClient::new(&set.node)?;
     // Robot time from the joint-state stream (tick × 1 ms, both modes). In
     // lockstep the run ends exactly at --duration: a step permit parks the
     // simulator there.
-    let mut gate = StepGate::new(&set.node).map_err(|e| e.to_string())?;
+    let mut gate = StepGate::new(&set.node)?;
     let start_tick = gate.latest_state().map(|s| s.tick).unwrap_or(0);
     let end_tick = start_tick + (opts.duration_s * 1000.0).round() as u64;
     let bounded = opts.duration_s > 0.0;
@@ -239,7 +249,7 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> Resu
                 // A dead child explains a missing reply best: name it.
                 Err(e) => {
                     set.check()?;
-                    return Err(e.to_string());
+                    return Err(e).context("pusher goal");
                 }
             }
             active_goal = Some(goal.goal_id);

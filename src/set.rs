@@ -1,12 +1,42 @@
 //! Starting the process set, watching it, and stopping it cleanly.
 
 use crate::monitor::Monitor;
-use crate::supervisor::{leftovers, ProcessSet};
+use crate::supervisor::{forward_stderr, leftovers, ProcessSet};
+use anyhow::{anyhow, Context as _};
 use iceoryx2::node::Node;
 use poke_contract::*;
+use poke_executive::SetError;
 use poke_runtime::process;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+/// The recorder's binary, started next to the set by `--record`.
+pub const RECORDER: &str = "poke_recorder";
+
+/// A recording of the set's topics to an MCAP file by [`RECORDER`]
+/// (`--record FILE.mcap --record-camera-hz HZ`).
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// The MCAP file.
+    pub out: PathBuf,
+    /// Camera frames per second of robot time kept (0: none).
+    pub camera_hz: f64,
+}
+
+impl Recording {
+    /// The recording of `--record FILE`, if given.
+    pub fn from_flags(out: Option<PathBuf>, camera_hz: f64) -> Option<Recording> {
+        out.map(|out| Recording { out, camera_hz })
+    }
+
+    /// The same recording in `STEM_<suffix>.mcap` beside `FILE` (a set
+    /// started on the way, e.g. the calibration before an exploration).
+    pub fn with_suffix(&self, suffix: &str) -> Recording {
+        let stem = self.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let ext = self.out.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "mcap".into());
+        Recording { out: self.out.with_file_name(format!("{stem}_{suffix}.{ext}")), camera_hz: self.camera_hz }
+    }
+}
 
 /// Which processes to start and how.
 #[derive(Debug, Clone)]
@@ -37,6 +67,8 @@ pub struct SetOptions {
     /// it with step permits for the whole run (`poke explore`, `poke task`),
     /// so that the run is the same on a busy machine as on an idle one.
     pub paced: bool,
+    /// Record the topics once the set is ready ([`RECORDER`]).
+    pub record: Option<Recording>,
 }
 
 impl SetOptions {
@@ -55,6 +87,7 @@ impl SetOptions {
             perception_args: Vec::new(),
             learner_args: Vec::new(),
             paced: false,
+            record: None,
         }
     }
 
@@ -89,7 +122,7 @@ pub struct ShutdownReport {
 impl RunningSet {
     /// Cleans up after an earlier crash, starts the processes, and waits until
     /// each one reports Ready (or exits, which is an error naming it).
-    pub fn start(opts: &SetOptions, ready_timeout: Duration) -> Result<Self, String> {
+    pub fn start(opts: &SetOptions, ready_timeout: Duration) -> anyhow::Result<Self> {
         let (cleaned, failed) = cleanup_dead_nodes(&opts.domain);
         if cleaned + failed > 0 {
             eprintln!(
@@ -98,7 +131,7 @@ impl RunningSet {
                 if failed > 0 { format!(", {failed} could not be removed") } else { String::new() }
             );
         }
-        let node = create_node(&opts.domain, "poke").map_err(|e| e.to_string())?;
+        let node = create_node(&opts.domain, "poke")?;
         let monitor = Monitor::new(&node)?;
         let mut procs = ProcessSet::default();
         let mut common = vec!["--domain".to_string(), opts.domain.name().to_string()];
@@ -126,9 +159,7 @@ impl RunningSet {
         if let Some(p) = &opts.latency_report {
             rt.extend(["--latency-report".to_string(), p.display().to_string()]);
         }
-        let spawn = |procs: &mut ProcessSet, name: &'static str, args: &[String]| {
-            procs.spawn(name, args).map_err(|e| e.to_string())
-        };
+        let spawn = |procs: &mut ProcessSet, name: &'static str, args: &[String]| procs.spawn(name, args).map(drop);
         let result = (|| {
             spawn(&mut procs, "sim_robot", &sim)?;
             kinds.push((ProcessKind::Hardware, "sim_robot"));
@@ -147,18 +178,18 @@ impl RunningSet {
                 spawn(&mut procs, "learner", &learn)?;
                 kinds.push((ProcessKind::Learner, "learner"));
             }
-            Ok::<(), String>(())
+            Ok::<(), crate::supervisor::SpawnError>(())
         })();
         let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds, paced };
         if let Err(e) = result {
             set.shutdown();
-            return Err(e);
+            return Err(e.into());
         }
         let start = Instant::now();
         loop {
             if let Err(e) = set.check() {
                 set.shutdown();
-                return Err(e);
+                return Err(e.into());
             }
             set.monitor.poll();
             let waiting: Vec<&str> = set
@@ -168,6 +199,12 @@ impl RunningSet {
                 .map(|(_, n)| *n)
                 .collect();
             if waiting.is_empty() {
+                if let Some(r) = &opts.record {
+                    if let Err(e) = set.start_recorder(r, ready_timeout) {
+                        set.shutdown();
+                        return Err(e);
+                    }
+                }
                 return Ok(set);
             }
             if start.elapsed() > ready_timeout {
@@ -177,18 +214,47 @@ impl RunningSet {
                     waiting.join(", ")
                 );
                 set.shutdown();
-                return Err(msg);
+                return Err(anyhow!(msg));
             }
             if process::termination_requested() {
                 set.shutdown();
-                return Err("interrupted while starting".into());
+                return Err(anyhow!("interrupted while starting"));
             }
             std::thread::sleep(Duration::from_millis(20));
         }
     }
 
+    /// Starts the recorder on the ready set and waits until it records
+    /// (its [`poke_tools::recorder::READY_LINE`] on stderr).
+    fn start_recorder(&mut self, r: &Recording, timeout: Duration) -> anyhow::Result<()> {
+        if let Some(dir) = r.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        let args = poke_tools::RecordArgs {
+            out: r.out.clone(),
+            camera_hz: r.camera_hz,
+            ground_truth: false,
+            domain: self.domain.clone(),
+        };
+        let stderr = self.procs.spawn_piped(RECORDER, &args.to_argv())?;
+        let ready = forward_stderr(RECORDER, stderr, poke_tools::recorder::READY_LINE);
+        let start = Instant::now();
+        loop {
+            self.check()?;
+            if ready.recv_timeout(Duration::from_millis(20)).is_ok() {
+                return Ok(());
+            }
+            if start.elapsed() > timeout {
+                anyhow::bail!("{RECORDER} not recording within {:.0} s ({})", timeout.as_secs_f64(), r.out.display());
+            }
+            if process::termination_requested() {
+                anyhow::bail!("interrupted while starting");
+            }
+        }
+    }
+
     /// Fails, naming the process, as soon as one of the set has exited.
-    pub fn check(&mut self) -> Result<(), String> {
+    pub fn check(&mut self) -> Result<(), SetError> {
         match self.procs.poll_exits() {
             None => Ok(()),
             Some((name, how)) => {
@@ -201,7 +267,7 @@ impl RunningSet {
                     .filter(|d| !d.is_empty())
                     .map(|d| format!(" (last heartbeat: {d})"))
                     .unwrap_or_default();
-                Err(format!("{name} {how}{detail}"))
+                Err(SetError::Exited(format!("{name} {how}{detail}")))
             }
         }
     }
@@ -215,6 +281,9 @@ impl RunningSet {
     /// Stops all processes, reaps them, removes what dead nodes left, and
     /// lists any files of the domain that are still there.
     pub fn shutdown(&mut self) -> ShutdownReport {
+        // The recorder first: it closes its file while the set still runs,
+        // and its node is gone before the leftovers are listed.
+        self.procs.stop(RECORDER, Duration::from_secs(10));
         let exits = self.procs.stop_all(Duration::from_secs(5));
         let (cleaned_nodes, _) = cleanup_dead_nodes(&self.domain);
         ShutdownReport { exits, cleaned_nodes, leftovers: Vec::new() }

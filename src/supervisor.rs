@@ -19,25 +19,14 @@ pub struct Supervised {
 }
 
 /// Why a process of the set could not be started.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum SpawnError {
     /// The binary is not next to the launcher.
+    #[error("the {name} binary is not at {} (build the whole workspace: cargo build --release)", path.display())]
     Missing { name: &'static str, path: PathBuf },
     /// The operating system refused to start it.
+    #[error("cannot start {name}: {error}")]
     Os { name: &'static str, error: std::io::Error },
-}
-
-impl std::fmt::Display for SpawnError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SpawnError::Missing { name, path } => write!(
-                f,
-                "the {name} binary is not at {} (build the whole workspace: cargo build --release)",
-                path.display()
-            ),
-            SpawnError::Os { name, error } => write!(f, "cannot start {name}: {error}"),
-        }
-    }
 }
 
 /// The directory of the process binaries: the launcher's own directory.
@@ -87,18 +76,39 @@ pub fn set_child_log_dir(dir: Option<std::path::PathBuf>) {
     }
 }
 
+/// The log file of child `name` in the log directory, if one is set.
+fn child_log(name: &str) -> Option<std::fs::File> {
+    let d = CHILD_LOG_DIR.lock().ok().and_then(|d| d.clone())?;
+    let _ = std::fs::create_dir_all(&d);
+    std::fs::OpenOptions::new().create(true).append(true).open(d.join(format!("{name}.log"))).ok()
+}
+
 fn child_stderr(name: &str) -> Stdio {
-    let dir = CHILD_LOG_DIR.lock().ok().and_then(|d| d.clone());
-    match dir {
-        Some(d) => {
-            let _ = std::fs::create_dir_all(&d);
-            match std::fs::OpenOptions::new().create(true).append(true).open(d.join(format!("{name}.log"))) {
-                Ok(f) => Stdio::from(f),
-                Err(_) => Stdio::inherit(),
+    child_log(name).map_or_else(Stdio::inherit, Stdio::from)
+}
+
+/// Copies a child's stderr, line by line, to where [`child_stderr`] would
+/// have sent it, from a thread that ends with the child's stderr; the
+/// receiver gets one message when a line starting with `ready` went by.
+pub fn forward_stderr(name: &str, stderr: std::process::ChildStderr, ready: &'static str) -> std::sync::mpsc::Receiver<()> {
+    use std::io::{BufRead, Write};
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut log = child_log(name);
+    std::thread::spawn(move || {
+        let mut signalled = false;
+        for line in std::io::BufReader::new(stderr).lines() {
+            let Ok(line) = line else { break };
+            match log.as_mut() {
+                Some(f) => drop(writeln!(f, "{line}")),
+                None => eprintln!("{line}"),
+            }
+            if !signalled && line.starts_with(ready) {
+                signalled = true;
+                let _ = tx.send(());
             }
         }
-        None => Stdio::inherit(),
-    }
+    });
+    rx
 }
 
 impl ProcessSet {
@@ -106,12 +116,24 @@ impl ProcessSet {
     /// to the launcher's stderr (or the log directory, see
     /// [`set_child_log_dir`]); its stdout is discarded (processes log to stderr).
     pub fn spawn(&mut self, name: &'static str, args: &[String]) -> Result<u32, SpawnError> {
+        self.start(name, args, child_stderr(name))
+    }
+
+    /// Starts `name` like [`ProcessSet::spawn`], its stderr piped to the
+    /// launcher (see [`forward_stderr`]).
+    pub fn spawn_piped(&mut self, name: &'static str, args: &[String]) -> Result<std::process::ChildStderr, SpawnError> {
+        self.start(name, args, Stdio::piped())?;
+        let p = self.procs.last_mut().expect("just started");
+        Ok(p.child.stderr.take().expect("stderr piped"))
+    }
+
+    fn start(&mut self, name: &'static str, args: &[String], stderr: Stdio) -> Result<u32, SpawnError> {
         let path = bin_dir().join(name);
         if !path.is_file() {
             return Err(SpawnError::Missing { name, path });
         }
         let mut command = Command::new(&path);
-        command.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(child_stderr(name));
+        command.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(stderr);
         // A child outlives a launcher that dies without stopping it (killed,
         // or by SIGPIPE when its own output's reader went away) as an
         // orphan: a lockstep simulator then waits for ever. The kernel sends
@@ -169,8 +191,18 @@ impl ProcessSet {
     /// Stops every running child: SIGTERM, then SIGKILL after `grace`; reaps all.
     /// Returns how each one ended.
     pub fn stop_all(&mut self, grace: Duration) -> Vec<(&'static str, String)> {
+        self.stop_where(|_| true, grace);
+        self.procs.iter().map(|p| (p.name, p.exited.clone().unwrap_or_default())).collect()
+    }
+
+    /// Stops the running children named `name` like [`ProcessSet::stop_all`].
+    pub fn stop(&mut self, name: &str, grace: Duration) {
+        self.stop_where(|n| n == name, grace)
+    }
+
+    fn stop_where(&mut self, which: impl Fn(&str) -> bool, grace: Duration) {
         for p in &mut self.procs {
-            if p.exited.is_none() {
+            if p.exited.is_none() && which(p.name) {
                 // SAFETY: kill on our own child's pid.
                 unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
             }
@@ -178,20 +210,19 @@ impl ProcessSet {
         let deadline = Instant::now() + grace;
         loop {
             self.poll_exits();
-            if self.procs.iter().all(|p| p.exited.is_some()) || Instant::now() > deadline {
+            if self.procs.iter().all(|p| p.exited.is_some() || !which(p.name)) || Instant::now() > deadline {
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
         for p in &mut self.procs {
-            if p.exited.is_none() {
+            if p.exited.is_none() && which(p.name) {
                 let _ = p.child.kill();
                 if let Ok(status) = p.child.wait() {
                     p.exited = Some(format!("{} after SIGTERM was ignored", describe_status(status)));
                 }
             }
         }
-        self.procs.iter().map(|p| (p.name, p.exited.clone().unwrap_or_default())).collect()
     }
 }
 

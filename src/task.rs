@@ -68,7 +68,8 @@ pub struct TaskArgs {
     domain: Domain,
     /// Directory with robots/ objects/ config/ tasks/
     #[arg(long, value_name = "DIR")]
-    data: Option<String>,
+    data: Option<String>,    #[command(flatten)]
+    record: crate::cli::RecordFlags,
 }
 
 /// Settings of a task run.
@@ -126,6 +127,7 @@ fn options(a: TaskArgs) -> anyhow::Result<TaskOptions> {
     let task = load_task(&a.task, a.data.clone()).map_err(|e| UsageError(format!("{e:#}")))?;
     let mut set = SetOptions::new(a.domain);
     set.data = a.data;
+    set.record = a.record.recording();
     if a.no_kinematic_error {
         set.sim_args.push("--no-kinematic-error".into());
     }
@@ -287,7 +289,7 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     set_opts.paced = true;
     set_opts.full_set = true;
     set_opts.camera = true;
-    let desc = load_robot(&set_opts).map_err(anyhow::Error::msg)?;
+    let desc = load_robot(&set_opts)?;
     let object: ObjectDescription = load_object(&set_opts)?;
     let model = PokeModel::load(&opts.model).with_context(|| format!("--model {}", opts.model.display()))?;
     if model.object != object.name() {
@@ -304,7 +306,7 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     let footprint = Footprint { vertices: object.vertices().to_vec() };
     let planner = Planner::new(&footprint, task.planner.clone()).with_context(|| format!("task {}", task.name))?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8).map_err(anyhow::Error::msg)?;
+    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
     // The waypoints are in the table's frame; perception reports the robot's.
     let registration = match opts.registration {
         true => perception::Calibration::load(&calibration).with_context(|| calibration.display().to_string())?.registration,
@@ -367,7 +369,7 @@ pub fn run_task(opts: &TaskOptions) -> anyhow::Result<TaskResult> {
     let task = &opts.task;
     let mut pr = prepare(opts)?;
     let wall = Instant::now();
-    let mut set = RunningSet::start(&pr.set_opts, Duration::from_secs(30)).map_err(anyhow::Error::msg)?;
+    let mut set = RunningSet::start(&pr.set_opts, Duration::from_secs(30))?;
     let truth = TruthRecorder::start(&set.domain, task.polyline())?;
     let pokes_path = opts.out.join(format!("task_{}_pokes.csv", task.name));
     let mut pokes = csv::Writer::from_path(&pokes_path).with_context(|| format!("cannot create {}", pokes_path.display()))?;

@@ -3,7 +3,8 @@
 //! save the model and write the report, Fig. 7 and (optionally) the learning
 //! curve of random vs active exploration.
 
-use crate::run::CommandError;
+use crate::cli::UsageError;
+use anyhow::{anyhow, Context as _};
 use learner::curve::LearningCurve;
 use learner::figures::{fig7_svg, learning_curve_svg, Fig7Options};
 use learner::report::{TrainReport, MOVING_THRESHOLD};
@@ -130,7 +131,7 @@ fn bad_rows(path: &Path, limit: usize) -> (Vec<String>, usize) {
 }
 
 /// Loads a data set; bad rows are listed on stderr and fail the command.
-fn load_data_set(path: &Path) -> Result<Vec<PokeRecord>, CommandError> {
+fn load_data_set(path: &Path) -> anyhow::Result<Vec<PokeRecord>> {
     match PokeDataset::read(path) {
         Ok(d) => {
             if let Some(t) = d.truncated {
@@ -144,7 +145,7 @@ fn load_data_set(path: &Path) -> Result<Vec<PokeRecord>, CommandError> {
             Ok(d.records)
         }
         Err(e @ (DatasetError::Io { .. } | DatasetError::Header { .. } | DatasetError::Record(_))) => {
-            Err(CommandError::Failed(e.to_string()))
+            Err(e.into())
         }
         Err(e) => {
             let (listed, count) = bad_rows(path, 20);
@@ -154,7 +155,7 @@ fn load_data_set(path: &Path) -> Result<Vec<PokeRecord>, CommandError> {
             if count > listed.len() {
                 eprintln!("poke train: ... and {} more bad rows", count - listed.len());
             }
-            Err(CommandError::Failed(format!("{e} ({} bad rows in {}; nothing trained)", count.max(1), path.display())))
+            Err(anyhow!("{e} ({} bad rows in {}; nothing trained)", count.max(1), path.display()))
         }
     }
 }
@@ -169,7 +170,7 @@ fn object_names(records: &[PokeRecord]) -> Vec<String> {
     names
 }
 
-fn object_path(opts: &TrainOptions, records: &[PokeRecord]) -> Result<PathBuf, CommandError> {
+fn object_path(opts: &TrainOptions, records: &[PokeRecord]) -> anyhow::Result<PathBuf> {
     let data = process::data_root(opts.data.clone());
     let name = match &opts.object {
         Some(o) if o.ends_with(".toml") || o.contains('/') => return Ok(PathBuf::from(o)),
@@ -179,13 +180,14 @@ fn object_path(opts: &TrainOptions, records: &[PokeRecord]) -> Result<PathBuf, C
             match names.as_slice() {
                 [one] => one.clone(),
                 [] => {
-                    return Err(CommandError::Failed(format!("{}: the data set has no pokes", opts.data_set.display())))
+                    return Err(anyhow!("{}: the data set has no pokes", opts.data_set.display()))
                 }
                 _ => {
-                    return Err(CommandError::Usage(format!(
+                    return Err(UsageError(format!(
                         "{}: the data set has pokes of several objects {names:?}: choose one with --object",
                         opts.data_set.display()
-                    )))
+                    ))
+                    .into())
                 }
             }
         }
@@ -198,31 +200,31 @@ fn file_stem(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
 }
 
-fn write(path: &Path, text: &str, files: &mut Vec<String>) -> Result<(), CommandError> {
-    std::fs::write(path, text).map_err(|e| CommandError::Failed(format!("{}: write failed: {e}", path.display())))?;
+fn write(path: &Path, text: &str, files: &mut Vec<String>) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("{}: write failed", path.display()))?;
     files.push(path.display().to_string());
     Ok(())
 }
 
 /// Entry point of `poke train` (exit 2 on usage errors, 1 on failures).
-pub fn main(args: TrainArgs) -> Result<(), CommandError> {
+pub fn main(args: TrainArgs) -> anyhow::Result<()> {
     let opts = options(args);
     let t0 = Instant::now();
     let records = load_data_set(&opts.data_set)?;
     let obj_path = object_path(&opts, &records)?;
-    let desc = ObjectDescription::load(&obj_path).map_err(|e| CommandError::Failed(e.to_string()))?;
+    let desc = ObjectDescription::load(&obj_path)?;
     let object = desc.name().to_string();
     if !records.iter().any(|r| r.object == object) {
-        return Err(CommandError::Failed(format!(
+        anyhow::bail!(
             "{}: no pokes of object {object:?} (objects in the data set: {:?})",
             opts.data_set.display(),
             object_names(&records)
-        )));
+        );
     }
     let footprint = Footprint::new(desc.vertices().to_vec())
-        .map_err(|e| CommandError::Failed(format!("{}: {e}", obj_path.display())))?;
+        .with_context(|| obj_path.display().to_string())?;
     let baseline = QuasiStaticModel::new(&footprint, desc.mu_pusher())
-        .map_err(|e| CommandError::Failed(format!("{}: {e}", obj_path.display())))?;
+        .with_context(|| obj_path.display().to_string())?;
     let cfg = SearchConfig {
         hidden1: [1, opts.grid[0]],
         hidden2: [1, opts.grid[1]],
@@ -239,7 +241,7 @@ pub fn main(args: TrainArgs) -> Result<(), CommandError> {
         &cfg,
         MOVING_THRESHOLD,
     )
-    .map_err(|e| CommandError::Failed(e.to_string()))?;
+    ?;
     let report = &training.report;
     print!("{}", report.to_text());
     for r in &report.runs {
@@ -253,12 +255,12 @@ pub fn main(args: TrainArgs) -> Result<(), CommandError> {
     }
 
     std::fs::create_dir_all(&opts.out)
-        .map_err(|e| CommandError::Failed(format!("{}: cannot create: {e}", opts.out.display())))?;
+        .with_context(|| format!("{}: cannot create", opts.out.display()))?;
     let stem = file_stem(&object);
     let mut files = Vec::new();
     let saved = &training.results[0].model;
     let model_path = opts.out.join(format!("model_{stem}.toml"));
-    saved.save(&model_path).map_err(|e| CommandError::Failed(e.to_string()))?;
+    saved.save(&model_path)?;
     files.push(model_path.display().to_string());
 
     let fig = fig7_svg(
@@ -282,7 +284,7 @@ pub fn main(args: TrainArgs) -> Result<(), CommandError> {
         let curve_cfg = SearchConfig { hidden1: [1, opts.curve_grid[0]], hidden2: [1, opts.curve_grid[1]], ..cfg.clone() };
         let tc = Instant::now();
         let curve = LearningCurve::build(&object, &random, &active, &curve_cfg, MOVING_THRESHOLD)
-            .map_err(|e| CommandError::Failed(e.to_string()))?;
+            ?;
         println!();
         print!("{}", curve.format_table());
         println!("learning curve: {:.1} s", tc.elapsed().as_secs_f64());
