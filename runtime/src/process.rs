@@ -1,10 +1,9 @@
-//! What every process of the set does the same way: command-line arguments,
-//! termination signals, the data directory and the heartbeat.
+//! What every process of the set does the same way: termination signals,
+//! the data directory and the heartbeat (the command lines are clap's).
 
 use poke_contract::messages::{Heartbeat, ProcessKind, ProcessState, Stamp};
 use poke_contract::services::{Ipc, ServiceOpenError};
 use crate::time::monotonic_ns;
-use core::fmt;
 use core::sync::atomic::{AtomicBool, Ordering};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
@@ -39,130 +38,6 @@ pub fn termination_requested() -> bool {
 /// Asks this process's loops to stop, as a signal would.
 pub fn request_termination() {
     TERMINATE.store(true, Ordering::SeqCst);
-}
-
-/// A command-line argument error.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ArgError {
-    /// An option that the program does not know.
-    Unknown(String),
-    /// An option that needs a value was last.
-    MissingValue(String),
-    /// An option's value does not parse or is out of range.
-    Invalid {
-        /// The option.
-        option: String,
-        /// The value given.
-        value: String,
-        /// What is allowed.
-        allowed: String,
-    },
-}
-
-impl fmt::Display for ArgError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ArgError::Unknown(o) => write!(f, "unknown option {o:?} (see --help)"),
-            ArgError::MissingValue(o) => write!(f, "option {o} needs a value"),
-            ArgError::Invalid { option, value, allowed } => {
-                write!(f, "{option} {value:?}: allowed {allowed}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for ArgError {}
-
-/// A minimal `--key value` / `--flag` parser with precise errors.
-#[derive(Debug, Clone)]
-pub struct Args {
-    pairs: Vec<(String, Option<String>)>,
-    used: Vec<bool>,
-}
-
-impl Args {
-    /// Parses `args` (without the program name). `flags` lists the options
-    /// that take no value; every other `--option` takes one.
-    pub fn parse<I: IntoIterator<Item = String>>(args: I, flags: &[&str]) -> Result<Self, ArgError> {
-        let mut pairs = Vec::new();
-        let mut it = args.into_iter();
-        while let Some(a) = it.next() {
-            if !a.starts_with("--") {
-                return Err(ArgError::Unknown(a));
-            }
-            if let Some((k, v)) = a.split_once('=') {
-                pairs.push((k.to_string(), Some(v.to_string())));
-            } else if flags.contains(&a.as_str()) {
-                pairs.push((a, None));
-            } else {
-                let v = it.next().ok_or_else(|| ArgError::MissingValue(a.clone()))?;
-                pairs.push((a, Some(v)));
-            }
-        }
-        let used = vec![false; pairs.len()];
-        Ok(Args { pairs, used })
-    }
-
-    /// True if `--flag` was given.
-    pub fn flag(&mut self, name: &str) -> bool {
-        let mut found = false;
-        for (i, (k, _)) in self.pairs.iter().enumerate() {
-            if k == name {
-                self.used[i] = true;
-                found = true;
-            }
-        }
-        found
-    }
-
-    /// The value of `--name`, if given (the last one wins).
-    pub fn value(&mut self, name: &str) -> Option<String> {
-        let mut v = None;
-        for (i, (k, val)) in self.pairs.iter().enumerate() {
-            if k == name {
-                self.used[i] = true;
-                v = val.clone();
-            }
-        }
-        v
-    }
-
-    /// The value of `--name` parsed as `T`, checked by `ok`; `default` if absent.
-    pub fn parsed<T: core::str::FromStr + Copy>(
-        &mut self,
-        name: &str,
-        default: T,
-        allowed: &str,
-        ok: impl Fn(T) -> bool,
-    ) -> Result<T, ArgError> {
-        match self.value(name) {
-            None => Ok(default),
-            Some(s) => match s.parse::<T>() {
-                Ok(v) if ok(v) => Ok(v),
-                _ => Err(ArgError::Invalid { option: name.into(), value: s, allowed: allowed.into() }),
-            },
-        }
-    }
-
-    /// The validated `--domain` (default `default`).
-    pub fn domain(&mut self) -> Result<poke_contract::Domain, ArgError> {
-        match self.value("--domain") {
-            None => Ok(poke_contract::Domain::default_domain()),
-            Some(s) => poke_contract::Domain::new(&s).map_err(|e| ArgError::Invalid {
-                option: "--domain".into(),
-                value: s,
-                allowed: format!("1..={} characters of A-Z a-z 0-9 _ - ({e})", poke_contract::Domain::MAX_LEN),
-            }),
-        }
-    }
-
-    /// Fails on the first option no accessor asked for.
-    pub fn finish(&self) -> Result<(), ArgError> {
-        match self.pairs.iter().zip(&self.used).find(|(_, u)| !**u) {
-            Some(((k, _), _)) => Err(ArgError::Unknown(k.clone())),
-            None => Ok(()),
-        }
-    }
 }
 
 /// The directory that holds `robots/`, `objects/`, `config/` and `tasks/`.
@@ -243,36 +118,6 @@ impl HeartbeatPublisher {
         self.beat.stamp = Stamp { t_ns: now, seq: self.beat.stamp.seq + 1 };
         self.last_ns = now;
         let _ = self.publisher.send_copy(self.beat);
-    }
-}
-
-/// The `main` of every process of the set: `--help` prints `usage`; a
-/// `parse` error exits 2, a `run` error exits 1, each as `NAME: error: …`.
-pub fn process_main<C>(
-    name: &str,
-    usage: &str,
-    parse: impl FnOnce(Vec<String>) -> Result<C, String>,
-    run: impl FnOnce(C) -> Result<(), String>,
-) -> std::process::ExitCode {
-    install_termination_handler();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{usage}");
-        return std::process::ExitCode::SUCCESS;
-    }
-    let config = match parse(argv) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("{name}: error: {e}");
-            return std::process::ExitCode::from(2);
-        }
-    };
-    match run(config) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("{name}: error: {e}");
-            std::process::ExitCode::from(1)
-        }
     }
 }
 
