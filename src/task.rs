@@ -485,7 +485,7 @@ use poke_planning::{Planner};
     /// hook are the baseline of the run.
     /// A benchmark (it trains a network): `cargo test --release -p poke --bin poke hoap3_planning_benchmark -- --ignored --nocapture`
     #[test]
-    #[ignore]
+    #[ignore = "benchmark: Hoap-3 planning time (trains a network)"]
     fn hoap3_planning_benchmark() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let task = TaskDescription::load(root.join("tasks/hoap3_point.toml")).unwrap();
