@@ -118,14 +118,10 @@ impl JointServoParams {
     /// Checks the parameters of joint `joint`.
     pub fn validate(&self, joint: usize) -> Result<(), ServoError> {
         let err = |field, value, unit, rule| Err(ServoError::JointParam { joint, field, value, unit, rule });
-        if !self.min.is_finite() {
-            return err("min", self.min, "rad", "must be finite");
-        }
-        if !self.max.is_finite() || self.max <= self.min {
-            return err("max", self.max, "rad", "must be finite and > min");
-        }
-        if !(self.max_velocity.is_finite() && self.max_velocity > 0.0) {
-            return err("max_velocity", self.max_velocity, "rad/s", "must be finite and > 0");
+        // The command limits are the hardware interface's rule; the servo adds its dynamics.
+        let limits = poke_hardware::JointLimits { min: self.min, max: self.max, max_velocity: self.max_velocity };
+        if let Err(poke_hardware::LimitsError::Joint { field, value, unit, rule, .. }) = limits.validate(joint) {
+            return err(field, value, unit, rule);
         }
         if !(self.max_acceleration.is_finite() && self.max_acceleration > 0.0) {
             return err("max_acceleration", self.max_acceleration, "rad/s^2", "must be finite and > 0");
