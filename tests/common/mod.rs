@@ -2,6 +2,8 @@
 //! one domain per test so that tests run in parallel without seeing each other.
 #![allow(dead_code)]
 
+pub mod python;
+
 use iceoryx2::node::Node;
 use poke_contract::*;
 use std::path::{Path, PathBuf};
