@@ -149,8 +149,22 @@ pub struct Servo {
     pub time_constant: f64,
     /// Encoder resolution, pulses per degree (209 for the Hoap-3).
     pub pulses_per_degree: f64,
-    /// Ticks without a valid command after which the servos hold.
-    pub command_timeout_ticks: u32,
+    /// The controller's stale-state limit, ticks: more consecutive cycles
+    /// than this without a joint state carrying a new tick fault the
+    /// controller (`servo.stale_state_ticks`, optional, default the
+    /// contract's `STALE_STATE_TICKS`, allowed [`STALE_STATE_TICKS_RANGE`]).
+    /// Command age and the command watchdog are not configurable: they are
+    /// the contract's `COMMAND_MAX_AGE_TICKS` and `COMMAND_WATCHDOG_TICKS`.
+    pub stale_state_ticks: u32,
+}
+
+/// The allowed values of `servo.stale_state_ticks`: at least one cycle, at
+/// most 100 (100 ms, the heartbeat period: hardware silent for longer than
+/// that is a fault, not a gap).
+pub const STALE_STATE_TICKS_RANGE: core::ops::RangeInclusive<i64> = 1..=100;
+
+fn default_stale_state_ticks() -> i64 {
+    poke_contract::timing::STALE_STATE_TICKS as i64
 }
 
 /// The deliberate difference between the simulator's "true" arm and the
@@ -348,7 +362,8 @@ fn default_marker_class() -> String {
 struct RawServo {
     time_constant: f64,
     pulses_per_degree: f64,
-    command_timeout_ticks: i64,
+    #[serde(default = "default_stale_state_ticks")]
+    stale_state_ticks: i64,
 }
 
 #[derive(Deserialize)]
@@ -595,13 +610,17 @@ impl RobotDescription {
         let servo = Servo {
             time_constant: c.within("servo.time_constant", raw.servo.time_constant, 1e-4, 1.0, " s")?,
             pulses_per_degree: c.positive("servo.pulses_per_degree", raw.servo.pulses_per_degree)?,
-            command_timeout_ticks: if (1..=100_000).contains(&raw.servo.command_timeout_ticks) {
-                raw.servo.command_timeout_ticks as u32
+            stale_state_ticks: if STALE_STATE_TICKS_RANGE.contains(&raw.servo.stale_state_ticks) {
+                raw.servo.stale_state_ticks as u32
             } else {
                 return Err(c.invalid(
-                    "servo.command_timeout_ticks",
-                    raw.servo.command_timeout_ticks,
-                    "must be in 1..=100000",
+                    "servo.stale_state_ticks",
+                    raw.servo.stale_state_ticks,
+                    format_args!(
+                        "must be in {}..={} ticks",
+                        STALE_STATE_TICKS_RANGE.start(),
+                        STALE_STATE_TICKS_RANGE.end()
+                    ),
                 ));
             },
         };
@@ -797,7 +816,6 @@ reach_max = [0.1, 0.1, 0.1]
 [servo]
 time_constant = 0.01
 pulses_per_degree = 209.0
-command_timeout_ticks = 20
 [sim_error]
 enabled = true
 delta_a = [0.001, 0.0]
@@ -882,6 +900,27 @@ ready_deg = [10.0, 20.0]
             msg.contains("convention = \"craig\": must be \"modified\" or \"standard\""),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn stale_state_limit_defaults_to_the_contract_and_is_bounded() {
+        let d = RobotDescription::from_toml_str(&text(), "test.toml").unwrap();
+        assert_eq!(d.servo.stale_state_ticks as u64, poke_contract::timing::STALE_STATE_TICKS);
+        let with = |v: &str| text().replace("pulses_per_degree = 209.0", &format!("pulses_per_degree = 209.0\nstale_state_ticks = {v}"));
+        let d = RobotDescription::from_toml_str(&with("40"), "test.toml").unwrap();
+        assert_eq!(d.servo.stale_state_ticks, 40);
+        for bad in ["0", "101", "-3"] {
+            let msg = err_of(&with(bad)).to_string();
+            assert_eq!(msg, format!("test.toml: servo.stale_state_ticks = {bad}: must be in 1..=100 ticks"));
+        }
+    }
+
+    #[test]
+    fn the_command_rules_are_the_contracts_not_a_robot_files() {
+        // One rule for stale commands and the watchdog: a robot file cannot set them.
+        let t = text().replace("pulses_per_degree = 209.0", "pulses_per_degree = 209.0\ncommand_timeout_ticks = 20");
+        let e = err_of(&t);
+        assert!(matches!(e, ConfigError::Parse { .. }) && e.to_string().contains("command_timeout_ticks"), "{e}");
     }
 
     #[test]

@@ -146,7 +146,7 @@ mod tests {
 
     #[test]
     fn follows_the_last_command_until_the_watchdog_expires() {
-        let mut g = gate(TimingMode::Realtime { max_age_ticks: 5 }, 3);
+        let mut g = gate(TimingMode::Realtime, 3);
         let o = g.apply(Some(&velocity(10, [0.5, -0.5])), 10);
         assert!(o.applied && !o.rejected && !o.clamped && !o.timed_out);
         assert_eq!(g.flags(), 0);

@@ -18,7 +18,7 @@
 //!
 //! Values in slots at or beyond `n_joints` are ignored. Ticks: in lockstep
 //! mode a command must answer exactly the current tick; in realtime mode it
-//! may be up to `max_age_ticks` old. In both modes a tick from the future is
+//! may be up to the contract's `COMMAND_MAX_AGE_TICKS` old. In both modes a tick from the future is
 //! rejected (no process can answer a state that was not published yet).
 
 use crate::command_limits::CommandLimits;
@@ -220,7 +220,7 @@ mod tests {
 
     #[test]
     fn realtime_accepts_recent_and_rejects_old_ticks() {
-        let mut val = validator(TimingMode::Realtime { max_age_ticks: 5 });
+        let mut val = validator(TimingMode::Realtime);
         assert!(val.check(&cmd(15, 0, &[]), 20).is_ok());
         let e = val.check(&cmd(14, 0, &[]), 20).unwrap_err();
         assert_eq!(e.to_string(), "tick = 14: stale: must be in 15..=20 (current tick 20, max age 5 ticks)");
@@ -244,7 +244,7 @@ mod tests {
     #[test]
     fn fuzz_random_bytes_never_panic_and_accepted_commands_are_safe() {
         let mut rng = SplitMix64::new(0x9E37_79B9_7F4A_7C15);
-        for timing in [TimingMode::Lockstep, TimingMode::Realtime { max_age_ticks: 3 }] {
+        for timing in [TimingMode::Lockstep, TimingMode::Realtime] {
             let mut val = validator(timing);
             let mut accepted = 0;
             for k in 0..200_000u64 {
@@ -255,7 +255,7 @@ mod tests {
                 c.stamp.t_ns = rng.next_u64();
                 c.stamp.seq = rng.next_u64();
                 let current = if near { 1000 } else { rng.next_u64() };
-                c.tick = if near { 1000 - (rng.next_u64() % 5) + (rng.next_u64() % 2) } else { rng.next_u64() };
+                c.tick = if near { 1000 - (rng.next_u64() % 8) + (rng.next_u64() % 2) } else { rng.next_u64() };
                 c.n_joints = if near { 4 + (rng.next_u64() % 3) as u32 } else { rng.next_u64() as u32 };
                 c.mode = if near { (rng.next_u64() % 3) as u32 } else { rng.next_u64() as u32 };
                 const SPECIAL: [f64; 7] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -0.0, 5e-324, -3.0];

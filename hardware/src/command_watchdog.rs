@@ -11,9 +11,16 @@ pub struct CommandWatchdog {
 
 impl CommandWatchdog {
     /// A watchdog that expires more than `timeout_ticks` ticks after the
-    /// last valid command (the robot description's `servo.command_timeout_ticks`).
+    /// last valid command. The hardware uses [`contract`](Self::contract).
     pub fn new(timeout_ticks: u64) -> Self {
         CommandWatchdog { timeout_ticks, last_valid_tick: None }
+    }
+
+    /// The contract's watchdog: it expires more than `COMMAND_WATCHDOG_TICKS`
+    /// ticks after the last valid command. Every implementation of the
+    /// hardware holds after the same time.
+    pub fn contract() -> Self {
+        Self::new(poke_contract::timing::COMMAND_WATCHDOG_TICKS)
     }
 
     /// Records a valid command accepted at `tick`.
@@ -67,5 +74,13 @@ mod tests {
         assert!(!w.expired(7));
         assert!(w.expired(8));
         assert_eq!(w.timeout_ticks(), 0);
+    }
+
+    #[test]
+    fn the_contracts_watchdog_tolerates_20_ticks() {
+        let mut w = CommandWatchdog::contract();
+        assert_eq!(w.timeout_ticks(), 20);
+        w.accepted(0);
+        assert!(!w.expired(20) && w.expired(21));
     }
 }

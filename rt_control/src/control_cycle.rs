@@ -19,9 +19,6 @@ use nalgebra::Vector3;
 use poke_contract::*;
 use poke_description::RobotDescription;
 
-/// Cycles without a joint state carrying a new tick after which the state
-/// counts as stale (`controller_faults::STALE_STATE`): the contract's rule.
-pub const STALE_TICKS: u64 = poke_contract::timing::STALE_STATE_TICKS;
 /// Status period, ticks: the contract's rule.
 pub const STATUS_PERIOD: u64 = poke_contract::timing::STATUS_PERIOD_TICKS;
 /// Most tools the controller drives.
@@ -89,6 +86,7 @@ pub struct ControlCycle {
     travel_speed: f64,
     config: CycleConfig,
     latest: Option<JointState>,
+    stale_ticks: u64,
     last_state_tick: u64,
     cycles_since_state: u64,
     status_seq: u64,
@@ -135,6 +133,7 @@ impl ControlCycle {
             travel_speed: desc.control.travel_speed,
             config,
             latest: None,
+            stale_ticks: desc.servo.stale_state_ticks as u64,
             last_state_tick: 0,
             cycles_since_state: 0,
             status_seq: 0,
@@ -157,6 +156,15 @@ impl ControlCycle {
             counters: CycleCounters::default(),
             period_max_latency: 0,
         })
+    }
+
+    /// Cycles without a joint state carrying a new tick after which the
+    /// state counts as stale (`controller_faults::STALE_STATE`): the robot
+    /// description's `servo.stale_state_ticks` (default the contract's
+    /// `STALE_STATE_TICKS`). A shorter gap pauses the trajectories, whose
+    /// clock is the hardware tick.
+    pub fn stale_state_ticks(&self) -> u64 {
+        self.stale_ticks
     }
 
     /// The controller's mode.
@@ -311,7 +319,7 @@ impl ControlCycle {
         if state.position[..n.min(MAX_JOINTS)].iter().any(|v| !v.is_finite()) {
             faults |= controller_faults::BAD_STATE;
         }
-        if self.cycles_since_state > STALE_TICKS {
+        if self.cycles_since_state > self.stale_ticks {
             faults |= controller_faults::STALE_STATE;
         }
         let mut q = JointVector::zeros();

@@ -1,7 +1,7 @@
 //! Tests of [`ControlCycle`] driven without IPC: a kinematic arm that
 //! integrates the commanded velocities, and joint states built from it.
 
-use crate::control_cycle::{ControlCycle, CycleConfig, STALE_TICKS};
+use crate::control_cycle::{ControlCycle, CycleConfig};
 use crate::cycle_event::CycleEvent;
 use crate::cycle_input::CycleInput;
 use crate::cycle_output::{CycleOutput, HardwareHealth};
@@ -9,6 +9,9 @@ use poke_kinematics::kinematic_chain::{JointVector, KinematicChain};
 use crate::test_support::{allocations, hoap3, ready_q};
 use poke_contract::*;
 use poke_description::RobotDescription;
+
+/// The contract's stale-state limit, the robots' default.
+const STALE_TICKS: u64 = poke_contract::timing::STALE_STATE_TICKS;
 
 /// A kinematic arm: integrates the commanded velocities, one tick per step.
 struct Arm {
@@ -203,6 +206,60 @@ fn stale_state_faults_after_the_stale_limit() {
     assert_eq!(fault_at, Some(STALE_TICKS as usize), "stale after {STALE_TICKS} cycles without a new tick");
     assert_eq!(c.mode(), ControllerMode::Fault);
     assert!(matches!(outs.last().unwrap().health, HardwareHealth::Fault(f) if f & controller_faults::STALE_STATE != 0));
+}
+
+#[test]
+fn the_stale_limit_is_the_robot_descriptions() {
+    let mut desc = hoap3();
+    assert_eq!(new_cycle(&desc).stale_state_ticks(), STALE_TICKS, "robots/hoap3.toml keeps the contract's default");
+    desc.servo.stale_state_ticks = 40;
+    let mut c = new_cycle(&desc);
+    assert_eq!(c.stale_state_ticks(), 40);
+    let mut arm = Arm::new(&desc);
+    for _ in 0..20 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    let outs = stall(&mut c, 41, 0, &[]);
+    let fault_at = outs.iter().position(|o| o.events.iter().any(|e| matches!(e, CycleEvent::Fault { .. })));
+    assert_eq!(fault_at, Some(40), "stale after 40 cycles without a new tick");
+}
+
+#[test]
+fn a_gap_shorter_than_the_limit_pauses_the_goal() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    cycle(&mut c, &mut arm, &[goal(&desc, 6, 0.02)], &[]);
+    for _ in 0..100 {
+        cycle(&mut c, &mut arm, &[], &[]);
+    }
+    // The last state before the gap has a status (tick 110, a status period).
+    let before = loop {
+        if let Some(s) = cycle(&mut c, &mut arm, &[], &[]).status {
+            break s;
+        }
+    };
+    // The hardware's tick stops for the limit: no fault, the trajectory's
+    // point does not move, and every command answers the last tick.
+    let outs = stall(&mut c, STALE_TICKS, 0, &[]);
+    for o in &outs {
+        assert!(o.events.iter().all(|e| !matches!(e, CycleEvent::Fault { .. })), "{:?}", o.events);
+        assert_eq!(o.health, HardwareHealth::Nominal);
+        assert_eq!(o.command.unwrap().tick, before.tick);
+        if let Some(s) = o.status {
+            assert_eq!((s.goal_state, s.pusher_target), (GoalState::Active.code(), before.pusher_target));
+        }
+    }
+    // Ticks resume: the goal goes on from the paused point to its end.
+    let mut last = None;
+    for _ in 0..2_000 {
+        let out = cycle(&mut c, &mut arm, &[], &[]);
+        assert!(out.events.iter().all(|e| !matches!(e, CycleEvent::Fault { .. })));
+        last = out.status.or(last);
+    }
+    let s = last.unwrap();
+    assert_eq!((s.goal_state, s.goal_id), (GoalState::Done.code(), 6));
+    assert_eq!(c.counters().faults, 0);
 }
 
 #[test]

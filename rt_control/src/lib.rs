@@ -25,7 +25,7 @@ mod control_cycle_tests;
 #[cfg(test)]
 mod test_support;
 
-pub use control_cycle::{ControlCycle, CycleConfig, CycleError, STALE_TICKS, STATUS_PERIOD};
+pub use control_cycle::{ControlCycle, CycleConfig, CycleError, STATUS_PERIOD};
 pub use cycle_event::CycleEvent;
 pub use cycle_input::CycleInput;
 pub use cycle_output::{CycleCounters, CycleOutput, HardwareHealth};

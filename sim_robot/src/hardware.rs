@@ -7,7 +7,7 @@ use poke_contract::*;
 use poke_description::{ObjectDescription, RobotDescription};
 use poke_kinematics::{JointVector, KinematicChain};
 use sim_robot::arm_scene::DemonstratorView;
-use poke_hardware::{CommandGate, CommandLimits, CommandOutcome, CommandRejection, CommandValidator, CommandWatchdog};
+use poke_hardware::{CommandGate, CommandLimits, CommandOutcome, CommandRejection, CommandValidator, CommandWatchdog, TimingMode};
 use sim_robot::demonstrator::{DemonstratorSchedule, DemonstratorScript, STICK_TIP_Z};
 use sim_robot::servo::{JointServoParams, ServoArray};
 use sim_robot::world::{PusherGeometry, SimConfig, TableWorld};
@@ -94,8 +94,9 @@ impl Hardware {
             .with_context(|| format!("servos of {} with {}", config.robot.display(), config.sim.display()))?;
         let limits = CommandLimits::from_description(&desc)
             .with_context(|| format!("{}: joint limits", config.robot.display()))?;
-        let validator = CommandValidator::new(limits, sim.command.timing(config.lockstep));
-        let watchdog = CommandWatchdog::new(desc.servo.command_timeout_ticks as u64);
+        // Command age and the watchdog are the contract's rules.
+        let validator = CommandValidator::new(limits, TimingMode::new(config.lockstep));
+        let watchdog = CommandWatchdog::contract();
         let mut true_chains = Vec::new();
         let mut pushers = Vec::new();
         for (i, tool) in desc.tools.iter().enumerate() {

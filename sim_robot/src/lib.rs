@@ -5,7 +5,6 @@
 
 pub mod arm_scene;
 pub mod camera;
-pub mod command_config;
 pub mod demonstrator;
 pub mod object;
 pub mod servo;

@@ -239,11 +239,13 @@ fn run(config: Config) -> anyhow::Result<()> {
     let mut counters = Counters::default();
     let mut truth_seq = 0u64;
     let mut tick: u64 = 0;
-    let start_ns = monotonic_ns();
-    let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
+    // Robot time of the state of `tick`: simulated time in lockstep; in
+    // realtime the CLOCK_MONOTONIC time the state is sampled (read now,
+    // right after the servos stepped), not the tick's scheduled time.
+    let lockstep = config.lockstep;
+    let sample_time = |tick: u64| if lockstep { tick * TICK_NS } else { monotonic_ns() };
 
-    let publish = |ports: &mut HardwarePorts, hw: &Hardware, tick: u64, truth_seq: &mut u64| {
-        let t = robot_time(tick);
+    let publish = |ports: &mut HardwarePorts, hw: &Hardware, tick: u64, t: u64, truth_seq: &mut u64| {
         ports.send_state(hw.joint_state(), tick, t);
         let mut truth = hw.ground_truth();
         truth.stamp = Stamp { t_ns: t, seq: *truth_seq };
@@ -268,7 +270,8 @@ fn run(config: Config) -> anyhow::Result<()> {
     if let Some(path) = &config.hardware.demonstrator {
         eprintln!("sim_robot: demonstrator script {} ({})", path.display(), hw.demonstrator_summary());
     }
-    publish(&mut ports, &hw, tick, &mut truth_seq);
+    let mut state_ns = sample_time(tick);
+    publish(&mut ports, &hw, tick, state_ns, &mut truth_seq);
 
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
@@ -304,7 +307,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                         ports.update_connections();
                         let _ = truth_pub.update_connections();
                         ports.notify_state_ready();
-                        ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+                        ports.heartbeat().set_counters(state_ns, &counters.as_array());
                         ports.heartbeat().tick();
                     }
                     Ok(_) => {}
@@ -325,7 +328,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                 // the first one that shows it.
                 serve_resets(&reset_server, &mut hw, &mut counters, tick + 1);
                 let _ = permit_ready.timed_wait(|_| {}, Duration::from_millis(2));
-                ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+                ports.heartbeat().set_counters(state_ns, &counters.as_array());
                 ports.heartbeat().tick();
             }
             if process::termination_requested() {
@@ -350,6 +353,7 @@ fn run(config: Config) -> anyhow::Result<()> {
         hw.step();
         tick += 1;
         counters.ticks = tick;
+        state_ns = sample_time(tick);
 
         // 4. Serve resets (sim-only) between ticks.
         serve_resets(&reset_server, &mut hw, &mut counters, tick);
@@ -357,7 +361,7 @@ fn run(config: Config) -> anyhow::Result<()> {
         // 5. Camera frame at its rate: hand the snapshot to the camera thread.
         if let Some(thread) = &camera_thread {
             if frame_period_ticks > 0 && tick % frame_period_ticks == 0 {
-                let mut snap = hw.camera_snapshot(tick, robot_time(tick));
+                let mut snap = hw.camera_snapshot(tick, state_ns);
                 if config.lockstep {
                     // Simulated time waits for the camera: no frame is lost,
                     // so a lockstep run sees the same frames every time.
@@ -387,9 +391,9 @@ fn run(config: Config) -> anyhow::Result<()> {
         }
 
         // 6. Publish the new state.
-        publish(&mut ports, &hw, tick, &mut truth_seq);
+        publish(&mut ports, &hw, tick, state_ns, &mut truth_seq);
         if tick % 100 == 0 {
-            ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+            ports.heartbeat().set_counters(state_ns, &counters.as_array());
             ports.heartbeat().tick();
         }
     }

@@ -47,7 +47,6 @@
 //! Frames: `world` = table frame of the contract (origin at the table centre
 //! on its surface, z up). The table top is at z = 0.
 
-use crate::command_config::CommandConfig;
 use crate::servo::ServoArrayParams;
 use core::fmt;
 use poke_description::object::ObjectDescription;
@@ -120,15 +119,14 @@ impl Default for TableParams {
 }
 
 /// The whole of `config/sim.toml` that this library reads: `[table]`,
-/// `[servo]`, `[command]` (other sections, e.g. `[camera]`, are ignored here).
+/// `[servo]` (other sections, e.g. `[camera]`, are ignored here). Command
+/// checking has no section: its rules are the contract's.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 pub struct SimConfig {
     /// Table and physics.
     pub table: TableParams,
     /// Servo array parameters.
     pub servo: ServoArrayParams,
-    /// Command checking.
-    pub command: CommandConfig,
 }
 
 /// Geometry of one pusher: a cylinder whose tip is the centre of its lower end face.
