@@ -346,6 +346,7 @@ fn run(config: Config) -> anyhow::Result<()> {
         let outcome = hw.apply_command(pending.take().as_ref(), tick);
         counters.commands_applied += outcome.applied as u64;
         counters.commands_rejected += outcome.rejected as u64;
+        counters.commands_stale += matches!(outcome.rejection, Some(poke_hardware::CommandRejection::StaleTick { .. })) as u64;
         counters.commands_clamped += outcome.clamped as u64;
         counters.command_timeouts += outcome.timed_out as u64;
 

@@ -208,3 +208,4 @@ pub fn send_point_goal(client: &mut poke_runtime::client::ControllerClient, poin
     client.send_goal(&goal, Duration::from_secs(10)).unwrap();
     goal.goal_id
 }
+pub mod hardware_conformance;

@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use poke_contract::{cleanup_dead_nodes, create_node, Domain, ProcessState, TICK_NS};
 use poke_description::RobotDescription;
-use poke_hardware::{CommandLimits, HardwarePorts};
+use poke_hardware::{CommandLimits, CommandRejection, HardwarePorts};
 use poke_runtime::process;
 use poke_runtime::time::{monotonic_ns, PeriodicClock};
 use poke_template_bridge::{Bridge, LoopbackRobot};
@@ -64,13 +64,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     ports.heartbeat().set_state(ProcessState::Ready, &format!("{} realtime loopback", desc.name));
     eprintln!("template_bridge: ready: robot {} ({} joints), realtime, domain {}", desc.name, limits.n_joints(), cli.domain);
 
+    // The loop does not print: it hands each rejection to a logging thread
+    // through a bounded queue (dropped, and counted, when full).
+    let (log_tx, log_rx) = std::sync::mpsc::sync_channel::<(u64, CommandRejection)>(64);
+    let logger = std::thread::Builder::new().name("template_bridge.log".into()).spawn(move || {
+        for (tick, rejection) in log_rx {
+            eprintln!("template_bridge: tick {tick}: command rejected: {rejection}");
+        }
+    })?;
+    let mut unlogged = 0u64;
+
     let mut clock = PeriodicClock::new(TICK_NS);
     while !process::termination_requested() {
         clock.wait();
         // 1. The newest command, checked against the tick published last;
         //    the robot follows it (or holds).
         let cmd = ports.take_newest_command();
-        bridge.command(cmd.as_ref(), tick);
+        let outcome = bridge.command(cmd.as_ref(), tick);
+        if let Some(rejection) = outcome.rejection {
+            unlogged += log_tx.try_send((tick, rejection)).is_err() as u64;
+        }
         // 2. Read the encoders and publish them as the next tick, stamped
         //    with the time of the reading.
         if let Ok(state) = bridge.read() {
@@ -90,9 +103,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     ports.heartbeat().set_state(ProcessState::Stopping, "terminated");
+    drop(log_tx);
+    let _ = logger.join();
     let c = bridge.counters();
     eprintln!(
-        "template_bridge: stopped at tick {tick}: {} commands applied, {} rejected ({} stale), {} clamped, {} timeouts, {} robot API errors",
+        "template_bridge: stopped at tick {tick}: {} commands applied, {} rejected ({} stale), {} clamped, {} timeouts, {} robot API errors; {unlogged} rejection(s) not logged",
         c.commands_applied, c.commands_rejected, c.commands_stale, c.commands_clamped, c.command_timeouts, c.api_errors
     );
     Ok(())
