@@ -236,7 +236,8 @@ code_enum! {
 
 /// Bits of [`ControllerStatus::faults`].
 pub mod controller_faults {
-    /// More than [`STALE_STATE_TICKS`](crate::timing::STALE_STATE_TICKS)
+    /// More than the robot's `servo.stale_state_ticks` (default
+    /// [`STALE_STATE_TICKS`](crate::timing::STALE_STATE_TICKS))
     /// cycles without a joint state carrying a new tick.
     pub const STALE_STATE: u32 = 1 << 0;
     /// Joint state has a joint count different from the robot description.

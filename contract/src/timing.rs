@@ -20,18 +20,21 @@ timing_constants! {
     TICK_NS = 1_000_000;
     /// The controller faults with `STALE_STATE` when more than this many
     /// consecutive cycles pass without a `JointState` carrying a new tick (a
-    /// repeated tick counts as no state).
+    /// repeated tick counts as no state). The default of the robot file's
+    /// `servo.stale_state_ticks` (1..=100): a shorter gap pauses the
+    /// trajectory (its clock is the hardware tick), a longer one faults.
     STALE_STATE_TICKS = 10;
     /// Realtime: the hardware accepts a `JointCommand` only if
     /// `k - COMMAND_MAX_AGE_TICKS <= tick <= k`, where k is the tick of its
     /// latest published `JointState`. Older is stale, newer is from the
     /// future (a controller still answering the hardware before a restart);
-    /// both are rejected. Lockstep accepts only `tick == k`.
+    /// both are rejected. Lockstep accepts only `tick == k`. Not
+    /// configurable: every hardware accepts the same commands.
     COMMAND_MAX_AGE_TICKS = 5;
     /// Command watchdog: when no command was applied during the last this
     /// many ticks (`k - last applied tick > COMMAND_WATCHDOG_TICKS`, or none
     /// since start), the hardware holds (velocity 0) and sets
-    /// `COMMAND_TIMEOUT` in `JointState.flags`.
+    /// `COMMAND_TIMEOUT` in `JointState.flags`. Not configurable.
     COMMAND_WATCHDOG_TICKS = 20;
     /// The controller publishes a `ControllerStatus` on every tick that is a
     /// multiple of this (100 Hz), and on every goal state change.
