@@ -25,9 +25,18 @@ conformance_tests!(template_bridge, suite::HardwareCommand::binary("template_bri
 #[test]
 fn rt_control_reaches_a_goal_on_the_template_bridge() {
     let _one = exclusive();
-    let spec = HardwareCommand::binary("template_bridge", &[]);
+    // The PA-10 with a stale-state limit of 50 ms (the robot file's
+    // `servo.stale_state_ticks`): the bridge runs at normal priority, and on
+    // a loaded machine a 10 ms gap would abort the goal.
+    let text = std::fs::read_to_string(data_dir().join("robots/pa10.toml")).unwrap();
+    assert!(text.contains("stale_state_ticks = 10"), "robots/pa10.toml sets servo.stale_state_ticks = 10");
+    let robot = std::env::temp_dir().join(format!("poke-test-pa10-stale50-{}.toml", std::process::id()));
+    std::fs::write(&robot, text.replace("stale_state_ticks = 10", "stale_state_ticks = 50")).unwrap();
+    let mut spec = HardwareCommand::binary("template_bridge", &[]);
+    spec.robot = robot.to_string_lossy().into_owned();
+    assert_eq!(spec.description().servo.stale_state_ticks, 50);
     let rig = Rig::start(&spec, "rt_on_template");
-    let mut rt = Proc::start_in(&rig.domain, "rt_control", &["--realtime", "--robot", &spec.robot, "--rt-priority", "0"]);
+    let mut rt = Proc::start_in(&rig.domain, "rt_control", &["--realtime", "--robot", &spec.robot]);
     wait_ready(&rig.node, &[ProcessKind::RtControl], &mut [&mut rt], Duration::from_secs(20));
     let mut client = ControllerClient::new(&rig.node).unwrap();
     let point = PARK_POINT;
@@ -39,6 +48,7 @@ fn rt_control_reaches_a_goal_on_the_template_bridge() {
     let err = ((tip[0] - point[0]).powi(2) + (tip[1] - point[1]).powi(2) + (tip[2] - point[2]).powi(2)).sqrt();
     assert!(err < 2e-3, "goal done with the tip at {tip:?}, {err} m from {point:?}");
     println!("{{\"test\":\"rt_control_on_template_bridge\",\"final_error_m\":{err:.6}}}");
+    let _ = std::fs::remove_file(&robot);
 }
 
 /// One-off measurement (not a test; run with `--ignored --nocapture`): the

@@ -82,6 +82,52 @@ impl PeriodicClock {
     }
 }
 
+/// The clock of a hardware's servo loop in realtime: one tick per period of
+/// wall time, also when the loop ran late. Where [`PeriodicClock`] skips the
+/// periods a late loop missed, this clock hands them out without sleeping,
+/// one per [`next_tick`](Self::next_tick) (at most [`Self::MAX_CATCH_UP`]
+/// after one wake-up), so the hardware's tick keeps counting milliseconds
+/// (CONTRACT.md: `tick` +1 per `TICK_NS`) and its states come in a burst.
+#[derive(Debug, Clone)]
+pub struct TickClock {
+    clock: PeriodicClock,
+    behind: u64,
+    dropped: u64,
+}
+
+impl TickClock {
+    /// Most missed periods made up after one wake-up; the rest are dropped
+    /// (counted in [`dropped`](Self::dropped)).
+    pub const MAX_CATCH_UP: u64 = 100;
+
+    /// A clock whose first tick is one period from now.
+    pub fn new(period_ns: u64) -> Self {
+        TickClock { clock: PeriodicClock::new(period_ns), behind: 0, dropped: 0 }
+    }
+
+    /// Returns at the next tick's time: at once while periods missed earlier
+    /// are being made up, else after sleeping to the next deadline.
+    pub fn next_tick(&mut self) {
+        if self.behind > 0 {
+            self.behind -= 1;
+            return;
+        }
+        let missed = self.clock.wait().overruns;
+        self.behind = missed.min(Self::MAX_CATCH_UP);
+        self.dropped += missed - self.behind;
+    }
+
+    /// Missed periods still to be made up.
+    pub fn behind(&self) -> u64 {
+        self.behind
+    }
+
+    /// Periods missed and not made up (more than [`Self::MAX_CATCH_UP`] at once).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
 /// A fixed-bucket latency histogram (no allocation), for loop benchmarks.
 /// Buckets are 1 µs wide up to 2 ms; later values land in the last bucket.
 #[derive(Debug, Clone)]
@@ -152,6 +198,21 @@ mod tests {
             assert!(w.deadline_ns > last);
             last = w.deadline_ns;
         }
+    }
+
+    #[test]
+    fn tick_clock_makes_up_missed_periods() {
+        let mut clock = TickClock::new(1_000_000);
+        clock.next_tick();
+        // The loop stalls for at least 30 periods (a preempted process):
+        // the ticks it missed are handed out without sleeping.
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        clock.next_tick();
+        let behind = clock.behind();
+        assert!(behind >= 28, "{behind} periods to make up after a 30 ms stall");
+        clock.next_tick();
+        assert_eq!(clock.behind(), behind - 1, "a made-up tick comes without a wait");
+        assert_eq!(clock.dropped(), 0);
     }
 
     #[test]

@@ -19,7 +19,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use poke_contract::*;
 use poke_hardware::HardwarePorts;
 use poke_runtime::process;
-use poke_runtime::time::{monotonic_ns, PeriodicClock};
+use poke_runtime::time::{monotonic_ns, TickClock};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -273,7 +273,9 @@ fn run(config: Config) -> anyhow::Result<()> {
     let mut state_ns = sample_time(tick);
     publish(&mut ports, &hw, tick, state_ns, &mut truth_seq);
 
-    let mut clock = PeriodicClock::new(TICK_NS);
+    // Realtime ticks count milliseconds: periods a late loop missed are
+    // made up at once (TickClock), not skipped.
+    let mut clock = TickClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
     // --park: hold at tick 0 until a client's step permit arrives.
     let mut permit = if config.park { 0 } else { u64::MAX };
@@ -335,7 +337,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                 break;
             }
         } else {
-            clock.wait();
+            clock.next_tick();
             // The latest command wins; the validator rejects a stale one.
             if let Some(cmd) = ports.take_newest_command() {
                 pending = Some(cmd);

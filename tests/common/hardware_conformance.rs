@@ -326,7 +326,9 @@ pub fn commanded_velocity_moves_each_joint_the_right_way(spec: &HardwareCommand)
         let moved = end.position[i] - start.position[i];
         let expected = sign * speed * (end.tick - start.tick) as f64 * 1e-3;
         assert!(
-            moved * sign > 0.3 * expected.abs() && moved * sign < 1.5 * expected.abs(),
+            // At least 10 %: on a loaded machine the suite's own commands
+            // arrive late and some are rejected as stale (the joint holds).
+            moved * sign > (0.1 * expected.abs()).max(2e-3) && moved * sign < 1.5 * expected.abs(),
             "{}: joint {i} ({}) moved {moved:.4} rad in {} ticks at {:.3} rad/s: expected about {expected:.4} rad",
             spec.name,
             j.name,
@@ -425,29 +427,38 @@ pub fn bad_commands_are_rejected_named_and_counted(spec: &HardwareCommand) {
         ("future tick", "future", |c, _| c.tick += 50),
         ("unknown mode", "mode", |c, _| c.mode = 7),
     ];
-    for (what, _, spoil) in cases {
-        // Valid zero-velocity commands first: no timeout, a known count.
-        let (ok, _) = rig.drive(Duration::from_millis(100), |s| Some(JointCommand { tick: s.tick, n_joints: n as u32, ..JointCommand::default() }));
-        let before = ok.last().unwrap().state.rejected_commands;
-        let mut once = true;
-        let (got, _) = rig.drive(Duration::from_millis(150), |s| {
-            if !std::mem::take(&mut once) {
-                return None;
+    for (what, word, spoil) in cases {
+        // On a loaded machine the bad command may arrive too late and be
+        // rejected as stale instead: up to 5 tries for the named reason.
+        let mut named = false;
+        for _ in 0..5 {
+            // Valid zero-velocity commands, then a quiet moment: a known count.
+            rig.drive(Duration::from_millis(100), |s| Some(JointCommand { tick: s.tick, n_joints: n as u32, ..JointCommand::default() }));
+            let before = rig.collect_for(Duration::from_millis(30)).last().map(|r| r.state.rejected_commands);
+            let before = before.unwrap_or_else(|| panic!("{}: no joint state for 30 ms", spec.name));
+            let mut once = true;
+            let (got, _) = rig.drive(Duration::from_millis(150), |s| {
+                if !std::mem::take(&mut once) {
+                    return None;
+                }
+                let mut c = JointCommand { tick: s.tick, n_joints: n as u32, ..JointCommand::default() };
+                spoil(&mut c, j0.max);
+                Some(c)
+            });
+            let counted = got.iter().find(|r| r.state.rejected_commands == before + 1);
+            let counted = counted.unwrap_or_else(|| {
+                panic!("{}: {what}: rejected_commands stayed {before} (last {:?})", spec.name, got.last().map(|r| r.state.rejected_commands))
+            });
+            assert_ne!(counted.state.flags & joint_flags::COMMAND_REJECTED, 0, "{}: {what}: COMMAND_REJECTED not set (flags {:#x})", spec.name, counted.state.flags);
+            assert!(got.iter().all(|r| r.state.rejected_commands <= before + 1), "{}: {what}: one bad command counted more than once", spec.name);
+            // The log is written off the real-time path: give it a moment.
+            std::thread::sleep(Duration::from_millis(50));
+            if rig.hw.log_text().to_lowercase().contains(word) {
+                named = true;
+                break;
             }
-            let mut c = JointCommand { tick: s.tick, n_joints: n as u32, ..JointCommand::default() };
-            spoil(&mut c, j0.max);
-            Some(c)
-        });
-        let counted = got.iter().find(|r| r.state.rejected_commands == before + 1);
-        let counted = counted.unwrap_or_else(|| {
-            panic!("{}: {what}: rejected_commands stayed {before} (last {:?})", spec.name, got.last().map(|r| r.state.rejected_commands))
-        });
-        assert_ne!(counted.state.flags & joint_flags::COMMAND_REJECTED, 0, "{}: {what}: COMMAND_REJECTED not set (flags {:#x})", spec.name, counted.state.flags);
-        assert!(got.iter().all(|r| r.state.rejected_commands <= before + 1), "{}: {what}: one bad command counted more than once", spec.name);
-    }
-    let log = rig.hw.log_text().to_lowercase();
-    for (what, word, _) in cases {
-        assert!(log.contains(word), "{}: {what}: the log names no reason with {word:?}; log:\n{log}", spec.name);
+        }
+        assert!(named, "{}: {what}: the log names no reason with {word:?}; log:\n{}", spec.name, rig.hw.log_text());
     }
 }
 

@@ -8,7 +8,7 @@ use poke_contract::{cleanup_dead_nodes, create_node, Domain, ProcessState, TICK_
 use poke_description::RobotDescription;
 use poke_hardware::{CommandLimits, CommandRejection, HardwarePorts};
 use poke_runtime::process;
-use poke_runtime::time::{monotonic_ns, PeriodicClock};
+use poke_runtime::time::{monotonic_ns, TickClock};
 use poke_template_bridge::{Bridge, LoopbackRobot};
 use std::process::ExitCode;
 
@@ -74,9 +74,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     })?;
     let mut unlogged = 0u64;
 
-    let mut clock = PeriodicClock::new(TICK_NS);
+    // Realtime ticks count milliseconds: periods a late loop missed are
+    // made up at once (TickClock), not skipped.
+    let mut clock = TickClock::new(TICK_NS);
     while !process::termination_requested() {
-        clock.wait();
+        clock.next_tick();
         // 1. The newest command, checked against the tick published last;
         //    the robot follows it (or holds).
         let cmd = ports.take_newest_command();
