@@ -23,11 +23,15 @@ pub struct Camera {
 
 impl Camera {
     /// Loads the camera model (the simulator's secret) and seeds its noise.
-    pub fn load(path: &Path, seed: u64) -> anyhow::Result<Self> {
+    /// A lockstep camera renders each frame on every core of the machine
+    /// (robot time waits for the frames); a realtime camera on one thread,
+    /// beside the servo loop. The frames are the same either way.
+    pub fn load(path: &Path, seed: u64, lockstep: bool) -> anyhow::Result<Self> {
         let mut model = CameraModel::load(path)?;
         model.seed = seed;
         let period_ticks = ((1000.0 / model.rate_hz).round() as u64).max(1);
-        Ok(Camera { renderer: Renderer::new(model), period_ticks, scene: SceneView::default() })
+        let threads = if lockstep { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { 1 };
+        Ok(Camera { renderer: Renderer::with_threads(model, threads), period_ticks, scene: SceneView::default() })
     }
 
     /// Ticks between frames.

@@ -142,7 +142,7 @@ impl Hardware {
             .with_context(|| format!("object {} on the table of {}", config.object.display(), config.sim.display()))?;
         let table_size = sim.table.size;
         let camera = match &config.camera {
-            Some(path) => Some(crate::Camera::load(path, config.seed)?),
+            Some(path) => Some(crate::Camera::load(path, config.seed, config.lockstep)?),
             None => None,
         };
         let frame_period_ticks = camera.as_ref().map(|c| c.period_ticks()).unwrap_or(0);

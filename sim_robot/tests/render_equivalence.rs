@@ -1,7 +1,8 @@
 //! The renderer's tile culling against the brute-force reference (every
 //! pixel of the frame traced against every element), without sensor noise,
-//! on arm scenes built as the simulator builds them; and `render` does not
-//! allocate.
+//! on arm scenes built as the simulator builds them; the renderer that
+//! splits each frame over threads against the one that renders on the
+//! calling thread; and `render` does not allocate.
 
 mod common;
 
@@ -24,25 +25,34 @@ fn difference(a: &[u8], b: &[u8]) -> (usize, u8) {
     (n, max)
 }
 
+/// Threads of the renderer that splits its frames (more than this machine
+/// may have: the split must not depend on how the threads are scheduled).
+const THREADS: usize = 3;
+
 /// Renders `scenes` (in sequence, so the background cache and restoring are
-/// exercised) with `render` and with `render_reference`; returns the worst
-/// (differing pixels, grey levels) and the fewest pixels the scene changes.
+/// exercised) with `render`, on one thread and on [`THREADS`], and with
+/// `render_reference`; returns the worst (differing pixels, grey levels) of
+/// either against the reference and the fewest pixels the scene changes.
 fn compare(scenes: &[SceneView]) -> ((usize, u8), usize) {
     let mut model = common::camera_model();
     model.noise_sigma = 0.0;
     let mut fast = Renderer::new(model.clone());
+    let mut split = Renderer::with_threads(model.clone(), THREADS);
     let mut reference = Renderer::new(model);
     let mut a = vec![0u8; fast.frame_len()];
     let mut b = vec![0u8; fast.frame_len()];
+    let mut c = vec![0u8; fast.frame_len()];
     let mut empty = vec![0u8; fast.frame_len()];
     reference.render_reference(&SceneView::default(), &mut empty).expect("renders");
     let mut worst = (0, 0);
     let mut least_shown = usize::MAX;
     for s in scenes {
         fast.render(s, &mut a).expect("renders");
+        split.render(s, &mut c).expect("renders");
         reference.render_reference(s, &mut b).expect("renders");
-        let d = difference(&a, &b);
-        worst = (worst.0.max(d.0), worst.1.max(d.1));
+        for d in [difference(&a, &b), difference(&c, &b)] {
+            worst = (worst.0.max(d.0), worst.1.max(d.1));
+        }
         least_shown = least_shown.min(difference(&b, &empty).0);
     }
     (worst, least_shown)
@@ -102,14 +112,16 @@ fn odd_occluders_equal_the_brute_force_reference() {
 fn render_does_not_allocate() {
     let model = common::camera_model();
     let scenes = common::arm_scenes("pa10.toml", &model, 2);
-    let mut r = Renderer::new(model);
-    let mut out = vec![0u8; r.frame_len()];
-    r.render(&scenes[0], &mut out).expect("renders");
-    let before = allocations();
-    for s in &scenes {
-        r.render(s, &mut out).expect("renders");
+    for threads in [1, THREADS] {
+        let mut r = Renderer::with_threads(model.clone(), threads);
+        let mut out = vec![0u8; r.frame_len()];
+        r.render(&scenes[0], &mut out).expect("renders");
+        let before = allocations();
+        for s in &scenes {
+            r.render(s, &mut out).expect("renders");
+        }
+        assert_eq!(allocations() - before, 0, "render allocated on {threads} threads");
     }
-    assert_eq!(allocations() - before, 0, "render allocated");
 }
 
 /// The 64-bit FNV-1a hash `h` of some bytes, continued over `bytes`.
@@ -207,14 +219,18 @@ fn frames_are_byte_identical_to_the_recorded_renderer_and_the_reference() {
     assert!(model.noise_sigma > 0.0, "the comparison includes the sensor noise");
     let scenes = varied_scenes(&model);
     let mut fast = Renderer::new(model.clone());
+    let mut split = Renderer::with_threads(model.clone(), THREADS);
     let mut reference = Renderer::new(model);
     let mut a = vec![0u8; fast.frame_len()];
     let mut b = vec![0u8; fast.frame_len()];
+    let mut c = vec![0u8; fast.frame_len()];
     let mut hash = 0xcbf2_9ce4_8422_2325; // FNV-1a's offset basis
     for (k, s) in scenes.iter().enumerate() {
         fast.render(s, &mut a).expect("renders");
+        split.render(s, &mut c).expect("renders");
         reference.render_reference(s, &mut b).expect("renders");
         assert!(a == b, "frame {k}: render and render_reference differ by {:?}", difference(&a, &b));
+        assert!(c == a, "frame {k}: render on {THREADS} threads and on one differ by {:?}", difference(&c, &a));
         hash = fnv1a(hash, &a);
     }
     println!("{{\"frames\":{},\"frames_hash\":\"{hash:#018x}\"}}", scenes.len());

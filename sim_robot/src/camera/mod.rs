@@ -23,6 +23,7 @@
 pub mod geometry;
 pub mod renderer;
 pub mod scene;
+pub mod workers;
 
 pub use geometry::{capsule_raw, point_in_polygon, ray_capsule, Ray};
 pub use renderer::{FrameInfo, RenderError, RenderStats, Renderer};

@@ -29,12 +29,17 @@
 //! image equals tracing everything everywhere: [`Renderer::render_reference`]).
 //! What the rays' tests share (every ray starts at the camera centre) is
 //! computed once per sub-scene ([`SceneView::seen_from`]), and the ray
-//! directions are stored tile by tile, in the order they are traced. All
-//! buffers are allocated in [`Renderer::new`]: [`Renderer::render`] does not
-//! allocate.
+//! directions are stored tile by tile, in the order they are traced. The
+//! bands of tiles (each shades its own corners) are traced, and the noise is
+//! added, by a pool of threads ([`Renderer::with_threads`]): every frame is
+//! the same for any number of threads. All buffers and threads are made in
+//! [`Renderer::with_threads`]: [`Renderer::render`] does not allocate.
 
 use super::scene::{DiscMarker, Element, ObjectView, RayOrigin, SceneError, SceneView, Surface, TableView};
+use super::workers::{DisjointMut, Workers};
 use super::{splitmix64, Blur, CameraModel, Ray};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 use nalgebra::Vector3;
 use poke_contract::{FrameHeader, PixelFormat, Stamp};
 
@@ -317,8 +322,10 @@ pub struct Renderer {
     slots: Vec<Slot>,
     /// Slots in use this frame (the whole-scene slot not counted).
     n_slots: usize,
-    /// Whether the corners in `corner_rows` are computed for the current rows.
-    corner_valid: [Vec<bool>; 2],
+    /// The threads that trace the tile bands and add the sensor noise.
+    workers: Workers,
+    /// Per participant of `workers`, its band-tracing scratch.
+    scratch: Vec<Mutex<BandScratch>>,
     /// (traced, blurred) rectangles of this frame, restored to the
     /// background for the next one.
     runs: Vec<(Rect, Rect)>,
@@ -353,10 +360,45 @@ fn norm_inv(p: f64) -> f64 {
     }
 }
 
+/// What one participant needs to trace a band of tiles: two rows of corner
+/// samples (colour and surface), whether each is computed for the current
+/// rows, and its counts of rays for the frame's statistics.
+struct BandScratch {
+    rows: [Vec<([f32; 3], Surface)>; 2],
+    valid: [Vec<bool>; 2],
+    rays: u64,
+    centre_rays: u64,
+    tests: u64,
+}
+
+impl BandScratch {
+    /// Scratch for an image `w` pixels wide.
+    fn new(w: usize) -> BandScratch {
+        BandScratch {
+            rows: [vec![([0.0; 3], Surface::Background); w + 1], vec![([0.0; 3], Surface::Background); w + 1]],
+            valid: [vec![false; w + 1], vec![false; w + 1]],
+            rays: 0,
+            centre_rays: 0,
+            tests: 0,
+        }
+    }
+}
+
 impl Renderer {
-    /// Builds the renderer: precomputes the ray of every pixel and allocates
-    /// every buffer. Takes ~0.1 s for 640 × 480.
+    /// Builds the renderer that renders on the calling thread only: see
+    /// [`Renderer::with_threads`].
     pub fn new(model: CameraModel) -> Renderer {
+        Renderer::with_threads(model, 1)
+    }
+
+    /// Builds the renderer: precomputes the ray of every pixel and allocates
+    /// every buffer. Takes ~0.1 s for 640 × 480. Each frame is rendered by
+    /// `threads` threads (the caller's and `threads - 1` of the renderer's
+    /// own; at least 1): they trace the bands of tiles and add the noise to
+    /// parts of the frame. The frames are the same, byte for byte, for every
+    /// number of threads.
+    pub fn with_threads(model: CameraModel, threads: usize) -> Renderer {
+        let threads = threads.max(1);
         let w = model.width as usize;
         let h = model.height as usize;
         let gain = model.lighting_gain() as f32;
@@ -438,7 +480,8 @@ impl Renderer {
             tile_slot: vec![0; tiles_x * tiles_y],
             slots,
             n_slots: 0,
-            corner_valid: [vec![false; w + 1], vec![false; w + 1]],
+            workers: Workers::new(threads),
+            scratch: (0..threads.max(1)).map(|_| Mutex::new(BandScratch::new(w))).collect(),
             runs: Vec::with_capacity(tiles_x * tiles_y),
             noise,
             rng,
@@ -637,67 +680,49 @@ impl Renderer {
 
     /// Traces the pixels of the tiles with dynamic elements into `work`
     /// (the same five-ray anti-aliasing as [`Renderer::trace_rect`]) and
-    /// records the rectangles to blur and restore.
+    /// records the rectangles to blur and restore. The bands of tiles are
+    /// independent (a band shades its own corners), so the participants of
+    /// the pool take them one at a time.
     fn trace_tiles(&mut self) {
         let (w, h, tx_n) = (self.w, self.h, self.tiles_x);
-        let mut rows = core::mem::take(&mut self.corner_rows);
-        let mut valid = core::mem::take(&mut self.corner_valid);
         let mut dst = core::mem::take(&mut self.work);
-        let tile_slot = core::mem::take(&mut self.tile_slot);
-        self.runs.clear();
-        let (mut rays, mut centre_rays, mut tests, mut traced) = (0u64, 0u64, 0u64, 0u64);
-        for ty in 0..self.tiles_y {
-            let band = &tile_slot[ty * tx_n..(ty + 1) * tx_n];
-            if band.iter().all(|&s| s == 0) {
-                continue;
-            }
-            let (ya, yb) = (ty * TILE, ((ty + 1) * TILE).min(h));
-            valid[0].fill(false);
-            valid[1].fill(false);
-            for y in ya..yb {
-                let (top, bottom) = rows.split_at_mut(1);
-                let (top, bottom) = (&mut top[0], &mut bottom[0]);
-                let (vtop, vbottom) = valid.split_at_mut(1);
-                let (vtop, vbottom) = (&mut vtop[0], &mut vbottom[0]);
-                for (tx, &s) in band.iter().enumerate() {
-                    if s == 0 {
+        let next_band = AtomicUsize::new(0);
+        {
+            let out = DisjointMut::new(&mut dst);
+            let this = &*self;
+            self.workers.run(&|k| {
+                let mut scratch = this.scratch[k].lock().unwrap_or_else(|e| e.into_inner());
+                loop {
+                    let ty = next_band.fetch_add(1, Ordering::Relaxed);
+                    if ty >= this.tiles_y {
+                        break;
+                    }
+                    let band = &this.tile_slot[ty * tx_n..(ty + 1) * tx_n];
+                    if band.iter().all(|&s| s == 0) {
                         continue;
                     }
-                    let slot = s as usize - 1;
-                    let n_el = self.slots[slot].n_elements as u64;
-                    let (xa, xb) = (tx * TILE, ((tx + 1) * TILE).min(w));
-                    let (dir_top, dir_bottom) = (self.dirs.corner_row(tx, ty, y), self.dirs.corner_row(tx, ty, y + 1));
-                    let dir_centre = self.dirs.centre_row(tx, ty, y);
-                    let mut n = 0u64;
-                    for i in xa..=xb {
-                        if !vtop[i] {
-                            top[i] = self.shade_slot(slot, &dir_top[i - xa]);
-                            vtop[i] = true;
-                            n += 1;
-                        }
-                        if !vbottom[i] {
-                            bottom[i] = self.shade_slot(slot, &dir_bottom[i - xa]);
-                            vbottom[i] = true;
-                            n += 1;
-                        }
-                    }
-                    for x in xa..xb {
-                        let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
-                        let o = (y * w + x) * 3;
-                        let (px, centred) =
-                            pixel_colour([a, b, c, d], || self.shade_slot(slot, &dir_centre[x - xa]).0);
-                        dst[o..o + 3].copy_from_slice(&px);
-                        centre_rays += centred as u64;
-                        n += centred as u64;
-                    }
-                    rays += n;
-                    tests += n * n_el;
+                    let (ya, yb) = (ty * TILE, ((ty + 1) * TILE).min(h));
+                    // SAFETY: band ty's rows are taken by this participant
+                    // only (it alone drew ty from `next_band`).
+                    let rows = unsafe { out.part(ya * w * 3..yb * w * 3) };
+                    this.trace_band(ty, rows, &mut scratch);
                 }
-                rows.swap(0, 1);
-                valid.swap(0, 1);
-                valid[1].fill(false);
-            }
-            // Runs of consecutive traced tiles: blurred one pixel wider.
+            });
+        }
+        self.work = dst;
+        let (mut rays, mut centre_rays, mut tests) = (0u64, 0u64, 0u64);
+        for s in &self.scratch {
+            let mut s = s.lock().unwrap_or_else(|e| e.into_inner());
+            rays += core::mem::take(&mut s.rays);
+            centre_rays += core::mem::take(&mut s.centre_rays);
+            tests += core::mem::take(&mut s.tests);
+        }
+        // Runs of consecutive traced tiles: blurred one pixel wider.
+        self.runs.clear();
+        let mut traced = 0u64;
+        for ty in 0..self.tiles_y {
+            let band = &self.tile_slot[ty * tx_n..(ty + 1) * tx_n];
+            let (ya, yb) = (ty * TILE, ((ty + 1) * TILE).min(h));
             let mut tx = 0;
             while tx < tx_n {
                 if band[tx] == 0 {
@@ -714,14 +739,64 @@ impl Renderer {
                 self.runs.push((t, b));
             }
         }
-        self.corner_rows = rows;
-        self.corner_valid = valid;
-        self.work = dst;
-        self.tile_slot = tile_slot;
         self.stats.rays = rays;
         self.stats.centre_rays = centre_rays;
         self.stats.element_tests = tests;
         self.stats.traced_pixels = traced;
+    }
+
+    /// Traces the tiles of band `ty` that can show a dynamic element into
+    /// `dst`, the band's rows of `work`; counts its rays in `scratch`.
+    #[allow(clippy::needless_range_loop)] // indices shared by several rows
+    fn trace_band(&self, ty: usize, dst: &mut [f32], scratch: &mut BandScratch) {
+        let (w, h, tx_n) = (self.w, self.h, self.tiles_x);
+        let band = &self.tile_slot[ty * tx_n..(ty + 1) * tx_n];
+        let BandScratch { rows, valid, rays, centre_rays, tests } = scratch;
+        let (ya, yb) = (ty * TILE, ((ty + 1) * TILE).min(h));
+        valid[0].fill(false);
+        valid[1].fill(false);
+        for y in ya..yb {
+            let (top, bottom) = rows.split_at_mut(1);
+            let (top, bottom) = (&mut top[0], &mut bottom[0]);
+            let (vtop, vbottom) = valid.split_at_mut(1);
+            let (vtop, vbottom) = (&mut vtop[0], &mut vbottom[0]);
+            for (tx, &s) in band.iter().enumerate() {
+                if s == 0 {
+                    continue;
+                }
+                let slot = s as usize - 1;
+                let n_el = self.slots[slot].n_elements as u64;
+                let (xa, xb) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                let (dir_top, dir_bottom) = (self.dirs.corner_row(tx, ty, y), self.dirs.corner_row(tx, ty, y + 1));
+                let dir_centre = self.dirs.centre_row(tx, ty, y);
+                let mut n = 0u64;
+                for i in xa..=xb {
+                    if !vtop[i] {
+                        top[i] = self.shade_slot(slot, &dir_top[i - xa]);
+                        vtop[i] = true;
+                        n += 1;
+                    }
+                    if !vbottom[i] {
+                        bottom[i] = self.shade_slot(slot, &dir_bottom[i - xa]);
+                        vbottom[i] = true;
+                        n += 1;
+                    }
+                }
+                for x in xa..xb {
+                    let (a, b, c, d) = (top[x], top[x + 1], bottom[x], bottom[x + 1]);
+                    let o = ((y - ya) * w + x) * 3;
+                    let (px, centred) = pixel_colour([a, b, c, d], || self.shade_slot(slot, &dir_centre[x - xa]).0);
+                    dst[o..o + 3].copy_from_slice(&px);
+                    *centre_rays += centred as u64;
+                    n += centred as u64;
+                }
+                *rays += n;
+                *tests += n * n_el;
+            }
+            rows.swap(0, 1);
+            valid.swap(0, 1);
+            valid[1].fill(false);
+        }
     }
 
     /// Blurs the traced runs (one pixel wider: the blur reaches that far)
@@ -828,7 +903,8 @@ impl Renderer {
     }
 
     /// Noise and quantization of `frame` into `out`: the noise table is
-    /// read cyclically from this frame's random offset.
+    /// read cyclically from this frame's random offset. Each participant of
+    /// the pool does one part of the frame.
     fn emit(&mut self, out: &mut [u8]) {
         let n = self.frame_len();
         let (src, dst) = (&self.frame[..n], &mut out[..n]);
@@ -837,11 +913,21 @@ impl Renderer {
             return;
         }
         let offset = (splitmix64(&mut self.rng) % n as u64) as usize;
-        let (d0, d1) = dst.split_at_mut(n - offset);
-        let (s0, s1) = src.split_at(n - offset);
-        let (table, step) = (&self.noise.samples, self.noise.step);
-        add_noise_and_quantize(d0, s0, &table[offset..], step);
-        add_noise_and_quantize(d1, s1, &table[..offset], step);
+        let (table, step) = (&self.noise.samples[..n], self.noise.step);
+        let part = n.div_ceil(self.workers.participants());
+        let dst = DisjointMut::new(dst);
+        self.workers.run(&|k| {
+            let (a, b) = ((k * part).min(n), ((k + 1) * part).min(n));
+            // SAFETY: participant k alone takes elements a..b.
+            let d = unsafe { dst.part(a..b) };
+            // Element i of the frame gets noise sample (offset + i) mod n.
+            let start = (offset + a) % n;
+            let first = (n - start).min(b - a);
+            let (d0, d1) = d.split_at_mut(first);
+            let (s0, s1) = src[a..b].split_at(first);
+            add_noise_and_quantize(d0, s0, &table[start..], step);
+            add_noise_and_quantize(d1, s1, table, step);
+        });
     }
 }
 
