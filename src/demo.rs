@@ -8,9 +8,11 @@
 //! 4. run the task `square` on the PA-10;
 //! 5. Hoap-3: calibrate, explore the small square, train, run `hoap3_point`
 //!    (two tools, chosen by reachability);
-//! 6. write `report.md`, `summary.json` and the figures.
+//! 6. write `report.md`, `timing.md`, `summary.json` and the figures.
 //!
-//! Every stage runs the real process set in lockstep time.
+//! Every stage runs the real process set in paced lockstep time: the same
+//! command gives the same `report.md` (everything but wall and CPU times,
+//! which `timing.md` and `summary.json` hold), byte for byte.
 
 use crate::explore::{explore, ExploreOptions};
 use poke_executive::{CampaignOptions, TaskResult};
@@ -135,14 +137,11 @@ fn set_for(o: &DemoOptions, suffix: &str, robot: &str, object: &str) -> anyhow::
     s.object = object.into();
     s.data = data.clone();
     s.lockstep = true;
-    // The explorations run unpaced: paced, exploring took 15-35 % longer
-    // (40 pokes: 21-22 s against 16-19 s; the camera's renderer, a core's
-    // worth of work, loses its slack), and a paced demo took 348 s on a
-    // slow phase of this machine, over its 5 minutes. So
-    // the demo's data sets, and what follows from them, differ a little from
-    // run to run; its calibrations and tasks are paced (`poke calibrate`
-    // and `poke task` pace themselves), as is `poke explore` run alone.
-    s.paced = false;
+    // Every stage runs paced (the simulator waits for the client's step
+    // permits), the explorations too: the same command gives the same data
+    // sets, models, tasks and report, bit for bit. (`poke calibrate` and
+    // `poke task` pace themselves; this pacing is the explorations'.)
+    s.paced = true;
     s.full_set = true;
     s.camera = true;
     if o.accurate_arm {
@@ -389,11 +388,33 @@ impl<'a> Summary<'a> {
     }
 }
 
-fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(String, f64)], wall_s: f64) -> String {
+/// The heading of the training report's section of wall times.
+const TRAINING_TIME: &str = "## Training time";
+
+/// The lines of the PA-10's training report (`train_report.md`) but those of
+/// its section `TRAINING_TIME` (`timing`: false), or those only (true).
+fn training_report_lines(o: &DemoOptions, timing: bool) -> Vec<String> {
+    let Ok(t) = std::fs::read_to_string(o.out.join("pa10").join("train_report.md")) else { return Vec::new() };
+    let mut in_timing = false;
+    let mut lines = Vec::new();
+    for line in t.lines() {
+        if line.starts_with('#') {
+            in_timing = line == TRAINING_TIME;
+        }
+        if in_timing == timing {
+            lines.push(line.to_string());
+        }
+    }
+    lines
+}
+
+/// `report.md`: what the demo found. Every stage is paced, so the same
+/// command gives the same report, byte for byte; the wall and CPU times,
+/// which vary from run to run, are in `timing.md`.
+fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>) -> String {
     let mut s = String::from("# poke demo: results\n\n");
     s += &format!(
-        "All stages ran the real process set in lockstep simulated time. Wall time {:.0} s. Seed {}. Exploratory pokes requested on the PA-10: {} (half random, half active). Simulated arms: {}.\n\n",
-        wall_s,
+        "All stages ran the real process set in paced lockstep simulated time (the same command gives this report again, byte for byte; wall and CPU times are in `timing.md`). Seed {}. Exploratory pokes requested on the PA-10: {} (half random, half active). Simulated arms: {}.\n\n",
         o.seed,
         o.pokes,
         if o.accurate_arm {
@@ -403,11 +424,11 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
         }
     );
     s += "## Tasks\n\nMetrics from the simulator's ground truth (the controller saw perception only). Waypoint error: true distance of the object's centre from the waypoint when the controller declared it reached. Path error: true distance from the segment between the previous and the current waypoint, sampled at ~30 Hz.\n\n";
-    s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes (pushes cut) | planning CPU median (ms) | simulated s | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| task | robot | object | model pokes | waypoints reached | max waypoint error (mm) | mean path error (mm) | max path error (mm) | pokes (pushes cut) | simulated s |\n|---|---|---|---|---|---|---|---|---|---|\n";
     for p in std::iter::once(pa10).chain(hoap3) {
         if let Some(t) = &p.task {
             s += &format!(
-                "| {} | {} | {} | {} | {}/{} | {:.1} | {:.1} | {:.1} | {} ({}) | {:.2} | {:.1} | {:.1} |\n",
+                "| {} | {} | {} | {} | {}/{} | {:.1} | {:.1} | {:.1} | {} ({}) | {:.1} |\n",
                 t.name,
                 t.robot,
                 t.object,
@@ -419,9 +440,7 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
                 t.max_path_error * 1e3,
                 t.pokes.len(),
                 t.pokes.iter().filter(|p| p.cut.is_some()).count(),
-                t.plan_median_us() * 1e-3,
                 t.sim_s,
-                t.wall_s
             );
         }
     }
@@ -448,24 +467,38 @@ fn report_md(o: &DemoOptions, pa10: &Part, hoap3: Option<&Part>, times: &[(Strin
     if let Some(h) = hoap3 {
         s += &format!("Hoap-3: {} points, {:.2} mm RMS residual.\n", h.calibration_points, h.calibration_rms_m * 1e3);
     }
-    s += "\n## Stages\n\n| stage | wall s |\n|---|---|\n";
-    for (n, t) in times {
-        s += &format!("| {n} | {t:.1} |\n");
-    }
     s += "\n## Training (PA-10, square)\n\n";
-    if let Ok(t) = std::fs::read_to_string(o.out.join("pa10").join("train_report.md")) {
-        // Demote the included report's headings by one level.
-        for line in t.lines() {
-            if line.starts_with('#') {
-                s.push('#');
-            }
-            s += line;
-            s.push('\n');
+    // Demote the included report's headings by one level.
+    for line in training_report_lines(o, false) {
+        if line.starts_with('#') {
+            s.push('#');
         }
+        s += &line;
+        s.push('\n');
     }
     s += "\n## Figures\n\n- `pa10/fig8_square.svg`, `pa10/fig10_square.svg`, `pa10/fig11_square.svg`: path, rotation, contacts (paper Figs. 8, 10, 11)\n- `pa10/fig7_square.svg`: learned and measured responses (Fig. 7)\n- `pa10/learning_curve.svg`: error against pokes, random vs active\n";
     if hoap3.is_some() {
         s += "- `hoap3/fig8_hoap3_point.svg`, `hoap3/fig10_hoap3_point.svg`, `hoap3/fig11_hoap3_point.svg`\n";
+    }
+    s
+}
+
+/// `timing.md`: the wall time of the demo and of each stage, the tasks'
+/// planning CPU time and the training time (they vary from run to run).
+fn timing_md(pa10: &Part, hoap3: Option<&Part>, times: &[(String, f64)], wall_s: f64, o: &DemoOptions) -> String {
+    let mut s = format!("# poke demo: times\n\nWall time {wall_s:.0} s.\n\n## Tasks\n\n");
+    s += "| task | planning CPU median (ms) | simulated s | wall s |\n|---|---|---|---|\n";
+    for t in std::iter::once(pa10).chain(hoap3).filter_map(|p| p.task.as_ref()) {
+        s += &format!("| {} | {:.2} | {:.1} | {:.1} |\n", t.name, t.plan_median_us() * 1e-3, t.sim_s, t.wall_s);
+    }
+    s += "\n## Stages\n\n| stage | wall s |\n|---|---|\n";
+    for (n, t) in times {
+        s += &format!("| {n} | {t:.1} |\n");
+    }
+    s += "\n";
+    for line in training_report_lines(o, true) {
+        s += line.replacen(TRAINING_TIME, "## Training time (PA-10, square)", 1).as_str();
+        s.push('\n');
     }
     s
 }
@@ -515,8 +548,9 @@ pub fn main(args: DemoArgs) -> anyhow::Result<()> {
         std::fs::write(o.out.join(name), text).with_context(|| name.to_string())
     };
     w("summary.json", serde_json::to_string_pretty(&Summary::new(&o, &pa10, hoap3.as_ref(), wall_s))? + "\n")?;
-    w("report.md", report_md(&o, &pa10, hoap3.as_ref(), &st.times, wall_s))?;
-    println!("\n== poke demo: results (wall {wall_s:.0} s; {} and {} in {})", "report.md", "summary.json", o.out.display());
+    w("report.md", report_md(&o, &pa10, hoap3.as_ref()))?;
+    w("timing.md", timing_md(&pa10, hoap3.as_ref(), &st.times, wall_s, &o))?;
+    println!("\n== poke demo: results (wall {wall_s:.0} s; report.md, timing.md and summary.json in {})", o.out.display());
     for p in std::iter::once(&pa10).chain(hoap3.as_ref()) {
         if let Some(t) = &p.task {
             print_task(t);
