@@ -18,11 +18,19 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
+/// Benchmarks `robot`'s scenes on one thread and on every core.
 fn bench(robot: &str) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for threads in [1, cores] {
+        bench_on(robot, threads);
+    }
+}
+
+fn bench_on(robot: &str, threads: usize) {
     let model = common::camera_model();
     let scenes = common::arm_scenes(&format!("{robot}.toml"), &model, 8);
     assert!(!scenes.is_empty());
-    let mut r = Renderer::new(model);
+    let mut r = Renderer::with_threads(model, threads);
     let mut out = vec![0u8; r.frame_len()];
     // Warm-up: the first frame renders the static background.
     r.render(&scenes[0], &mut out).expect("renders");
@@ -57,7 +65,7 @@ fn bench(robot: &str) {
     let rays_per_px = sum.rays as f64 / (sum.traced_pixels.max(1) as f64);
     let tests_per_ray = sum.element_tests as f64 / (sum.rays.max(1) as f64);
     println!(
-        "{{\"bench\":\"camera_render\",\"robot\":\"{robot}\",\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2},\"cull_median_ms\":{:.2},\"trace_median_ms\":{:.2},\"blur_median_ms\":{:.2},\"emit_median_ms\":{:.2}}}",
+        "{{\"bench\":\"camera_render\",\"robot\":\"{robot}\",\"threads\":{threads},\"frames\":{},\"median_ms\":{:.2},\"p99_ms\":{:.2},\"mean_ms\":{:.2},\"traced_pixels_median\":{:.0},\"rays_per_traced_pixel\":{:.3},\"centre_rays_per_frame\":{:.0},\"element_tests_per_ray\":{:.2},\"cull_ms\":{:.2},\"trace_ms\":{:.2},\"blur_ms\":{:.2},\"emit_ms\":{:.2},\"cull_median_ms\":{:.2},\"trace_median_ms\":{:.2},\"blur_median_ms\":{:.2},\"emit_median_ms\":{:.2}}}",
         scenes.len(),
         percentile(&ms, 0.5),
         percentile(&ms, 0.99),

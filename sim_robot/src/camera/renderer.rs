@@ -130,6 +130,8 @@ const MAX_SLOTS: usize = 32;
 /// demonstrator's marker and the occluders (at most 32: element masks are u32).
 const MAX_ELEMENTS: usize = 2 + super::scene::MAX_PUSHER_MARKERS + super::scene::MAX_OCCLUDERS;
 const _: () = assert!(MAX_ELEMENTS <= 32);
+/// Parts of a frame the sensor noise is added to one at a time.
+const EMIT_PARTS: usize = 16;
 /// Slack of the tile culling tests, m (covers rounding of the f32 ray directions).
 const CULL_MARGIN: f64 = 2e-4;
 
@@ -903,8 +905,8 @@ impl Renderer {
     }
 
     /// Noise and quantization of `frame` into `out`: the noise table is
-    /// read cyclically from this frame's random offset. Each participant of
-    /// the pool does one part of the frame.
+    /// read cyclically from this frame's random offset. The participants of
+    /// the pool take the frame's `EMIT_PARTS` parts one at a time.
     fn emit(&mut self, out: &mut [u8]) {
         let n = self.frame_len();
         let (src, dst) = (&self.frame[..n], &mut out[..n]);
@@ -914,11 +916,17 @@ impl Renderer {
         }
         let offset = (splitmix64(&mut self.rng) % n as u64) as usize;
         let (table, step) = (&self.noise.samples[..n], self.noise.step);
-        let part = n.div_ceil(self.workers.participants());
+        let part = n.div_ceil(EMIT_PARTS);
         let dst = DisjointMut::new(dst);
-        self.workers.run(&|k| {
+        let next_part = AtomicUsize::new(0);
+        self.workers.run(&|_| loop {
+            let k = next_part.fetch_add(1, Ordering::Relaxed);
+            if k >= EMIT_PARTS {
+                break;
+            }
             let (a, b) = ((k * part).min(n), ((k + 1) * part).min(n));
-            // SAFETY: participant k alone takes elements a..b.
+            // SAFETY: part k is taken by this participant only (it alone
+            // drew k from `next_part`).
             let d = unsafe { dst.part(a..b) };
             // Element i of the frame gets noise sample (offset + i) mod n.
             let start = (offset + a) % n;

@@ -1,11 +1,15 @@
-//! A small persistent pool of threads that runs one job at a time on every
-//! thread of the pool and on the caller's ([`Workers::run`]); the renderer
-//! splits a frame's tile bands and its sensor-noise pass over them.
+//! A small persistent pool of threads that runs one job at a time on the
+//! caller's thread and on those of the pool that join it ([`Workers::run`]);
+//! the renderer splits a frame's tile bands and its sensor-noise pass over
+//! them.
 //!
 //! The threads are started once ([`Workers::new`]); a job hands them a
-//! borrowed closure and returns when every thread has finished it, so a job
-//! may borrow the caller's data. Running a job does not allocate (std's
-//! mutex and condition variable are futex-based).
+//! borrowed closure. A thread of the pool joins a job only while the caller
+//! has not finished its own call of it; the caller then waits for the
+//! threads that joined, so a job may borrow the caller's data. On a busy
+//! machine a thread may not join at all: a job's participants must take
+//! their work from a shared counter, never by their index. Running a job
+//! does not allocate (std's mutex and condition variable are futex-based).
 
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -21,10 +25,11 @@ struct JobPtr(*const (dyn Fn(usize) + Sync));
 unsafe impl Send for JobPtr {}
 
 struct State {
+    /// The job open to threads that have not joined it yet.
     job: Option<JobPtr>,
     /// Incremented for each job: a thread runs a job once.
     generation: u64,
-    /// Threads still running the current job.
+    /// Threads that joined the current job and still run it.
     running: usize,
     quit: bool,
 }
@@ -93,16 +98,19 @@ impl Workers {
         self.threads.len() + 1
     }
 
-    /// Runs `f(k)` for every participant k in `0..participants()` at once
-    /// (k = 0 on the calling thread) and returns when all have returned.
+    /// Runs `f(0)` on the calling thread and `f(k)` on each thread k of the
+    /// pool that joins before `f(0)` returns; returns when all have
+    /// returned. Each participant's k is its own (scratch may be indexed by
+    /// it), but any of them may not take part.
     pub fn run(&self, f: &(dyn Fn(usize) + Sync)) {
         if self.threads.is_empty() {
             f(0);
             return;
         }
-        // SAFETY: only the lifetime is erased; the pointer is dropped from
-        // the state before this function returns, after every thread
-        // finished the job (`running` = 0), even if `f` panics here.
+        // SAFETY: only the lifetime is erased; the pointer is taken out of
+        // the state (no thread joins after that) and every thread that
+        // joined has finished (`running` = 0) before this function
+        // returns, even if `f` panics here.
         let job: JobPtr = JobPtr(unsafe {
             std::mem::transmute::<*const (dyn Fn(usize) + Sync + '_), *const (dyn Fn(usize) + Sync + 'static)>(f)
         });
@@ -110,17 +118,16 @@ impl Workers {
             let mut s = self.shared.lock();
             s.job = Some(job);
             s.generation += 1;
-            s.running = self.threads.len();
             self.shared.start.notify_all();
         }
         struct Wait<'a>(&'a Shared);
         impl Drop for Wait<'_> {
             fn drop(&mut self) {
                 let mut s = self.0.lock();
+                s.job = None;
                 while s.running > 0 {
                     s = self.0.done.wait(s).unwrap_or_else(|e| e.into_inner());
                 }
-                s.job = None;
             }
         }
         let _wait = Wait(&self.shared);
@@ -128,7 +135,8 @@ impl Workers {
     }
 }
 
-/// Thread k's loop: waits for a job, runs it, reports it finished.
+/// Thread k's loop: waits for a job, joins it if it is still open, runs
+/// it, reports it finished.
 fn work(shared: &Shared, k: usize) {
     let mut seen = 0u64;
     loop {
@@ -141,10 +149,13 @@ fn work(shared: &Shared, k: usize) {
                 return;
             }
             seen = s.generation;
+            if s.job.is_some() {
+                s.running += 1;
+            }
             s.job
         };
-        let _finished = Finished(shared);
         if let Some(JobPtr(f)) = job {
+            let _finished = Finished(shared);
             // SAFETY: see `JobPtr`: the caller waits in `run` until `_finished` drops.
             let f = unsafe { &*f };
             f(k);
@@ -198,15 +209,24 @@ mod tests {
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     #[test]
-    fn every_participant_runs_each_job_once() {
+    fn a_job_runs_at_most_once_per_participant_and_always_on_the_caller() {
         let pool = Workers::new(3);
         assert_eq!(pool.participants(), 3);
-        for round in 1..=50 {
+        for round in 1..=200 {
             let hits: [AtomicUsize; 3] = Default::default();
+            // Enough work for the threads to join (they take it from a counter).
+            let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
             pool.run(&|k| {
                 hits[k].fetch_add(round, Ordering::Relaxed);
+                while next.fetch_add(1, Ordering::Relaxed) < 2000 {
+                    std::hint::black_box((0..100).sum::<usize>());
+                    done.fetch_add(1, Ordering::Relaxed);
+                }
             });
-            assert_eq!(hits.map(|h| h.into_inner()), [round; 3], "round {round}");
+            assert_eq!(done.into_inner(), 2000, "round {round}: every item done once");
+            let hits = hits.map(|h| h.into_inner());
+            assert_eq!(hits[0], round, "round {round}: the caller runs the job");
+            assert!(hits[1..].iter().all(|&h| h == 0 || h == round), "round {round}: {hits:?}");
         }
         let single = Workers::new(0);
         assert_eq!(single.participants(), 1);
