@@ -8,6 +8,7 @@
 mod calibrate;
 mod cli;
 mod demo;
+mod evaluate;
 mod explore;
 mod ipc_set;
 mod monitor;
@@ -41,6 +42,8 @@ enum Command {
     Task(task::TaskArgs),
     /// Train the three networks on a poke data set and report (paper Sec. IV)
     Train(train::TrainArgs),
+    /// Score a saved model on a data set, the quasi-static baseline beside it
+    Evaluate(evaluate::EvaluateArgs),
     /// The whole paper in simulation: calibrate, explore, train, run the tasks, write a report
     Demo(demo::DemoArgs),
     /// Tools on a running set: status, echo, goal; replay of a recording
@@ -65,6 +68,7 @@ fn main() -> ExitCode {
         Command::Explore(a) => explore::main(a),
         Command::Task(a) => task::main(a),
         Command::Train(a) => train::main(a),
+        Command::Evaluate(a) => evaluate::main(a),
         Command::Demo(a) => demo::main(a),
         Command::Tools(t) => poke_tools::run(t),
     };

@@ -143,23 +143,31 @@ fn trains_on_baseline_data_and_writes_model_report_and_figure() {
         "square",
         "--out",
         out_dir.to_str().unwrap(),
-        "--grid",
-        "6,4",
+        "--hidden1",
+        "4,8",
+        "--hidden2",
+        "2",
+        "--members",
+        "3",
+        "--folds",
+        "3",
         "--seed",
         "3",
     ]);
     println!("poke train took {:.1} s", t0.elapsed().as_secs_f64());
     assert_eq!(out.status.code(), Some(0));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("validation RMSE") && stdout.contains("quasi-static baseline"), "{stdout}");
+    assert!(stdout.contains("selection val. RMSE") && stdout.contains("quasi-static baseline"), "{stdout}");
 
     // The model loads and predicts the central normal push of the -x face
-    // (phi = pi, alpha = 0): along +x at pusher speed. Measured (seed 3, 6x4
-    // grid): [1.062, -0.112, 2.52], a direction error of 6 degrees.
+    // (phi = pi, alpha = 0): along +x at pusher speed.
     let model = PokeModel::load(out_dir.join("model_square.toml")).unwrap();
     assert_eq!(model.object, "square");
-    assert_eq!(model.encoding, learner::Encoding::Periodic);
+    assert_eq!(model.encoding, learner::Encoding::Contact);
+    assert_eq!(model.footprint.len(), 4);
     assert_eq!(model.meta.n_pokes, 300);
+    assert_eq!(model.meta.n_train, 300, "refitted on every usable poke");
+    assert_eq!(model.ensemble.len(), 3);
     let p = model.predict(PI, 0.0);
     assert!(p[1].atan2(p[0]).abs() < 10f64.to_radians() && (p[0].hypot(p[1]) - 1.0).abs() < 0.15, "{p:?}");
     // A poke pointing away: (nearly) no motion.
@@ -167,39 +175,34 @@ fn trains_on_baseline_data_and_writes_model_report_and_figure() {
     assert!(p[0].hypot(p[1]) < 0.1, "{p:?}");
 
     let md = std::fs::read_to_string(out_dir.join("train_report.md")).unwrap();
-    assert!(md.contains("| vx | periodic |") && md.contains("| omega | raw |"), "{md}");
-    assert!(md.contains("| networks (periodic) |") && md.contains("| quasi-static baseline |"), "{md}");
+    assert!(md.contains("| vx | contact point, push dir. |") && md.contains("| omega |"), "{md}");
+    assert!(md.contains("3-fold cross-validation") && md.contains("| ensemble |") && md.contains("| quasi-static baseline |"), "{md}");
 
     let js = read_json(&out_dir.join("train_report.json"));
     let pk = js.field("pokes");
     assert_eq!(pk.field("rows").num(), 335.0);
     assert_eq!(pk.field("of_object").num(), 315.0);
     assert_eq!(pk.field("usable").num(), 300.0);
-    assert_eq!(pk.field("validation").num(), 90.0);
-    assert_eq!(js.field("encodings").count(), 2);
-    for k in 0..2 {
-        let e = js.field("encodings").item(k);
-        assert!(e.field("search_seconds").num() > 0.0);
-        let s = e.field("score");
-        for key in ["direction_median_deg", "direction_p90_deg", "speed_rel_median", "omega_rmse_moving", "omega_rms_moving"] {
-            s.field(key).num();
-        }
-        for key in ["mean_predicted_speed", "predicted_still_fraction"] {
-            s.field("still").field(key).num();
-        }
-        for net in 0..3 {
-            assert!(e.field("nets").item(net).field("validation_rmse").num() >= 0.0);
-        }
-        let (n, moving, still) = (s.field("n").num(), s.field("n_moving").num(), s.field("still").field("n").num());
-        assert_eq!(n, 90.0);
-        assert_eq!(moving + still, 90.0);
-        println!("{}: direction median {:.2} deg", e.field("encoding").num_or_str(), s.field("direction_median_deg").num());
+    let t = js.field("training");
+    assert!(t.field("search_seconds").num() > 0.0);
+    assert_eq!(t.field("architectures_per_output").num(), 2.0);
+    for net in 0..3 {
+        assert!(t.field("nets").item(net).field("selection_validation_rmse").num() >= 0.0);
     }
-    let periodic = js.field("encodings").item(0).field("score");
-    assert!(periodic.field("direction_median_deg").num() < 8.0, "direction error on baseline data");
-    assert_eq!(js.field("encodings").item(0).field("saved"), &Value::Bool(true));
+    let cv = js.field("cross_validation");
+    assert_eq!(cv.field("k").num(), 3.0);
+    let sizes = cv.field("fold_sizes");
+    assert_eq!((0..3).map(|i| sizes.item(i).num()).sum::<f64>(), 300.0);
+    let models = cv.field("models");
+    assert_eq!(models.count(), 4);
+    let ens = models.item(1);
+    assert_eq!(ens.field("name").as_str(), Some("ensemble"));
+    let pooled = ens.field("pooled");
+    assert_eq!(pooled.field("n").num(), 300.0);
+    println!("ensemble out of sample: direction median {:.2} deg", pooled.field("direction_median_deg").num());
+    assert!(pooled.field("direction_median_deg").num() < 8.0, "direction error on baseline data");
     // The baseline is the truth up to the noise: small errors, still pokes predicted still.
-    let b = js.field("baseline").field("score");
+    let b = models.item(2).field("pooled");
     assert!(b.field("direction_median_deg").num() < 1.0);
     assert_eq!(b.field("still").field("predicted_still_fraction").num(), 1.0);
 
@@ -271,6 +274,12 @@ fn learning_curve_of_random_and_active_pokes() {
         "3,2",
         "--encoding",
         "periodic",
+        "--hidden1",
+        "3",
+        "--hidden2",
+        "2",
+        "--folds",
+        "0",
         "--curve-random",
         b.to_str().unwrap(),
         "--curve-active",
@@ -302,7 +311,7 @@ fn learning_curve_of_random_and_active_pokes() {
 }
 
 /// Benchmark: the timing target of `poke train`, 400 pokes, the default
-/// 15 x 8 grid, both encodings (target <= 60 s per encoding, printed, never
+/// grid and encoding, no cross-validation (target <= 30 s, printed, never
 /// asserted). Runs with `cargo test --release --workspace -- --ignored --nocapture`.
 #[test]
 #[ignore = "benchmark: poke train on 400 pokes with the default grid"]
@@ -312,18 +321,12 @@ fn timing_400_pokes_default_grid() {
     let csv = dir.join("pokes.csv");
     write_data_set(&csv, &pokes(&truth, "square", 400, 5, false));
     let out_dir = dir.join("out");
-    let out = poke_train(&["--data-set", csv.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--encoding", "both"]);
+    let out = poke_train(&["--data-set", csv.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--folds", "0"]);
     assert_eq!(out.status.code(), Some(0));
     let js = read_json(&out_dir.join("train_report.json"));
-    for k in 0..2 {
-        let e = js.field("encodings").item(k);
-        let t = e.field("search_seconds").num() + e.field("ensemble_seconds").num();
-        println!(
-            "{{\"bench\":\"train_400_pokes\",\"encoding\":\"{}\",\"seconds\":{t:.2},\"direction_median_deg\":{:.2}}}",
-            e.field("encoding").num_or_str(),
-            e.field("score").field("direction_median_deg").num()
-        );
-    }
+    let t = js.field("training");
+    let seconds = t.field("search_seconds").num() + t.field("refit_seconds").num();
+    println!("{{\"bench\":\"train_400_pokes\",\"encoding\":\"{}\",\"seconds\":{seconds:.2}}}", t.field("encoding").num_or_str());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -347,6 +350,12 @@ fn random_tail_curve(name: &str, curve_grid: &str) -> (Value, f64) {
         "periodic",
         "--grid",
         "2,1",
+        "--hidden1",
+        "2",
+        "--hidden2",
+        "1",
+        "--folds",
+        "0",
         "--curve-grid",
         curve_grid,
         "--curve-random",

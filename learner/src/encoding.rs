@@ -1,6 +1,7 @@
 //! How a poke `(phi, alpha)` is presented to the networks.
 
 use crate::angles::{wrap_2pi, wrap_pi};
+use crate::footprint::boundary_point;
 use core::fmt;
 
 /// The network input encoding of a poke.
@@ -15,6 +16,12 @@ pub enum Encoding {
     /// Four inputs: `sin phi, cos phi, sin alpha, cos alpha`: periodic in both
     /// angles, so `0` and `2π` coincide.
     Periodic,
+    /// Four inputs: the contact point `(x, y)` on the object's footprint and
+    /// the unit pushing direction `(dx, dy)`, both in the object frame: where
+    /// and which way the pusher moves (the poke's geometry, no physics). Needs
+    /// the footprint ([`Encoding::encode_on`]); without one (or when the ray
+    /// at `phi` misses it) the footprint is taken as the unit circle.
+    Contact,
 }
 
 /// An encoded input vector (at most 4 values, no heap).
@@ -36,13 +43,29 @@ impl Encoding {
     pub fn n_inputs(self) -> usize {
         match self {
             Encoding::Raw => 2,
-            Encoding::Periodic => 4,
+            Encoding::Periodic | Encoding::Contact => 4,
         }
     }
 
     /// Encodes a poke; angles outside the conventional ranges are wrapped.
+    /// [`Encoding::Contact`] takes the footprint as the unit circle here.
     pub fn encode(self, phi: f64, alpha: f64) -> EncodedInput {
+        self.encode_on(&[], phi, alpha)
+    }
+
+    /// Encodes a poke of an object of footprint `vertices` (object frame;
+    /// used by [`Encoding::Contact`] only). No heap allocation.
+    pub fn encode_on(self, vertices: &[[f64; 2]], phi: f64, alpha: f64) -> EncodedInput {
         match self {
+            Encoding::Contact => {
+                let (point, normal) = match boundary_point(vertices, phi) {
+                    Some(b) => (b.point, b.inward_normal),
+                    None => ([phi.cos(), phi.sin()], [-phi.cos(), -phi.sin()]),
+                };
+                let (sa, ca) = alpha.sin_cos();
+                let d = [ca * normal[0] - sa * normal[1], sa * normal[0] + ca * normal[1]];
+                EncodedInput { values: [point[0], point[1], d[0], d[1]], len: 4 }
+            }
             Encoding::Raw => EncodedInput { values: [wrap_2pi(phi), wrap_pi(alpha), 0.0, 0.0], len: 2 },
             Encoding::Periodic => {
                 let (sp, cp) = phi.sin_cos();
@@ -52,11 +75,12 @@ impl Encoding {
         }
     }
 
-    /// The file spelling: `raw` or `periodic`.
+    /// The file spelling: `raw`, `periodic` or `contact`.
     pub fn as_str(self) -> &'static str {
         match self {
             Encoding::Raw => "raw",
             Encoding::Periodic => "periodic",
+            Encoding::Contact => "contact",
         }
     }
 
@@ -65,6 +89,7 @@ impl Encoding {
         match s {
             "raw" => Some(Encoding::Raw),
             "periodic" => Some(Encoding::Periodic),
+            "contact" => Some(Encoding::Contact),
             _ => None,
         }
     }

@@ -33,17 +33,22 @@
 
 pub use poke_numeric::angles;
 pub mod baseline;
+pub mod bayes;
+pub mod crossval;
 pub mod curve;
 pub mod dataset;
 pub mod encoding;
 pub mod evaluation;
 pub mod figures;
+pub mod fit;
 pub mod footprint;
+pub mod knn;
 pub mod lm;
 pub mod measure;
 pub mod mlp;
 pub mod model;
 pub mod observed;
+pub mod predictions;
 pub mod record;
 pub mod report;
 pub mod response;
@@ -53,6 +58,10 @@ pub mod search;
 pub mod test_util;
 
 pub use baseline::{BaselineError, ContactMode, QuasiStaticModel};
+pub use bayes::{fit_br_with_restarts, train_br, BrConfig, BrReport};
+pub use crossval::{fold_of, CrossValidation, CrossValidationError};
+pub use fit::{fit, holdout, FitArchitecture, FitConfig, FitResult};
+pub use knn::KnnModel;
 pub use dataset::{
     format_row, parse_row, split_indices, DatasetError, LoadedDataset, PokeDataset, Split, TruncationRepair,
     COLUMNS,
@@ -62,7 +71,8 @@ pub use evaluation::{evaluate, ResponseErrors};
 pub use footprint::{boundary_point, BoundaryPoint, Footprint, FootprintError};
 pub use lm::{fit_with_restarts, train_lm, LmConfig, LmConfigError, LmReport};
 pub use mlp::{activation, Mlp, MlpError, MAX_HIDDEN, MAX_INPUTS};
-pub use model::{ModelError, NetOutput, PokeModel, TrainingMeta};
+pub use model::{MainNetworks, ModelError, NetOutput, PokeModel, TrainingMeta};
+pub use predictions::{prediction_rows, write_predictions, PredictionRow};
 pub use observed::{ObservedPokeDetector, ObserverConfig, StickSample};
 pub use record::{quality, PokeRecord, RecordError, Source};
 pub use response::ResponseModel;

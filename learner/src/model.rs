@@ -7,7 +7,9 @@
 //! format = "poke-model"        # fixed
 //! version = 1
 //! object = "square"            # the object's name
-//! encoding = "periodic"        # "raw" (phi, alpha) or "periodic" (sin/cos of both)
+//! encoding = "periodic"        # "raw" (phi, alpha), "periodic" (sin/cos of both) or
+//!                               # "contact" (contact point and push direction on the footprint)
+//! footprint = [[x, y], ..]      # optional; required with encoding = "contact" (object frame, m)
 //! [training]
 //! seed = "0x0000000000000001"  # hex, 64 bit
 //! n_pokes = 400                # usable pokes
@@ -90,6 +92,9 @@ pub struct PokeModel {
     pub object: String,
     /// The input encoding of every network.
     pub encoding: Encoding,
+    /// The object's footprint (object frame, m) that [`Encoding::Contact`]
+    /// encodes pokes on; empty for the other encodings.
+    pub footprint: Vec<[f64; 2]>,
     /// The vx, vy and omega networks.
     pub nets: [Mlp; 3],
     /// Bootstrap members (each a vx, vy, omega triple) used by
@@ -97,6 +102,16 @@ pub struct PokeModel {
     pub ensemble: Vec<[Mlp; 3]>,
     /// Training metadata.
     pub meta: TrainingMeta,
+}
+
+/// The main networks of a [`PokeModel`], without its ensemble.
+#[derive(Debug, Clone, Copy)]
+pub struct MainNetworks<'a>(&'a PokeModel);
+
+impl ResponseModel for MainNetworks<'_> {
+    fn predict(&self, phi: f64, alpha: f64) -> [f64; 3] {
+        self.0.predict_main(phi, alpha)
+    }
 }
 
 /// Why a model file could not be saved or loaded.
@@ -171,6 +186,8 @@ struct ModelFile {
     version: u32,
     object: String,
     encoding: String,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    footprint: Vec<[f64; 2]>,
     training: MetaFile,
     vx: NetFile,
     vy: NetFile,
@@ -232,10 +249,32 @@ impl PokeModel {
     /// The file format version this build reads and writes.
     pub const VERSION: u32 = 1;
 
-    /// The predicted response `[vx, vy, omega]` (main networks). No heap allocation.
+    /// The predicted response `[vx, vy, omega]`: the mean of the bootstrap
+    /// members, or the main networks when the model has no members. No heap allocation.
     pub fn predict(&self, phi: f64, alpha: f64) -> [f64; 3] {
-        let x = self.encoding.encode(phi, alpha);
+        if self.ensemble.is_empty() {
+            return self.predict_main(phi, alpha);
+        }
+        let x = self.encoding.encode_on(&self.footprint, phi, alpha);
+        let mut sum = [0.0; 3];
+        for m in &self.ensemble {
+            for (s, net) in sum.iter_mut().zip(m) {
+                *s += net.eval(x.as_slice());
+            }
+        }
+        let k = self.ensemble.len() as f64;
+        [sum[0] / k, sum[1] / k, sum[2] / k]
+    }
+
+    /// The response `[vx, vy, omega]` of the main networks alone. No heap allocation.
+    pub fn predict_main(&self, phi: f64, alpha: f64) -> [f64; 3] {
+        let x = self.encoding.encode_on(&self.footprint, phi, alpha);
         [self.nets[0].eval(x.as_slice()), self.nets[1].eval(x.as_slice()), self.nets[2].eval(x.as_slice())]
+    }
+
+    /// The main networks as a [`ResponseModel`] (to score them apart from the ensemble).
+    pub fn main_networks(&self) -> MainNetworks<'_> {
+        MainNetworks(self)
     }
 
     /// Disagreement of the bootstrap members at a poke: for each output the
@@ -248,7 +287,7 @@ impl PokeModel {
         if k < 2 {
             return f64::NAN;
         }
-        let x = self.encoding.encode(phi, alpha);
+        let x = self.encoding.encode_on(&self.footprint, phi, alpha);
         let mut total = 0.0;
         for o in 0..3 {
             let (mut s, mut s2) = (0.0, 0.0);
@@ -271,6 +310,7 @@ impl PokeModel {
             version: Self::VERSION,
             object: self.object.clone(),
             encoding: self.encoding.as_str().into(),
+            footprint: self.footprint.clone(),
             training: MetaFile {
                 seed: format!("{:#018x}", self.meta.seed),
                 n_pokes: self.meta.n_pokes as u64,
@@ -310,7 +350,10 @@ impl PokeModel {
         }
         let f: ModelFile = toml::from_str(text).map_err(|e| ModelError::Parse { message: e.to_string() })?;
         let encoding = Encoding::parse(&f.encoding)
-            .ok_or_else(|| field_err("encoding", format!("{:?}", f.encoding), "must be \"raw\" or \"periodic\""))?;
+            .ok_or_else(|| field_err("encoding", format!("{:?}", f.encoding), "must be \"raw\", \"periodic\" or \"contact\""))?;
+        if encoding == Encoding::Contact {
+            crate::footprint::Footprint::new(f.footprint.clone()).map_err(|e| field_err("footprint", format!("{} vertices", f.footprint.len()), format!("encoding \"contact\" needs the object's footprint: {e}")))?;
+        }
         if f.object.is_empty() {
             return Err(field_err("object", "\"\"", "must not be empty"));
         }
@@ -347,6 +390,7 @@ impl PokeModel {
         Ok(PokeModel {
             object: f.object,
             encoding,
+            footprint: if encoding == Encoding::Contact { f.footprint } else { Vec::new() },
             nets,
             ensemble,
             meta: TrainingMeta {
@@ -409,6 +453,26 @@ mod tests {
         let r = random_model(Encoding::Raw, 0, 6);
         assert_eq!(PokeModel::from_toml_str(&r.to_toml_string().unwrap()).unwrap(), r);
         assert!(r.uncertainty(0.0, 0.0).is_nan());
+    }
+
+    #[test]
+    fn predict_is_the_mean_of_the_members_and_contact_models_keep_their_footprint() {
+        let m = random_model(Encoding::Periodic, 3, 8);
+        let x = Encoding::Periodic.encode(2.0, -0.4);
+        let mean: f64 = m.ensemble.iter().map(|e| e[1].eval(x.as_slice())).sum::<f64>() / 3.0;
+        assert!((m.predict(2.0, -0.4)[1] - mean).abs() < 1e-12);
+        assert_ne!(m.predict(2.0, -0.4), m.predict_main(2.0, -0.4));
+        assert_eq!(random_model(Encoding::Periodic, 0, 8).predict(2.0, -0.4), random_model(Encoding::Periodic, 0, 8).predict_main(2.0, -0.4));
+
+        let mut c = random_model(Encoding::Contact, 2, 9);
+        c.footprint = crate::footprint::Footprint::rectangle(0.09, 0.09).vertices;
+        let text = c.to_toml_string().unwrap();
+        let back = PokeModel::from_toml_str(&text).unwrap();
+        assert_eq!(back, c);
+        assert_eq!(back.predict(0.3, 0.1), c.predict(0.3, 0.1));
+        let no_fp: String = text.lines().filter(|l| !l.starts_with("footprint =")).map(|l| format!("{l}\n")).collect();
+        let e = PokeModel::from_toml_str(&no_fp).unwrap_err();
+        assert!(e.to_string().contains("footprint = 0 vertices"), "{e}");
     }
 
     fn replace_key(text: &str, section: &str, key: &str, new_line: &str) -> String {

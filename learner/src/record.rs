@@ -92,6 +92,19 @@ pub struct RecordError {
 
 
 impl PokeRecord {
+    /// The poke's identity: a 64-bit hash of the object's name, the robot
+    /// times of the push and the commanded `phi`, `alpha`. It does not depend
+    /// on the row's position in a data set, so a split by it (cross-validation
+    /// folds) is stable when rows are added or dropped.
+    pub fn id(&self) -> u64 {
+        let mut h: u64 = 0xCBF2_9CE4_8422_2325; // FNV-1a over the name
+        for b in self.object.bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3);
+        }
+        let path = [self.t_start_ns, self.t_end_ns, self.phi.to_bits(), self.alpha.to_bits()];
+        poke_numeric::SplitMix64::derived(h, &path).next_u64()
+    }
+
     /// True if the VALID flag is set and the response is finite.
     pub fn is_valid(&self) -> bool {
         self.flags & quality::VALID != 0

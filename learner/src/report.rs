@@ -252,6 +252,7 @@ fn inputs_label(e: Encoding) -> &'static str {
     match e {
         Encoding::Raw => "phi, alpha (raw)",
         Encoding::Periodic => "sin/cos of phi, alpha",
+        Encoding::Contact => "contact point, push direction",
     }
 }
 

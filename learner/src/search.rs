@@ -322,6 +322,7 @@ pub fn search(object: &str, records: &[PokeRecord], cfg: &SearchConfig) -> Resul
     let model = PokeModel {
         object: object.into(),
         encoding: enc,
+        footprint: Vec::new(),
         nets: [chosen[0].0.clone(), chosen[1].0.clone(), chosen[2].0.clone()],
         ensemble,
         meta: TrainingMeta {
@@ -348,6 +349,7 @@ impl SearchResult {
         let inputs = match self.model.encoding {
             Encoding::Raw => "phi, alpha (raw)",
             Encoding::Periodic => "sin/cos phi, alpha",
+            Encoding::Contact => "contact point, push direction",
         };
         let mut s = format!(
             "{:<6} {:<20} {:>3} {:>3} {:<26} {:>15}\n",

@@ -22,6 +22,7 @@ pub fn random_model(encoding: Encoding, members: usize, seed: u64) -> PokeModel 
     PokeModel {
         object: "square".into(),
         encoding,
+        footprint: Vec::new(),
         nets,
         ensemble,
         meta: TrainingMeta {
