@@ -44,10 +44,10 @@ pub struct TrainArgs {
     #[arg(long, value_name = "F", default_value_t = 0.25, value_parser = fraction)]
     validation: f64,
     /// Neurons in hidden layer 1 tried by the architecture selection
-    #[arg(long, value_name = "H,..", default_value = "4,8,12", value_parser = hidden_list)]
+    #[arg(long, value_name = "H,..", default_value = "4,8,12", value_delimiter = ',', value_parser = hidden)]
     hidden1: Vec<usize>,
     /// Neurons in hidden layer 2 tried by the architecture selection
-    #[arg(long, value_name = "H,..", default_value = "2,4,6", value_parser = hidden_list)]
+    #[arg(long, value_name = "H,..", default_value = "2,4,6", value_delimiter = ',', value_parser = hidden)]
     hidden2: Vec<usize>,
     /// Bootstrap members of the model (its prediction is their mean; 0: the main networks predict)
     #[arg(long, value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u16).range(0..=100))]
@@ -81,12 +81,11 @@ fn grid(v: &str) -> Result<[usize; 2], String> {
     }
 }
 
-/// A comma-separated list of hidden-layer sizes, each in 1..=MAX_HIDDEN.
-fn hidden_list(v: &str) -> Result<Vec<usize>, String> {
-    let parsed: Option<Vec<usize>> = v.split(',').map(|p| p.trim().parse::<usize>().ok().filter(|h| (1..=MAX_HIDDEN).contains(h))).collect();
-    match parsed {
-        Some(l) if !l.is_empty() => Ok(l),
-        _ => Err(format!("allowed a list of neuron counts, each in 1..={MAX_HIDDEN}, e.g. 4,8,12")),
+/// A hidden-layer size in 1..=MAX_HIDDEN.
+fn hidden(v: &str) -> Result<usize, String> {
+    match v.trim().parse::<usize>() {
+        Ok(h) if (1..=MAX_HIDDEN).contains(&h) => Ok(h),
+        _ => Err(format!("allowed neuron counts in 1..={MAX_HIDDEN}, e.g. 4,8,12")),
     }
 }
 
