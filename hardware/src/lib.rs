@@ -14,7 +14,9 @@
 //!   `JointCommand` subscriber and its listener, and the heartbeat, all
 //!   created before any loop.
 //!
-//! The loop of a bridge, every 1 ms tick:
+//! The loop of a bridge, every 1 ms tick, on a thread set up once with
+//! `poke_runtime::realtime_setup::apply` (SCHED_FIFO, memory locked, stack
+//! pre-faulted, optional CPU pin; the simulator does the same):
 //!
 //! ```text
 //! let state = read_encoders();                    // the robot's API

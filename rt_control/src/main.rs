@@ -12,7 +12,6 @@
 //! real-time thread only ever `push`es with a drop counter and `pop`s.
 
 mod io_thread;
-mod realtime_setup;
 mod rt_thread;
 mod shared;
 
@@ -21,7 +20,7 @@ use clap::Parser;
 use poke_contract::Domain;
 use poke_description::RobotDescription;
 use poke_runtime::process;
-use realtime_setup::RealtimeSetup;
+use poke_runtime::realtime_setup::RealtimeSetup;
 use shared::Shared;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -97,10 +96,7 @@ pub struct RtConfig {
 
 impl RtConfig {
     fn from_cli(cli: Cli) -> Result<Self> {
-        let cpus = realtime_setup::online_cpus();
-        if let Some(cpu) = cli.cpu.filter(|c| *c >= cpus) {
-            return Err(anyhow!("--cpu {cpu}: must be in 0..{cpus} (the online CPUs)"));
-        }
+        RealtimeSetup::check_cpu(cli.cpu)?;
         // Lockstep runs on the hardware's tick: its scheduling stays normal.
         let priority = if cli.realtime { cli.rt_priority } else { 0 };
         let realtime = RealtimeSetup { priority, lock_memory: priority > 0, cpu: cli.cpu };

@@ -182,7 +182,7 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     let mut cycle = Box::new(ControlCycle::new(&config.description, cycle_config).context("building the controller")?);
     let node = create_node(&config.domain, "rt_control")?;
     let ports = RtPorts::create(&node, config.lockstep)?;
-    crate::realtime_setup::apply(&config.realtime);
+    poke_runtime::realtime_setup::apply("rt_control", &config.realtime);
     shared.ready.store(true, std::sync::atomic::Ordering::SeqCst);
 
     let mut clock = PeriodicClock::new(TICK_NS);

@@ -1,6 +1,6 @@
 //! The process runtime shared by every process of the poke set: termination
 //! signals, the heartbeat publisher, the monotonic and periodic clocks, the
-//! latency histogram, and the clients of the controller's and the simulator's
+//! latency histogram, the real-time setup of a loop's thread, and the clients of the controller's and the simulator's
 //! services.
 //!
 //! The message types and service definitions themselves live in
@@ -10,4 +10,5 @@
 
 pub mod client;
 pub mod process;
+pub mod realtime_setup;
 pub mod time;

@@ -19,6 +19,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use poke_contract::*;
 use poke_hardware::HardwarePorts;
 use poke_runtime::process;
+use poke_runtime::realtime_setup::{self, RealtimeSetup};
 use poke_runtime::time::{monotonic_ns, PeriodicClock};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -80,6 +81,14 @@ struct Cli {
     /// see config/demonstrator.toml
     #[arg(long, value_name = "FILE")]
     demonstrator: Option<PathBuf>,
+    /// realtime: SCHED_FIFO priority of the servo thread, with its memory
+    /// locked (mlockall) and stack pre-faulted; 0 keeps normal scheduling.
+    /// Without the permission a warning names it and the run goes on
+    #[arg(long, value_name = "0..=99", default_value_t = 40, value_parser = clap::value_parser!(u8).range(0..=99))]
+    rt_priority: u8,
+    /// realtime: pin the servo thread to CPU N
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
 }
 
 /// `--object-pose X,Y,H`: three finite numbers.
@@ -96,7 +105,12 @@ fn parse_pose(v: &str) -> Result<ObjectPose, String> {
 
 fn main() -> ExitCode {
     process::install_termination_handler();
-    let config = Config::from(Cli::parse());
+    let cli = Cli::parse();
+    if let Err(e) = RealtimeSetup::check_cpu(cli.cpu) {
+        eprintln!("sim_robot: error: {e}");
+        return ExitCode::from(2);
+    }
+    let config = Config::from(cli);
     match run(config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -111,13 +125,19 @@ struct Config {
     lockstep: bool,
     park: bool,
     hardware: HardwareConfig,
+    /// Realtime: scheduling, memory locking and CPU of the servo thread.
+    realtime: RealtimeSetup,
 }
 
 impl From<Cli> for Config {
     fn from(cli: Cli) -> Self {
         let data = process::data_root(cli.data);
         let lockstep = !cli.realtime;
+        // Lockstep runs as fast as the CPUs allow: its scheduling stays normal.
+        let priority = if lockstep { 0 } else { cli.rt_priority };
+        let realtime = RealtimeSetup { priority, lock_memory: priority > 0, cpu: if lockstep { None } else { cli.cpu } };
         Config {
+            realtime,
             domain: cli.domain,
             lockstep,
             park: cli.park,
@@ -270,6 +290,11 @@ fn run(config: Config) -> anyhow::Result<()> {
     }
     publish(&mut ports, &hw, tick, &mut truth_seq);
 
+    // The servo loop runs on this thread; the camera thread, started
+    // above, keeps normal scheduling.
+    if !config.lockstep {
+        realtime_setup::apply("sim_robot", &config.realtime);
+    }
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
     // --park: hold at tick 0 until a client's step permit arrives.
