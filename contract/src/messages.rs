@@ -249,6 +249,10 @@ pub mod controller_faults {
     pub const JOINT_LIMIT: u32 = 1 << 4;
     /// Position tracking error above 5 mm.
     pub const TRACKING: u32 = 1 << 5;
+    /// Realtime: the overrun hold, after the robot's
+    /// `control.overrun_hold_cycles` consecutive late cycles; the joints are
+    /// commanded to stand still until 1000 cycles in a row are on time.
+    pub const OVERRUN: u32 = 1 << 6;
 }
 
 /// The controller's status, for monitoring and for clients waiting on goals.

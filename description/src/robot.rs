@@ -203,6 +203,10 @@ pub struct Control {
     pub pushing_height: f64,
     /// The "ready" joint configuration, rad (file: `ready_deg`), one per joint.
     pub ready: Vec<f64>,
+    /// Realtime: consecutive late cycles (each started after its deadline)
+    /// that put the controller into its overrun hold; the file's optional
+    /// `overrun_hold_cycles`, default [`DEFAULT_OVERRUN_HOLD_CYCLES`].
+    pub overrun_hold_cycles: u32,
 }
 
 /// A validated robot description (SI units).
@@ -378,10 +382,16 @@ struct RawControl {
     workspace_max: [f64; 3],
     pushing_height: f64,
     ready_deg: Vec<f64>,
+    #[serde(default)]
+    overrun_hold_cycles: Option<u32>,
 }
 
 /// Default of `control.travel_speed` (capped by `max_tip_speed`), m/s.
 pub const DEFAULT_TRAVEL_SPEED: f64 = 0.08;
+
+/// Default of `control.overrun_hold_cycles`: 10 consecutive late cycles,
+/// half the hardware's command watchdog (`COMMAND_WATCHDOG_TICKS`).
+pub const DEFAULT_OVERRUN_HOLD_CYCLES: u32 = 10;
 
 // ---------------------------------------------------------------------------
 // Validation helpers.
@@ -684,6 +694,11 @@ impl RobotDescription {
             workspace_max: rc.workspace_max,
             pushing_height,
             ready,
+            overrun_hold_cycles: match rc.overrun_hold_cycles {
+                None => DEFAULT_OVERRUN_HOLD_CYCLES,
+                Some(v @ 1..=10_000) => v,
+                Some(v) => return Err(c.invalid("control.overrun_hold_cycles", v, "must be in 1..=10000")),
+            },
         };
 
         let park = match &raw.park {

@@ -10,6 +10,7 @@ use crate::active_goal::ActiveGoal;
 use crate::cycle_event::CycleEvent;
 use crate::cycle_input::CycleInput;
 use crate::cycle_output::{CycleCounters, CycleOutput, HardwareHealth};
+use crate::overrun_guard::OverrunGuard;
 use poke_kinematics::kinematic_chain::{ChainError, JointVector, KinematicChain};
 use crate::poke_executor::PokeExecutor;
 use poke_kinematics::polyline_trajectory::PolylineTrajectory;
@@ -110,6 +111,7 @@ pub struct ControlCycle {
     pending_pokes: heapless::Deque<PokeRequest, PENDING_POKES>,
     counters: CycleCounters,
     period_max_latency: u64,
+    overrun: OverrunGuard,
 }
 
 impl ControlCycle {
@@ -156,12 +158,18 @@ impl ControlCycle {
             pending_pokes: heapless::Deque::new(),
             counters: CycleCounters::default(),
             period_max_latency: 0,
+            overrun: OverrunGuard::new(desc.control.overrun_hold_cycles),
         })
     }
 
     /// The controller's mode.
     pub fn mode(&self) -> ControllerMode {
         self.mode
+    }
+
+    /// The overrun policy's state (late cycles, hold).
+    pub fn overrun_guard(&self) -> &OverrunGuard {
+        &self.overrun
     }
 
     /// The counters so far.
@@ -175,6 +183,9 @@ impl ControlCycle {
         let mut out = CycleOutput::default();
         self.period_max_latency = self.period_max_latency.max(input.wake_latency_ns);
         self.counters.overruns += input.overruns;
+        // Realtime: N consecutive late cycles hold (lockstep cycles are never late).
+        let overrun_hold = self.overrun.observe(input.late || input.overruns > 0);
+        self.counters.late_cycles = self.overrun.late_cycles();
         self.queue_requests(input, &mut out);
         let fresh = input.state.is_some();
         let previous = self.latest;
@@ -198,6 +209,9 @@ impl ControlCycle {
 
         // Check the state.
         let (mut faults, q) = self.check_state(&state);
+        if overrun_hold {
+            faults |= controller_faults::OVERRUN;
+        }
         if restarted {
             self.restart(&state, &q, previous_tick, &mut out);
         }

@@ -289,3 +289,63 @@ fn hardware_flags_and_rejected_commands_are_reported() {
     )));
     assert_eq!((out.counters.hardware_flags, out.counters.hardware_rejected_commands), (joint_flags::COMMAND_REJECTED, 3));
 }
+
+/// One cycle as [`cycle`], started late (`late`) or on time.
+fn timed_cycle(c: &mut ControlCycle, arm: &mut Arm, late: bool, goals: &[PusherGoal]) -> CycleOutput {
+    let input = CycleInput { state: Some(arm.state()), goals, late, ..CycleInput::default() };
+    let out = c.step(&input);
+    arm.apply(&out);
+    out
+}
+
+#[test]
+fn consecutive_late_cycles_put_the_controller_into_the_overrun_hold() {
+    let desc = hoap3();
+    let limit = desc.control.overrun_hold_cycles as u64;
+    assert!(limit >= 2);
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    timed_cycle(&mut c, &mut arm, false, &[goal(&desc, 7, 0.05)]);
+    // Late cycles below the limit, interrupted by one on time: counted only.
+    for _ in 0..3 {
+        for _ in 0..limit - 1 {
+            let out = timed_cycle(&mut c, &mut arm, true, &[]);
+            assert!(matches!(out.health, HardwareHealth::Nominal));
+        }
+        timed_cycle(&mut c, &mut arm, false, &[]);
+    }
+    assert_eq!(c.counters().late_cycles, 3 * (limit - 1));
+    assert_eq!(c.mode(), ControllerMode::Tracking);
+    // `limit` in a row: the goal is aborted and the joints stand still.
+    let mut held = None;
+    for _ in 0..limit {
+        held = Some(timed_cycle(&mut c, &mut arm, true, &[]));
+    }
+    let out = held.unwrap();
+    assert!(out.events.iter().any(|e| matches!(e, CycleEvent::Fault { faults, .. } if faults & controller_faults::OVERRUN != 0)));
+    assert!(matches!(out.health, HardwareHealth::Fault(f) if f & controller_faults::OVERRUN != 0));
+    assert!(out.command.unwrap().value.iter().all(|v| *v == 0.0));
+    let s = status_of(&out);
+    assert_eq!((s.mode, s.goal_state), (ControllerMode::Fault.code(), GoalState::Aborted.code()));
+    assert_ne!(s.faults & controller_faults::OVERRUN, 0);
+    // The hold lasts until enough cycles in a row are on time.
+    for _ in 1..crate::OVERRUN_RELEASE_CYCLES {
+        let out = timed_cycle(&mut c, &mut arm, false, &[]);
+        assert!(matches!(out.health, HardwareHealth::Fault(_)));
+    }
+    let out = timed_cycle(&mut c, &mut arm, false, &[]);
+    assert!(out.events.iter().any(|e| matches!(e, CycleEvent::FaultCleared { .. })));
+    assert_eq!(c.mode(), ControllerMode::Holding);
+    assert_eq!(c.counters().late_cycles, 3 * (limit - 1) + limit);
+}
+
+#[test]
+fn skipped_deadlines_count_as_late_cycles() {
+    let desc = hoap3();
+    let mut c = new_cycle(&desc);
+    let mut arm = Arm::new(&desc);
+    let input = CycleInput { state: Some(arm.state()), overruns: 5, ..CycleInput::default() };
+    let out = c.step(&input);
+    arm.apply(&out);
+    assert_eq!((c.counters().overruns, c.counters().late_cycles), (5, 1));
+}

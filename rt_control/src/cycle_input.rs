@@ -22,6 +22,8 @@ pub struct CycleInput<'a> {
     pub wake_latency_ns: u64,
     /// Realtime mode: deadlines missed since the last cycle.
     pub overruns: u64,
+    /// Realtime mode: this cycle started after its deadline (no sleep).
+    pub late: bool,
     /// Events the binary could not pass on so far (its queue was full).
     pub dropped_events: u64,
 }

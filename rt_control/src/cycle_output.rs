@@ -15,6 +15,8 @@ pub struct CycleCounters {
     pub cycles: u64,
     /// Deadlines missed (realtime).
     pub overruns: u64,
+    /// Cycles that started late or skipped deadlines (realtime).
+    pub late_cycles: u64,
     /// Polyline goals started.
     pub goals_started: u64,
     /// Polyline goals completed.

@@ -93,8 +93,11 @@ fn hardware_faulted(shared: &Shared) -> bool {
 }
 
 /// What is wrong with the hardware, for the log and the heartbeat.
-fn fault_text(shared: &Shared) -> String {
+fn fault_text(config: &RtConfig, shared: &Shared) -> String {
     let bits = shared.fault_bits.load(Ordering::Relaxed);
+    if bits & controller_faults::OVERRUN != 0 {
+        return format!("overrun hold: {} consecutive late cycles (fault bits {bits:#x})", config.description.control.overrun_hold_cycles);
+    }
     let what = if bits & controller_faults::STALE_STATE != 0 {
         "stale joint state"
     } else if bits & controller_faults::JOINT_COUNT != 0 {
@@ -109,7 +112,7 @@ fn fault_text(shared: &Shared) -> String {
 /// `Ready` with the robot, the mode and the hardware's flags.
 fn update_heartbeat(config: &RtConfig, shared: &Shared, heartbeat: &mut HeartbeatPublisher) {
     if hardware_faulted(shared) {
-        heartbeat.set_state(ProcessState::Fault, &fault_text(shared));
+        heartbeat.set_state(ProcessState::Fault, &fault_text(config, shared));
         return;
     }
     let flags = shared.hardware_flags.load(Ordering::Relaxed);
@@ -133,7 +136,7 @@ fn serve_goals(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
                 rejection.to_reply(goal.goal_id)
             }
             Ok(()) if hardware_faulted(shared) => {
-                eprintln!("rt_control: goal {} rejected: {}", goal.goal_id, fault_text(shared));
+                eprintln!("rt_control: goal {} rejected: {}", goal.goal_id, fault_text(config, shared));
                 GoalReply { goal_id: goal.goal_id, accepted: 0, reason: GoalRejection::Fault.code(), ..GoalReply::default() }
             }
             Ok(()) => match shared.goals.push(goal) {
@@ -158,7 +161,7 @@ fn serve_pokes(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
                 e.to_reply(req.poke_id)
             }
             Ok(()) if hardware_faulted(shared) => {
-                eprintln!("rt_control: poke {} rejected: {}", req.poke_id, fault_text(shared));
+                eprintln!("rt_control: poke {} rejected: {}", req.poke_id, fault_text(config, shared));
                 PokeReply { poke_id: req.poke_id, reason: PokeRejection::Fault.code(), ..PokeReply::default() }
             }
             Ok(()) => match shared.pokes.push(req) {

@@ -6,6 +6,7 @@
 //! - [`control_cycle`]: the whole 1 kHz cycle ([`ControlCycle`]): mode
 //!   machine, goal and poke acceptance, vision offset, status and command.
 //! - [`goal_validation`]: [`validate_goal`] for `PusherGoal`s.
+//! - [`overrun_guard`]: the overrun policy ([`OverrunGuard`]).
 
 #![warn(missing_docs)]
 
@@ -15,6 +16,7 @@ pub mod cycle_event;
 pub mod cycle_input;
 pub mod cycle_output;
 pub mod goal_validation;
+pub mod overrun_guard;
 pub mod poke_executor;
 mod vision_servo;
 
@@ -30,4 +32,5 @@ pub use cycle_event::CycleEvent;
 pub use cycle_input::CycleInput;
 pub use cycle_output::{CycleCounters, CycleOutput, HardwareHealth};
 pub use goal_validation::{validate_goal, GoalError};
+pub use overrun_guard::{OverrunGuard, OVERRUN_RELEASE_CYCLES};
 pub use poke_executor::{validate_poke, PokeError, PokeExecutor, PokeStep, MAX_PUSH_LENGTH};

@@ -206,6 +206,7 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             histogram.record(wake.latency_ns);
             input.wake_latency_ns = wake.latency_ns;
             input.overruns = wake.overruns;
+            input.late = wake.late;
         }
         input.now_ns = monotonic_ns();
         input.state = ports.newest_state();

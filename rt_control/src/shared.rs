@@ -39,7 +39,7 @@ pub struct Shared {
     pub hardware_flags: AtomicU32,
     /// The hardware's `JointState::rejected_commands` of the newest state.
     pub hardware_rejected: AtomicU64,
-    counters: [AtomicU64; 7],
+    counters: [AtomicU64; 8],
     /// Events the real-time thread could not queue.
     pub dropped_events: AtomicU64,
     /// Realtime mode: `poke_id + 1` of the latest `PokeCut` the I/O thread
@@ -78,7 +78,7 @@ impl Shared {
     /// Publishes the cycle's counters and health (real-time thread).
     pub fn store(&self, robot_time_ns: u64, c: &CycleCounters, hw: HardwareHealth) {
         self.robot_time_ns.store(robot_time_ns, Ordering::Relaxed);
-        let values = [c.cycles, c.overruns, c.goals_started, c.goals_done, c.faults, c.dropped_events, c.max_latency_ns];
+        let values = [c.cycles, c.overruns, c.goals_started, c.goals_done, c.faults, c.dropped_events, c.max_latency_ns, c.late_cycles];
         for (slot, v) in self.counters.iter().zip(values) {
             slot.store(v, Ordering::Relaxed);
         }
@@ -102,9 +102,9 @@ impl Shared {
 
     /// Heartbeat counters, in the order CONTRACT.md lists them: cycles,
     /// overruns, goals started, goals done, faults, dropped log records,
-    /// max wake-up latency.
-    pub fn counters(&self) -> [u64; 7] {
-        let mut out = [0; 7];
+    /// max wake-up latency, late cycles.
+    pub fn counters(&self) -> [u64; 8] {
+        let mut out = [0; 8];
         for (o, c) in out.iter_mut().zip(&self.counters) {
             *o = c.load(Ordering::Relaxed);
         }

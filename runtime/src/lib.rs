@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod client;
+pub mod deadline_schedule;
 pub mod process;
 pub mod realtime_setup;
 pub mod time;

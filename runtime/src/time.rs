@@ -1,6 +1,8 @@
 //! The clocks of the contract, and the absolute-time periodic clock that the
 //! real-time loops own.
 
+pub use crate::deadline_schedule::{DeadlineSchedule, PlannedCycle};
+
 /// Current `CLOCK_MONOTONIC` time in nanoseconds.
 ///
 /// In realtime mode every [`Stamp`](poke_contract::Stamp) of the set is on this clock.
@@ -25,10 +27,10 @@ pub fn thread_cpu_ns() -> u64 {
 /// A fixed-period clock on `CLOCK_MONOTONIC` that sleeps to absolute
 /// deadlines with `clock_nanosleep(TIMER_ABSTIME)`: the period does not drift
 /// with the loop body's run time, and no allocation or lock is involved.
+/// Its deadlines are a [`DeadlineSchedule`]: missed ones are skipped.
 #[derive(Debug, Clone)]
 pub struct PeriodicClock {
-    period_ns: u64,
-    next_ns: u64,
+    schedule: DeadlineSchedule,
 }
 
 /// What one [`PeriodicClock::wait`] saw.
@@ -40,45 +42,58 @@ pub struct Wakeup {
     pub latency_ns: u64,
     /// Whole periods skipped because the loop ran later than its next deadline.
     pub overruns: u64,
+    /// The loop was ready only after the deadline: no sleep (a late cycle).
+    pub late: bool,
 }
 
 impl PeriodicClock {
     /// A clock whose first deadline is one period from now.
     pub fn new(period_ns: u64) -> Self {
-        PeriodicClock { period_ns, next_ns: monotonic_ns() + period_ns }
+        PeriodicClock { schedule: DeadlineSchedule::new(period_ns, monotonic_ns() + period_ns) }
+    }
+
+    /// A clock on the grid of whole periods of `CLOCK_MONOTONIC`
+    /// ([`DeadlineSchedule::on_grid`]): loops of different processes built
+    /// this way sleep to the same deadlines.
+    pub fn on_grid(period_ns: u64) -> Self {
+        PeriodicClock { schedule: DeadlineSchedule::on_grid(period_ns, monotonic_ns()) }
+    }
+
+    /// The next deadline, ns.
+    pub fn next_deadline_ns(&self) -> u64 {
+        self.schedule.next_ns()
     }
 
     /// Sleeps until the next deadline and advances it by one period. If the
     /// loop is already past one or more deadlines, they are counted as
     /// overruns and the clock re-phases to the next future deadline.
     pub fn wait(&mut self) -> Wakeup {
-        let mut overruns = 0;
-        let now = monotonic_ns();
-        if now > self.next_ns + self.period_ns {
-            let behind = (now - self.next_ns) / self.period_ns;
-            overruns = behind;
-            self.next_ns += behind * self.period_ns;
-        }
-        let deadline = self.next_ns;
-        let ts = libc::timespec {
-            tv_sec: (deadline / 1_000_000_000) as libc::time_t,
-            tv_nsec: (deadline % 1_000_000_000) as libc::c_long,
-        };
-        loop {
-            // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
-            let rc = unsafe {
-                libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut())
-            };
-            if rc != libc::EINTR {
-                break;
-            }
-            if crate::process::termination_requested() {
-                break;
-            }
-        }
+        let planned = self.schedule.plan(monotonic_ns());
+        sleep_until(planned.deadline_ns);
         let woke = monotonic_ns();
-        self.next_ns += self.period_ns;
-        Wakeup { deadline_ns: deadline, latency_ns: woke.saturating_sub(deadline), overruns }
+        Wakeup {
+            deadline_ns: planned.deadline_ns,
+            latency_ns: woke.saturating_sub(planned.deadline_ns),
+            overruns: planned.overruns,
+            late: planned.late,
+        }
+    }
+}
+
+/// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC` (absolute
+/// `clock_nanosleep`, resumed after a signal unless termination was
+/// requested); returns at once for a deadline in the past.
+pub fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
+        let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
+        if rc != libc::EINTR || crate::process::termination_requested() {
+            break;
+        }
     }
 }
 
