@@ -479,6 +479,69 @@ pub struct FrameHeader {
     pub format: u32,
 }
 
+/// Most measures one [`TimingStatistics`] carries.
+pub const MAX_TIMING_MEASURES: usize = 4;
+
+/// Timing measures of one process's loop, cumulative since it started:
+/// per measure the count, p50, p99, p99.9 and maximum of a fixed-bucket
+/// histogram (1 µs buckets up to 1.024 ms, then 1.6 %). The measures are
+/// taken in realtime mode; which one is which depends on `process`
+/// (CONTRACT.md, "`TimingStatistics`").
+///
+/// Topic [`TIMING_STATISTICS`](crate::services::TIMING_STATISTICS), 1 Hz
+/// (wall clock) per process.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("poke.v1.TimingStatistics")]
+pub struct TimingStatistics {
+    /// Monotonic time of publication (wall clock) and sequence number.
+    pub stamp: Stamp,
+    /// [`ProcessKind`] code of the publisher.
+    pub process: u32,
+    /// Number of used entries of the measure arrays.
+    pub n_measures: u32,
+    /// Scheduling of the loop's thread: 0 normal, 1 SCHED_FIFO.
+    pub sched_policy: u32,
+    /// SCHED_FIFO priority, 0 at normal scheduling.
+    pub sched_priority: u32,
+    /// Loop cycles measured.
+    pub cycles: u64,
+    /// Cycles that started after their deadline (or skipped deadlines).
+    pub late_cycles: u64,
+    /// Deadlines skipped.
+    pub overruns: u64,
+    /// Samples the loop could not queue to its aggregator (queue full).
+    pub dropped_samples: u64,
+    /// Values recorded per measure.
+    pub count: [u64; MAX_TIMING_MEASURES],
+    /// Median per measure, ns.
+    pub p50_ns: [u64; MAX_TIMING_MEASURES],
+    /// 99th percentile per measure, ns.
+    pub p99_ns: [u64; MAX_TIMING_MEASURES],
+    /// 99.9th percentile per measure, ns.
+    pub p999_ns: [u64; MAX_TIMING_MEASURES],
+    /// Maximum per measure, ns.
+    pub max_ns: [u64; MAX_TIMING_MEASURES],
+}
+
+/// Measure indices of [`TimingStatistics`] by publisher.
+pub mod timing_measures {
+    /// rt_control: wake-up latency against the cycle's deadline (free
+    /// clock) or its trigger (phase-locked: the state's stamp).
+    pub const CONTROLLER_WAKE: usize = 0;
+    /// rt_control: compute time, wake-up to the command sent.
+    pub const CONTROLLER_COMPUTE: usize = 1;
+    /// rt_control: age of the joint state used, its stamp to the command's.
+    pub const CONTROLLER_STATE_AGE: usize = 2;
+    /// hardware: wake-up latency of the servo loop against its deadline.
+    pub const HARDWARE_WAKE: usize = 0;
+    /// hardware: age of each command when the servo loop takes it (its
+    /// stamp to the tick that applies it).
+    pub const HARDWARE_COMMAND_DELAY: usize = 1;
+    /// perception: a frame's exposure to its published pusher estimate.
+    pub const PERCEPTION_LATENCY: usize = 0;
+}
+
 /// Perception is done with a camera frame: every output of that frame (object
 /// pose, pusher estimate, demonstrator estimate) has been published, or the
 /// frame was refused. Published once per frame received, after its outputs.

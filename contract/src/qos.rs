@@ -124,6 +124,9 @@ pub const GROUND_TRUTH: TopicQos = topic(2048, 1, 1);
 pub const SIM_STEP_PERMIT: TopicQos = topic(8, 1, 4);
 /// `poke/health/heartbeat`: one publisher per process.
 pub const HEARTBEAT: TopicQos = topic(64, 0, 16);
+/// `poke/health/timing`: one publisher per process; history 1, so a tool
+/// that connects gets each process's latest statistics.
+pub const TIMING_STATISTICS: TopicQos = topic(16, 1, 16);
 /// `poke/camera/image`: two frames, no history, one camera, 8 subscribers.
 pub const CAMERA_IMAGE: TopicQos = TopicQos { max_subscribers: 8, ..topic(2, 0, 1) };
 /// `poke/perception/object_pose`.

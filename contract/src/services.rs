@@ -52,6 +52,8 @@ pub const SIM_STEP_PERMIT: &str = "poke/sim/step_permit";
 pub const SIM_STEP_PERMIT_READY: &str = "poke/sim/step_permit_ready";
 /// `Heartbeat`, every process → launcher, every `HEARTBEAT_PERIOD_NS`.
 pub const HEARTBEAT: &str = "poke/health/heartbeat";
+/// `TimingStatistics`, each realtime loop's process → tools, 1 Hz.
+pub const TIMING_STATISTICS: &str = "poke/health/timing";
 /// Camera frames, `[u8]` with `FrameHeader`, camera → perception, camera rate.
 pub const CAMERA_IMAGE: &str = "poke/camera/image";
 /// Event: a camera frame was published.
@@ -87,6 +89,7 @@ pub const ALL_SERVICES: &[&str] = &[
     SIM_STEP_PERMIT,
     SIM_STEP_PERMIT_READY,
     HEARTBEAT,
+    TIMING_STATISTICS,
     CAMERA_IMAGE,
     CAMERA_IMAGE_READY,
     OBJECT_POSE,
@@ -259,6 +262,10 @@ pub fn sim_step_permit_ready(node: &Node<Ipc>) -> Result<Event, ServiceOpenError
 /// [`HEARTBEAT`], settings [`qos::HEARTBEAT`].
 pub fn heartbeat(node: &Node<Ipc>) -> Result<Topic<Heartbeat>, ServiceOpenError> {
     topic(node, HEARTBEAT, qos::HEARTBEAT)
+}
+/// [`TIMING_STATISTICS`], settings [`qos::TIMING_STATISTICS`].
+pub fn timing_statistics(node: &Node<Ipc>) -> Result<Topic<TimingStatistics>, ServiceOpenError> {
+    topic(node, TIMING_STATISTICS, qos::TIMING_STATISTICS)
 }
 /// [`CAMERA_IMAGE`], settings [`qos::CAMERA_IMAGE`]: pixels as a `[u8]`
 /// slice with a [`FrameHeader`] user header.

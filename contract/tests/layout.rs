@@ -116,6 +116,10 @@ fn all_types() -> Vec<Type> {
         SimResetReply { request_id, accepted, reserved, tick }
         StepPermit { stamp, until_tick }
         Heartbeat { stamp, process, pid, state, n_counters, robot_time_ns, counters, detail }
+        TimingStatistics {
+            stamp, process, n_measures, sched_policy, sched_priority, cycles, late_cycles, overruns, dropped_samples,
+            count, p50_ns, p99_ns, p999_ns, max_ns
+        }
         FrameHeader { stamp, width, height, stride, format }
         FrameDone { stamp, frame_seq, accepted, reserved }
         ObjectPoseEstimate { stamp, valid, markers_found, pose, pose_std, velocity, confidence }
@@ -214,6 +218,7 @@ fn every_service_is_created_with_its_documented_settings() {
             GROUND_TRUTH => config!(ground_truth),
             SIM_STEP_PERMIT => config!(sim_step_permit),
             HEARTBEAT => config!(heartbeat),
+            TIMING_STATISTICS => config!(timing_statistics),
             CAMERA_IMAGE => config!(camera_image),
             OBJECT_POSE => config!(object_pose),
             PUSHER_ESTIMATE => config!(pusher_estimate),

@@ -13,6 +13,7 @@
 use anyhow::{anyhow, Context};
 use clap::Parser;
 use nalgebra::Vector3;
+use poke_runtime::timing_statistics::{TimingAggregator, TimingPublisher, TimingSample};
 use poke_runtime::process::{self, HeartbeatPublisher};
 use poke_contract::*;
 use poke_description::RobotDescription;
@@ -51,7 +52,8 @@ struct Cli {
     /// accepted for symmetry with the other processes
     #[arg(long)]
     lockstep: bool,
-    /// accepted for symmetry with the other processes
+    /// realtime: stamps are on CLOCK_MONOTONIC; the exposure-to-pose latency
+    /// is measured and published (poke/health/timing)
     #[arg(long)]
     realtime: bool,
 }
@@ -86,11 +88,14 @@ struct Config {
     perception: PerceptionConfig,
     calibration: Option<Calibration>,
     calibration_path: Option<PathBuf>,
+    /// Realtime mode: measure and publish the exposure-to-pose latency.
+    realtime: bool,
 }
 
 /// Loads the files the command line names.
 fn load(cli: Cli) -> anyhow::Result<Config> {
-    let _ = (cli.lockstep, cli.realtime);
+    let _ = cli.lockstep;
+    let realtime = cli.realtime;
     let data = process::data_root(cli.data);
     let robot_path = process::data_file(&data, "robots", &cli.robot);
     let object_path = process::data_file(&data, "objects", &cli.object);
@@ -102,7 +107,7 @@ fn load(cli: Cli) -> anyhow::Result<Config> {
         Some(p) => Some(Calibration::load(p).with_context(|| format!("--calibration {}", p.display()))?),
         None => None,
     };
-    Ok(Config { domain: cli.domain, robot, object, perception, calibration, calibration_path: cli.calibration })
+    Ok(Config { domain: cli.domain, robot, object, perception, calibration, calibration_path: cli.calibration, realtime })
 }
 
 /// The object's markers as perception needs them: marker A is the red one
@@ -274,6 +279,12 @@ fn run(config: Config) -> anyhow::Result<()> {
     let mut c = [0u64; 7]; // heartbeat counters, CONTRACT.md order
     let mut seq = 0u64;
     let mut times = poke_runtime::time::LatencyHistogram::default();
+    // Realtime: exposure-to-pose latency, published once a second.
+    let mut latency = if config.realtime {
+        Some((TimingAggregator::new(1), TimingPublisher::new(&node, ProcessKind::Perception)?))
+    } else {
+        None
+    };
     let mut last_frame_wall = poke_runtime::time::monotonic_ns();
     let mut camera_silent_reported = false;
     let mut last_pose_error = String::new();
@@ -389,6 +400,11 @@ fn run(config: Config) -> anyhow::Result<()> {
                     height_parallax: parallax,
                 });
                 c[4] += 1;
+                if let Some((aggregator, _)) = latency.as_mut() {
+                    let mut sample = TimingSample { valid: 1, ..TimingSample::default() };
+                    sample.values_ns[timing_measures::PERCEPTION_LATENCY] = poke_runtime::time::monotonic_ns().saturating_sub(stamp.t_ns);
+                    aggregator.record(&sample);
+                }
             }
             if let (Some(d), Some(publisher)) = (&demonstrator, &demonstrator_pub) {
                 // The stick is vertical: its marker stands over where it
@@ -442,6 +458,12 @@ fn run(config: Config) -> anyhow::Result<()> {
         c[6] = times.max_ns() / 1000;
         heartbeat.set_counters(history.states.back().map(|s| s.stamp.t_ns).unwrap_or(0), &c);
         heartbeat.tick();
+        if let Some((aggregator, publisher)) = latency.as_mut() {
+            publisher.tick(|| aggregator.statistics(Default::default(), 0));
+        }
+    }
+    if let Some((aggregator, publisher)) = latency.as_mut() {
+        publisher.send(aggregator.statistics(Default::default(), 0));
     }
     heartbeat.set_state(ProcessState::Stopping, "terminated");
     eprintln!(

@@ -12,6 +12,7 @@ use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use poke_contract::*;
 use poke_runtime::process::{self, HeartbeatPublisher};
+use poke_runtime::timing_statistics::{TimingAggregator, TimingPublisher};
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
@@ -54,6 +55,8 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::RtControl)?;
     heartbeat.set_state(ProcessState::Starting, "creating ports");
     let ports = IoPorts::create(&node, config.lockstep)?;
+    // Realtime: the cycle's timing samples, aggregated here, off the loop.
+    let mut timing = if config.lockstep { None } else { Some((TimingAggregator::new(3), TimingPublisher::new(&node, ProcessKind::RtControl)?)) };
     let mut ready_sent = false;
     while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
         if !ready_sent && shared.ready.load(Ordering::SeqCst) {
@@ -79,9 +82,17 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             shared.cut_poke.store(cut.payload().poke_id.wrapping_add(1), Ordering::Relaxed);
         }
         shared.drain_events();
+        if let Some((aggregator, publisher)) = timing.as_mut() {
+            aggregator.drain(&shared.timing);
+            publisher.tick(|| aggregator.statistics(shared.scheduling(), shared.timing.dropped()));
+        }
         heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());
         heartbeat.tick();
         std::thread::sleep(Duration::from_millis(2));
+    }
+    if let Some((aggregator, publisher)) = timing.as_mut() {
+        aggregator.drain(&shared.timing);
+        publisher.send(aggregator.statistics(shared.scheduling(), shared.timing.dropped()));
     }
     heartbeat.set_state(ProcessState::Stopping, "terminated");
     Ok(())

@@ -21,6 +21,7 @@ use poke_contract::Domain;
 use poke_description::RobotDescription;
 use poke_runtime::process;
 use poke_runtime::realtime_setup::RealtimeSetup;
+use rt_thread::ClockMode;
 use shared::Shared;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -68,6 +69,11 @@ struct Cli {
     /// Pin the real-time thread to CPU N
     #[arg(long, value_name = "N")]
     cpu: Option<usize>,
+    /// Realtime: what triggers a cycle: the hardware's joint_state_ready
+    /// with a deadline fallback (phase-locked), or the controller's own
+    /// 1 kHz clock (free)
+    #[arg(long, value_enum, default_value_t = ClockMode::PhaseLocked)]
+    clock: ClockMode,
 }
 
 fn parse_domain(s: &str) -> Result<Domain, poke_contract::DomainError> {
@@ -92,6 +98,8 @@ pub struct RtConfig {
     pub joint_error_estimate: bool,
     /// Scheduling, memory locking and CPU of the real-time thread.
     pub realtime: RealtimeSetup,
+    /// Realtime: what triggers a cycle.
+    pub clock: ClockMode,
 }
 
 impl RtConfig {
@@ -112,6 +120,7 @@ impl RtConfig {
             visual_servoing: !cli.no_visual_servoing,
             joint_error_estimate: cli.joint_error_estimate,
             realtime,
+            clock: cli.clock,
         })
     }
 }

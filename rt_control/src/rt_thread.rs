@@ -17,6 +17,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use poke_contract::*;
 use poke_runtime::process;
 use poke_runtime::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
+use poke_runtime::timing_statistics::TimingSample;
+use poke_contract::timing_measures as measure;
 use rt_control::{ControlCycle, CycleConfig, CycleInput, CycleOutput};
 use std::time::Duration;
 
@@ -101,7 +103,8 @@ impl RtPorts {
     }
 
     /// Publishes what the cycle produced, in order: poke statuses, the
-    /// status, the command. Returns the command sent.
+    /// status, the command. Returns the command sent (realtime: stamped
+    /// with its send time).
     fn publish(&self, out: &CycleOutput, lockstep: bool) -> Option<JointCommand> {
         for s in &out.poke_statuses {
             let _ = self.poke_status_pub.send_copy(*s);
@@ -182,14 +185,16 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     let mut cycle = Box::new(ControlCycle::new(&config.description, cycle_config).context("building the controller")?);
     let node = create_node(&config.domain, "rt_control")?;
     let ports = RtPorts::create(&node, config.lockstep)?;
-    poke_runtime::realtime_setup::apply("rt_control", &config.realtime);
+    let granted = poke_runtime::realtime_setup::apply("rt_control", &config.realtime);
+    shared.set_scheduling(granted);
     shared.ready.store(true, std::sync::atomic::Ordering::SeqCst);
 
-    let mut clock = PeriodicClock::new(TICK_NS);
+    let mut clock = PeriodicClock::on_grid(TICK_NS);
     let mut histogram = LatencyHistogram::default();
     let mut arrivals = Box::<Arrivals>::default();
     let mut last_command: Option<JointCommand> = None;
     let mut last_command_wall_ns = 0u64;
+    let mut trigger = PhaseTrigger::default();
     while !process::termination_requested() {
         let mut input = CycleInput::default();
         if config.lockstep {
@@ -201,6 +206,9 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
                     .timed_wait(|_| {}, Duration::from_millis(100))
                     .map_err(|e| anyhow!("waiting for joint state failed: {e:?}"))?;
             }
+        } else if config.clock == ClockMode::PhaseLocked {
+            let late = trigger.wait(&ports);
+            input.late = late;
         } else {
             let wake = clock.wait();
             histogram.record(wake.latency_ns);
@@ -210,6 +218,16 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
         }
         input.now_ns = monotonic_ns();
         input.state = ports.newest_state();
+        if !config.lockstep && config.clock == ClockMode::PhaseLocked {
+            // Phase-locked: the wake-up is measured against the state's
+            // stamp, the hardware's tick.
+            let stamp = input.state.map(|s| s.stamp.t_ns).unwrap_or(input.now_ns);
+            input.wake_latency_ns = input.now_ns.saturating_sub(stamp);
+            if input.state.is_some() {
+                trigger.state_used(stamp);
+            }
+            histogram.record(input.wake_latency_ns);
+        }
         if config.lockstep && input.state.is_none() {
             // The hardware re-announced a state we already answered (it does
             // after 100 ms without a command): our command may have been sent
@@ -234,6 +252,9 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
         if let Some(command) = ports.publish(&out, config.lockstep) {
             last_command = Some(command);
             last_command_wall_ns = monotonic_ns();
+            if !config.lockstep {
+                shared.timing.push(cycle_sample(&input, &out, command.stamp.t_ns));
+            }
         }
         for event in &out.events {
             shared.push_event(*event);
@@ -244,6 +265,63 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
         write_latency_report(path, &histogram, cycle.counters().overruns)?;
     }
     Ok(())
+}
+
+/// How the realtime cycle is clocked (`--clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClockMode {
+    /// Each cycle is triggered by the hardware's `joint_state_ready`, with a
+    /// deadline fallback one period after the state was due.
+    PhaseLocked,
+    /// The controller's own 1 kHz clock (absolute deadlines on the
+    /// `CLOCK_MONOTONIC` millisecond grid), not locked to the hardware's.
+    Free,
+}
+
+/// Phase-locked mode: waits for the hardware's "state ready" event, or at
+/// most until one period after the next state was due (the fallback: the
+/// cycle then runs late with the last state).
+#[derive(Default)]
+struct PhaseTrigger {
+    /// The stamp the next state is due with, ns (0 before the first state).
+    next_due_ns: u64,
+}
+
+impl PhaseTrigger {
+    /// Waits; returns true if the fallback deadline ended the wait (late).
+    fn wait(&mut self, ports: &RtPorts) -> bool {
+        if ports.state_sub.has_samples().unwrap_or(false) {
+            // The state is there: take its event too.
+            let _ = ports.state_ready.try_wait(|_| {});
+            return false;
+        }
+        let now = monotonic_ns();
+        let fallback = if self.next_due_ns == 0 { now + 100 * TICK_NS } else { self.next_due_ns + TICK_NS };
+        if fallback > now {
+            let _ = ports.state_ready.timed_wait(|_| {}, Duration::from_nanos(fallback - now));
+        }
+        if ports.state_sub.has_samples().unwrap_or(false) || self.next_due_ns == 0 {
+            return false;
+        }
+        // No state within the fallback: run late; the next fallback is a period on.
+        self.next_due_ns = (self.next_due_ns + TICK_NS).max(monotonic_ns());
+        true
+    }
+
+    /// The cycle used a state stamped `stamp_ns`: the next is due a period later.
+    fn state_used(&mut self, stamp_ns: u64) {
+        self.next_due_ns = stamp_ns + TICK_NS;
+    }
+}
+
+/// The timing sample of a realtime cycle: wake-up latency, compute time
+/// (wake-up to the command sent), state age (command sent − state stamp).
+fn cycle_sample(input: &CycleInput, out: &CycleOutput, sent_ns: u64) -> TimingSample {
+    let mut values_ns = [0; poke_contract::MAX_TIMING_MEASURES];
+    values_ns[measure::CONTROLLER_WAKE] = input.wake_latency_ns;
+    values_ns[measure::CONTROLLER_COMPUTE] = sent_ns.saturating_sub(input.now_ns);
+    values_ns[measure::CONTROLLER_STATE_AGE] = sent_ns.saturating_sub(out.robot_time_ns);
+    TimingSample { values_ns, valid: 0b111, late: input.late || input.overruns > 0, overruns: input.overruns }
 }
 
 /// The latency report's JSON keys, in this order.

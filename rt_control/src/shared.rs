@@ -2,6 +2,8 @@
 //! bounded lock-free queues only.
 
 use crossbeam::queue::ArrayQueue;
+use poke_runtime::realtime_setup::AppliedScheduling;
+use poke_runtime::timing_statistics::SampleQueue;
 use poke_contract::{PokeRequest, PusherGoal};
 use rt_control::{CycleCounters, CycleEvent, HardwareHealth};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -52,6 +54,10 @@ pub struct Shared {
     pub pokes: ArrayQueue<PokeRequest>,
     /// Events from the real-time thread.
     pub events: ArrayQueue<CycleEvent>,
+    /// Realtime: one timing sample per cycle, to the I/O thread's aggregator.
+    pub timing: SampleQueue,
+    /// The real-time thread's scheduling: SCHED_FIFO priority, 0 if normal.
+    pub fifo_priority: AtomicU32,
 }
 
 impl Default for Shared {
@@ -70,6 +76,8 @@ impl Default for Shared {
             goals: ArrayQueue::new(GOAL_QUEUE),
             pokes: ArrayQueue::new(POKE_QUEUE),
             events: ArrayQueue::new(EVENT_QUEUE),
+            timing: SampleQueue::default(),
+            fifo_priority: AtomicU32::new(0),
         }
     }
 }
@@ -91,6 +99,16 @@ impl Shared {
         self.hardware_flags.store(c.hardware_flags, Ordering::Relaxed);
         self.hardware_rejected.store(c.hardware_rejected_commands, Ordering::Relaxed);
         self.health.store(code, Ordering::Relaxed);
+    }
+
+    /// Notes the scheduling the real-time thread got.
+    pub fn set_scheduling(&self, granted: AppliedScheduling) {
+        self.fifo_priority.store(granted.fifo_priority(), Ordering::Relaxed);
+    }
+
+    /// The scheduling the real-time thread got.
+    pub fn scheduling(&self) -> AppliedScheduling {
+        AppliedScheduling::from_priority(self.fifo_priority.load(Ordering::Relaxed))
     }
 
     /// Queues an event for printing, counting it if the queue is full.

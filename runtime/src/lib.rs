@@ -13,3 +13,4 @@ pub mod deadline_schedule;
 pub mod process;
 pub mod realtime_setup;
 pub mod time;
+pub mod timing_statistics;

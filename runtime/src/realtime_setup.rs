@@ -45,6 +45,20 @@ pub struct AppliedScheduling {
     pub memory_locked: bool,
 }
 
+impl AppliedScheduling {
+    /// The scheduling a SCHED_FIFO priority stands for (0: normal
+    /// scheduling), as threads share it through an atomic.
+    pub fn from_priority(priority: u32) -> Self {
+        let fifo = priority > 0;
+        AppliedScheduling { fifo, priority: priority.min(99) as u8, memory_locked: fifo }
+    }
+
+    /// The SCHED_FIFO priority, 0 at normal scheduling.
+    pub fn fifo_priority(&self) -> u32 {
+        if self.fifo { self.priority as u32 } else { 0 }
+    }
+}
+
 impl RealtimeSetup {
     /// Checks `cpu` against the online CPUs: the error names the allowed range.
     pub fn check_cpu(cpu: Option<usize>) -> Result<(), CpuError> {

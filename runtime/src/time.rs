@@ -97,11 +97,22 @@ pub fn sleep_until(deadline_ns: u64) {
     }
 }
 
-/// A fixed-bucket latency histogram (no allocation), for loop benchmarks.
-/// Buckets are 1 µs wide up to 2 ms; later values land in the last bucket.
+/// Linear buckets of 1 µs below this many µs.
+const LINEAR_US: u64 = 1024;
+/// Sub-buckets per power of two above [`LINEAR_US`] (1.6 % resolution).
+const SUB_BUCKETS: u64 = 64;
+/// Powers of two covered above [`LINEAR_US`]: up to 2^26 µs (67 s).
+const OCTAVES: u64 = 16;
+/// Buckets in all; the last one also takes everything beyond the range.
+const BUCKETS: usize = (LINEAR_US + OCTAVES * SUB_BUCKETS) as usize;
+
+/// A fixed-bucket latency histogram (no allocation), for loop measures.
+/// Buckets are 1 µs wide up to 1.024 ms, then 64 per power of two (about
+/// 1.6 % of the value) up to 67 s, so the tail's quantiles are resolved
+/// instead of collapsing onto the maximum.
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
-    buckets: [u64; 2001],
+    buckets: [u64; BUCKETS],
     count: u64,
     max_ns: u64,
     sum_ns: u128,
@@ -109,15 +120,36 @@ pub struct LatencyHistogram {
 
 impl Default for LatencyHistogram {
     fn default() -> Self {
-        LatencyHistogram { buckets: [0; 2001], count: 0, max_ns: 0, sum_ns: 0 }
+        LatencyHistogram { buckets: [0; BUCKETS], count: 0, max_ns: 0, sum_ns: 0 }
     }
+}
+
+/// The bucket of `us` microseconds.
+fn bucket_of(us: u64) -> usize {
+    if us < LINEAR_US {
+        return us as usize;
+    }
+    let octave = 63 - us.leading_zeros() as u64; // >= 10
+    let sub = (us >> (octave - 6)) & (SUB_BUCKETS - 1);
+    let i = LINEAR_US + (octave - 10) * SUB_BUCKETS + sub;
+    (i as usize).min(BUCKETS - 1)
+}
+
+/// The upper edge of bucket `i`, ns.
+fn upper_edge_ns(i: usize) -> u64 {
+    let i = i as u64;
+    if i < LINEAR_US {
+        return (i + 1) * 1000;
+    }
+    let octave = (i - LINEAR_US) / SUB_BUCKETS + 10;
+    let sub = (i - LINEAR_US) % SUB_BUCKETS;
+    ((SUB_BUCKETS + sub + 1) << (octave - 6)) * 1000
 }
 
 impl LatencyHistogram {
     /// Records one latency.
     pub fn record(&mut self, ns: u64) {
-        let i = ((ns / 1000) as usize).min(2000);
-        self.buckets[i] += 1;
+        self.buckets[bucket_of(ns / 1000)] += 1;
         self.count += 1;
         self.max_ns = self.max_ns.max(ns);
         self.sum_ns += ns as u128;
@@ -134,7 +166,8 @@ impl LatencyHistogram {
     pub fn mean_ns(&self) -> f64 {
         if self.count == 0 { 0.0 } else { self.sum_ns as f64 / self.count as f64 }
     }
-    /// The q-quantile (0..=1) in ns, at 1 µs resolution (upper bucket edge).
+    /// The q-quantile (0..=1) in ns: the upper edge of its bucket (1 µs
+    /// resolution up to 1 ms, 1.6 % above), never above the maximum.
     pub fn quantile_ns(&self, q: f64) -> u64 {
         if self.count == 0 {
             return 0;
@@ -144,7 +177,7 @@ impl LatencyHistogram {
         for (i, n) in self.buckets.iter().enumerate() {
             acc += n;
             if acc >= target {
-                return if i == 2000 { self.max_ns } else { (i as u64 + 1) * 1000 };
+                return upper_edge_ns(i).min(self.max_ns);
             }
         }
         self.max_ns
@@ -179,5 +212,34 @@ mod tests {
         assert_eq!(h.quantile_ns(0.5), 50_000);
         assert_eq!(h.quantile_ns(0.99), 99_000);
         assert_eq!(h.max_ns(), 99_500);
+    }
+
+    #[test]
+    fn the_tail_is_resolved_not_collapsed_onto_the_maximum() {
+        let mut h = LatencyHistogram::default();
+        // 9980 fast cycles, 19 at 3 ms, one at 40 ms: p99.9 is 3 ms, not 40.
+        for _ in 0..9980 {
+            h.record(20_000);
+        }
+        for _ in 0..19 {
+            h.record(3_000_000);
+        }
+        h.record(40_000_000);
+        let p999 = h.quantile_ns(0.999);
+        assert!((3_000_000..=3_050_000).contains(&p999), "p99.9 {p999}");
+        assert_eq!(h.quantile_ns(1.0), 40_000_000);
+        assert_eq!(h.quantile_ns(0.5), 21_000);
+    }
+
+    #[test]
+    fn buckets_are_contiguous_and_their_edges_grow() {
+        let mut last = 0;
+        for i in 0..BUCKETS {
+            let edge = upper_edge_ns(i);
+            assert!(edge > last, "bucket {i}");
+            // The value just below the edge lands in the bucket.
+            assert_eq!(bucket_of(edge / 1000 - 1), i, "bucket {i}");
+            last = edge;
+        }
     }
 }

@@ -21,6 +21,7 @@ use poke_hardware::HardwarePorts;
 use poke_runtime::process;
 use poke_runtime::realtime_setup::{self, RealtimeSetup};
 use poke_runtime::time::{monotonic_ns, PeriodicClock};
+use poke_runtime::timing_statistics::{SampleQueue, TimingSample, TimingThread};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -292,9 +293,18 @@ fn run(config: Config) -> anyhow::Result<()> {
 
     // The servo loop runs on this thread; the camera thread, started
     // above, keeps normal scheduling.
-    if !config.lockstep {
-        realtime_setup::apply("sim_robot", &config.realtime);
-    }
+    // Realtime: each tick's timing goes to a thread of its own that
+    // aggregates and publishes it.
+    let timing_queue = std::sync::Arc::new(SampleQueue::default());
+    let fifo_priority = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let timing_thread = if config.lockstep {
+        None
+    } else {
+        let t = TimingThread::spawn(&config.domain, "sim_robot.timing", ProcessKind::Hardware, 2, timing_queue.clone(), fifo_priority.clone())?;
+        let granted = realtime_setup::apply("sim_robot", &config.realtime);
+        fifo_priority.store(granted.fifo_priority(), std::sync::atomic::Ordering::Relaxed);
+        Some(t)
+    };
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
     // --park: hold at tick 0 until a client's step permit arrives.
@@ -357,11 +367,16 @@ fn run(config: Config) -> anyhow::Result<()> {
                 break;
             }
         } else {
-            clock.wait();
+            let wake = clock.wait();
+            let mut sample = TimingSample { late: wake.late || wake.overruns > 0, overruns: wake.overruns, valid: 1, ..TimingSample::default() };
+            sample.values_ns[timing_measures::HARDWARE_WAKE] = wake.latency_ns;
             // The latest command wins; the validator rejects a stale one.
             if let Some(cmd) = ports.take_newest_command() {
+                sample.values_ns[timing_measures::HARDWARE_COMMAND_DELAY] = monotonic_ns().saturating_sub(cmd.stamp.t_ns);
+                sample.valid |= 1 << timing_measures::HARDWARE_COMMAND_DELAY;
                 pending = Some(cmd);
             }
+            timing_queue.push(sample);
         }
 
         // 2. Apply it (checked), or time out to a hold.
@@ -420,6 +435,9 @@ fn run(config: Config) -> anyhow::Result<()> {
     }
 
     camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    if let Some(t) = timing_thread {
+        t.stop();
+    }
     if vision.timeouts > 0 {
         eprintln!(
             "sim_robot: {} frame(s) delivered without perception's \"frame done\" within {} ms",
