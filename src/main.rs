@@ -5,6 +5,7 @@
 //! in an executive is caught: the set is stopped cleanly and the command
 //! fails naming what panicked.
 
+mod bench;
 mod calibrate;
 mod cli;
 mod demo;
@@ -43,6 +44,8 @@ enum Command {
     Train(train::TrainArgs),
     /// The whole paper in simulation: calibrate, explore, train, run the tasks, write a report
     Demo(demo::DemoArgs),
+    /// Benchmarks: `poke bench latency` (the realtime loops against a bare 1 kHz loop)
+    Bench(bench::BenchArgs),
     /// Tools on a running set: status, echo, goal; replay of a recording
     #[command(flatten)]
     Tools(poke_tools::ToolCommand),
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Command::Task(a) => task::main(a),
         Command::Train(a) => train::main(a),
         Command::Demo(a) => demo::main(a),
+        Command::Bench(a) => bench::main(a),
         Command::Tools(t) => poke_tools::run(t),
     };
     match result {

@@ -4,10 +4,12 @@ use poke_contract::*;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::node::Node;
 
-/// Latest heartbeat of each process kind.
+/// Latest heartbeat and timing statistics of each process kind.
 pub struct Monitor {
     heartbeats: Subscriber<Ipc, Heartbeat, ()>,
     latest: [Option<Heartbeat>; 4],
+    timing_sub: Subscriber<Ipc, TimingStatistics, ()>,
+    timing: [Option<TimingStatistics>; 4],
 }
 
 impl Monitor {
@@ -17,7 +19,11 @@ impl Monitor {
             .subscriber_builder()
             .create()
             .map_err(|e| anyhow::anyhow!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
-        Ok(Monitor { heartbeats, latest: [None; 4] })
+        let timing_sub = timing_statistics(node)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to {TIMING_STATISTICS}: {e:?}"))?;
+        Ok(Monitor { heartbeats, latest: [None; 4], timing_sub, timing: [None; 4] })
     }
 
     /// Reads all pending heartbeats.
@@ -28,6 +34,17 @@ impl Monitor {
                 self.latest[kind.code() as usize] = Some(hb);
             }
         }
+        while let Ok(Some(s)) = self.timing_sub.receive() {
+            let t = *s.payload();
+            if let Some(kind) = ProcessKind::from_code(t.process) {
+                self.timing[kind.code() as usize] = Some(t);
+            }
+        }
+    }
+
+    /// Latest timing statistics of `kind` (realtime mode).
+    pub fn timing(&self, kind: ProcessKind) -> Option<&TimingStatistics> {
+        self.timing[kind.code() as usize].as_ref()
     }
 
     /// Latest heartbeat of `kind`.

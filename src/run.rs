@@ -50,11 +50,11 @@ pub struct RunArgs {
     record: crate::cli::RecordFlags,
 }
 
-struct RunOptions {
-    set: SetOptions,
-    duration_s: f64,
-    speed: f64,
-    json: Option<String>,
+pub(crate) struct RunOptions {
+    pub(crate) set: SetOptions,
+    pub(crate) duration_s: f64,
+    pub(crate) speed: f64,
+    pub(crate) json: Option<String>,
 }
 
 fn options(a: RunArgs) -> RunOptions {
@@ -132,7 +132,7 @@ pub fn main(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-struct Summary {
+pub(crate) struct Summary {
     lockstep: bool,
     robot_s: f64,
     wall_s: f64,
@@ -195,7 +195,7 @@ impl SummaryJson {
     }
 }
 
-fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> anyhow::Result<Summary> {
+pub(crate) fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> anyhow::Result<Summary> {
     let mut client = ControllerClient::new(&set.node)?;
     // Robot time from the joint-state stream (tick × 1 ms, both modes). In
     // lockstep the run ends exactly at --duration: a step permit parks the
@@ -307,8 +307,21 @@ fn print_status(set: &RunningSet, status: &Option<ControllerStatus>, robot_s: f6
         ),
         None => "ctl -".into(),
     };
+    let timing = match m.timing(ProcessKind::RtControl) {
+        Some(t) => {
+            let us = |v: u64| v as f64 / 1e3;
+            format!(
+                " | p99 wake {:.0} compute {:.0} age {:.0} us, late {}",
+                us(t.p99_ns[timing_measures::CONTROLLER_WAKE]),
+                us(t.p99_ns[timing_measures::CONTROLLER_COMPUTE]),
+                us(t.p99_ns[timing_measures::CONTROLLER_STATE_AGE]),
+                t.late_cycles
+            )
+        }
+        None => String::new(),
+    };
     println!(
-        "[{robot_s:7.2} s robot | x{:5.2} | {ctl} | hw ticks {} rejected {} | camera frames {} | perception {} | learner {}]",
+        "[{robot_s:7.2} s robot | x{:5.2} | {ctl}{timing} | hw ticks {} rejected {} | camera frames {} | perception {} | learner {}]",
         if wall_s > 0.0 { robot_s / wall_s } else { 0.0 },
         m.counter(ProcessKind::Hardware, 0),
         m.counter(ProcessKind::Hardware, 2),

@@ -59,6 +59,8 @@ pub struct SetOptions {
     pub full_set: bool,
     /// rt_control's latency report file (realtime mode).
     pub latency_report: Option<PathBuf>,
+    /// Extra arguments for rt_control (e.g. `--clock free`).
+    pub rt_args: Vec<String>,
     /// Extra arguments for perception (e.g. `--calibration FILE`).
     pub perception_args: Vec<String>,
     /// Extra arguments for the learner (e.g. `--observe FILE.csv`).
@@ -84,6 +86,7 @@ impl SetOptions {
             sim_args: Vec::new(),
             full_set: true,
             latency_report: None,
+            rt_args: Vec::new(),
             perception_args: Vec::new(),
             learner_args: Vec::new(),
             paced: false,
@@ -159,6 +162,7 @@ impl RunningSet {
         if let Some(p) = &opts.latency_report {
             rt.extend(["--latency-report".to_string(), p.display().to_string()]);
         }
+        rt.extend(opts.rt_args.iter().cloned());
         let spawn = |procs: &mut ProcessSet, name: &'static str, args: &[String]| procs.spawn(name, args).map(drop);
         let result = (|| {
             spawn(&mut procs, "sim_robot", &sim)?;

@@ -224,7 +224,7 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             let stamp = input.state.map(|s| s.stamp.t_ns).unwrap_or(input.now_ns);
             input.wake_latency_ns = input.now_ns.saturating_sub(stamp);
             if input.state.is_some() {
-                trigger.state_used(stamp);
+                trigger.state_used(input.now_ns);
             }
             histogram.record(input.wake_latency_ns);
         }
@@ -308,9 +308,10 @@ impl PhaseTrigger {
         true
     }
 
-    /// The cycle used a state stamped `stamp_ns`: the next is due a period later.
-    fn state_used(&mut self, stamp_ns: u64) {
-        self.next_due_ns = stamp_ns + TICK_NS;
+    /// A state arrived for the cycle that woke at `woke_ns`: the next is
+    /// due a period later.
+    fn state_used(&mut self, woke_ns: u64) {
+        self.next_due_ns = woke_ns + TICK_NS;
     }
 }
 

@@ -260,8 +260,11 @@ fn run(config: Config) -> anyhow::Result<()> {
     let mut counters = Counters::default();
     let mut truth_seq = 0u64;
     let mut tick: u64 = 0;
-    let start_ns = monotonic_ns();
-    let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns + tick * TICK_NS };
+    // Realtime: tick k is stamped with the deadline the servo loop woke for
+    // it (re-anchored at every wake-up, so set-up time and skipped
+    // deadlines do not make stamps lag the clock).
+    let start_ns = std::cell::Cell::new(monotonic_ns());
+    let robot_time = |tick: u64| if config.lockstep { tick * TICK_NS } else { start_ns.get() + tick * TICK_NS };
 
     let publish = |ports: &mut HardwarePorts, hw: &Hardware, tick: u64, truth_seq: &mut u64| {
         let t = robot_time(tick);
@@ -368,6 +371,7 @@ fn run(config: Config) -> anyhow::Result<()> {
             }
         } else {
             let wake = clock.wait();
+            start_ns.set(wake.deadline_ns.saturating_sub((tick + 1) * TICK_NS));
             let mut sample = TimingSample { late: wake.late || wake.overruns > 0, overruns: wake.overruns, valid: 1, ..TimingSample::default() };
             sample.values_ns[timing_measures::HARDWARE_WAKE] = wake.latency_ns;
             // The latest command wins; the validator rejects a stale one.
