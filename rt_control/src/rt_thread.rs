@@ -141,8 +141,6 @@ struct Arrivals {
 impl Arrivals {
     /// Takes what arrived since the last cycle.
     fn take(&mut self, ports: &RtPorts, shared: &Shared) {
-        self.goals.clear();
-        self.pokes.clear();
         self.vision.clear();
         while !self.vision.is_full() {
             match ports.pusher_sub.receive() {
@@ -152,6 +150,20 @@ impl Arrivals {
                 _ => break,
             }
         }
+        let mut cut = self.take_shared(shared);
+        if let Some(sub) = &ports.cut_sub {
+            while let Ok(Some(c)) = sub.receive() {
+                cut = c.payload().poke_id.wrapping_add(1);
+            }
+        }
+        self.cut = cut.checked_sub(1);
+    }
+
+    /// Takes the goals and pokes the I/O thread queued; returns its cut
+    /// (`poke_id + 1`, 0: none) and sets [`Arrivals::cut`] from it.
+    fn take_shared(&mut self, shared: &Shared) -> u64 {
+        self.goals.clear();
+        self.pokes.clear();
         while !self.goals.is_full() {
             match shared.goals.pop() {
                 Some(g) => {
@@ -169,14 +181,18 @@ impl Arrivals {
             }
         }
         // `poke_id` u64::MAX wraps to "none" and cannot be cut.
-        let mut cut = shared.cut_poke.swap(0, std::sync::atomic::Ordering::Relaxed);
-        if let Some(sub) = &ports.cut_sub {
-            while let Ok(Some(c)) = sub.receive() {
-                cut = c.payload().poke_id.wrapping_add(1);
-            }
-        }
+        let cut = shared.cut_poke.swap(0, std::sync::atomic::Ordering::Relaxed);
         self.cut = cut.checked_sub(1);
+        cut
     }
+}
+
+/// Hands the cycle's events and counters to the I/O thread.
+fn hand_over(out: &CycleOutput, shared: &Shared) {
+    for event in &out.events {
+        shared.push_event(*event);
+    }
+    shared.store(out.robot_time_ns, &out.counters, out.health);
 }
 
 /// Runs the real-time thread until termination.
@@ -256,10 +272,7 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
                 shared.timing.push(cycle_sample(&input, &out, command.stamp.t_ns));
             }
         }
-        for event in &out.events {
-            shared.push_event(*event);
-        }
-        shared.store(out.robot_time_ns, &out.counters, out.health);
+        hand_over(&out, shared);
     }
     if let (Some(path), false) = (&config.latency_report, config.lockstep) {
         write_latency_report(path, &histogram, cycle.counters().overruns)?;
@@ -353,4 +366,58 @@ fn write_latency_report(path: &std::path::Path, histogram: &LatencyHistogram, ov
     };
     let json = serde_json::to_string(&report).context("encoding the latency report")?;
     std::fs::write(path, json + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use poke_kinematics::test_support::{hoap3, ready_q};
+    use poke_runtime::time::DeadlineSchedule;
+
+    #[global_allocator]
+    static ALLOCATOR: poke_testkit::CountingAllocator = poke_testkit::CountingAllocator;
+
+    /// The loop body without its ports: the schedule, the arrivals from the
+    /// I/O thread, the cycle, the timing sample and the hand-over.
+    #[test]
+    fn the_loop_body_does_not_allocate() {
+        let desc = hoap3();
+        let mut cycle = Box::new(ControlCycle::new(&desc, CycleConfig::default()).unwrap());
+        let shared = Shared::default();
+        let mut arrivals = Box::<Arrivals>::default();
+        let mut schedule = DeadlineSchedule::new(TICK_NS, TICK_NS);
+        let q = ready_q(&desc);
+        let mut state = JointState { n_joints: desc.joints.len() as u32, ..JointState::default() };
+        for i in 0..desc.joints.len() {
+            state.position[i] = q[i];
+        }
+        let mut goal = PusherGoal { goal_id: 1, kind: GoalKind::Polyline.code(), n_points: 1, speed: 0.05, ..PusherGoal::default() };
+        let tip = desc.tools[0].reach_min;
+        goal.points[0] = [tip[0] * 0.5 + desc.tools[0].reach_max[0] * 0.5, tip[1] * 0.5 + desc.tools[0].reach_max[1] * 0.5, desc.control.pushing_height];
+        let before = poke_testkit::allocations();
+        for k in 0..5000u64 {
+            // Every 7th cycle is ready late; a goal every 1000.
+            let now = (k + 1) * TICK_NS - 200_000 + if k % 7 == 0 { 300_000 } else { 0 };
+            let planned = schedule.plan(now);
+            if k % 1000 == 1 {
+                let _ = shared.goals.push(goal);
+            }
+            state.tick = k;
+            state.stamp = Stamp { t_ns: k * TICK_NS, seq: k };
+            let mut input = CycleInput { now_ns: now, late: planned.late, overruns: planned.overruns, state: Some(state), ..CycleInput::default() };
+            arrivals.take_shared(&shared);
+            input.goals = &arrivals.goals;
+            input.pokes = &arrivals.pokes;
+            input.cut = arrivals.cut;
+            let out = cycle.step(&input);
+            let sent = out.command.map(|c| c.stamp.t_ns + 30_000).unwrap_or(0);
+            shared.timing.push(cycle_sample(&input, &out, sent));
+            hand_over(&out, &shared);
+            while shared.timing.pop().is_some() {}
+            while shared.events.pop().is_some() {}
+        }
+        assert_eq!(poke_testkit::allocations() - before, 0, "allocations in the loop body");
+        assert!(cycle.counters().goals_started >= 1, "the goals reached the cycle");
+        assert!(cycle.counters().late_cycles > 0);
+    }
 }

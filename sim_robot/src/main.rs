@@ -277,6 +277,21 @@ fn run(config: Config) -> anyhow::Result<()> {
         ports.notify_state_ready();
     };
 
+    // The servo loop runs on this thread, set up before the first state
+    // (mlockall takes a while); the camera thread, started above, keeps
+    // normal scheduling.
+    // Realtime: each tick's timing goes to a thread of its own that
+    // aggregates and publishes it.
+    let timing_queue = std::sync::Arc::new(SampleQueue::default());
+    let fifo_priority = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let timing_thread = if config.lockstep {
+        None
+    } else {
+        let t = TimingThread::spawn(&config.domain, "sim_robot.timing", ProcessKind::Hardware, 2, timing_queue.clone(), fifo_priority.clone())?;
+        let granted = realtime_setup::apply("sim_robot", &config.realtime);
+        fifo_priority.store(granted.fifo_priority(), std::sync::atomic::Ordering::Relaxed);
+        Some(t)
+    };
     ports.heartbeat().set_state(
         ProcessState::Ready,
         &format!("{} {} {}", hw.robot_name(), if config.lockstep { "lockstep" } else { "realtime" }, hw.object_name()),
@@ -294,20 +309,6 @@ fn run(config: Config) -> anyhow::Result<()> {
     }
     publish(&mut ports, &hw, tick, &mut truth_seq);
 
-    // The servo loop runs on this thread; the camera thread, started
-    // above, keeps normal scheduling.
-    // Realtime: each tick's timing goes to a thread of its own that
-    // aggregates and publishes it.
-    let timing_queue = std::sync::Arc::new(SampleQueue::default());
-    let fifo_priority = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
-    let timing_thread = if config.lockstep {
-        None
-    } else {
-        let t = TimingThread::spawn(&config.domain, "sim_robot.timing", ProcessKind::Hardware, 2, timing_queue.clone(), fifo_priority.clone())?;
-        let granted = realtime_setup::apply("sim_robot", &config.realtime);
-        fifo_priority.store(granted.fifo_priority(), std::sync::atomic::Ordering::Relaxed);
-        Some(t)
-    };
     let mut clock = PeriodicClock::new(TICK_NS);
     let mut pending: Option<JointCommand> = None;
     // --park: hold at tick 0 until a client's step permit arrives.

@@ -6,7 +6,7 @@ use crate::topic::{dispatch, exists, Opener, Topic, TopicHandler};
 use anyhow::Context;
 use iceoryx2::node::{Node, NodeState, NodeView};
 use iceoryx2::prelude::{CallbackProgression, ZeroCopySend};
-use poke_contract::messages::{Heartbeat, ProcessKind, ProcessState};
+use poke_contract::messages::{Heartbeat, ProcessKind, ProcessState, TimingStatistics};
 use poke_contract::services::{self, Ipc};
 use poke_contract::Domain;
 use poke_runtime::time::monotonic_ns;
@@ -86,6 +86,8 @@ pub struct StatusReport {
     pub heartbeats: BTreeMap<u32, ProcessHeartbeat>,
     /// Topics that exist in the domain.
     pub rates: Vec<TopicRate>,
+    /// The latest timing statistics per process kind code (realtime mode).
+    pub timing: BTreeMap<u32, TimingStatistics>,
 }
 
 impl StatusReport {
@@ -145,6 +147,12 @@ impl StatusReport {
                 s += &format!("  {name:<12} FROZEN: alive, but no heartbeat within the window\n");
             }
         }
+        if !self.timing.is_empty() {
+            s += "timing (p50 / p99 / p99.9 / max, us):\n";
+        }
+        for t in self.timing.values() {
+            s += &render_timing(t);
+        }
         s += "topics:\n";
         for r in &self.rates {
             let robot = r.per_robot_s.map_or_else(|| "-".to_string(), |v| format!("{v:.1}"));
@@ -200,6 +208,41 @@ fn node_info(v: &impl NodeView, state: &'static str) -> NodeInfo {
     NodeInfo { name, pid, state }
 }
 
+/// The names of a process's timing measures (CONTRACT.md, "`TimingStatistics`").
+fn measure_names(process: u32) -> &'static [&'static str] {
+    match ProcessKind::from_code(process) {
+        Some(ProcessKind::RtControl) => &["wake-up", "compute", "state age"],
+        Some(ProcessKind::Hardware) => &["servo wake-up", "command delay"],
+        Some(ProcessKind::Perception) => &["exposure-to-pose"],
+        _ => &[],
+    }
+}
+
+/// One process's timing statistics, a line per measure.
+fn render_timing(t: &TimingStatistics) -> String {
+    let sched = if t.sched_policy == 1 { format!("SCHED_FIFO {}", t.sched_priority) } else { "normal scheduling".to_string() };
+    let mut s = format!(
+        "  {:<12} {sched}, {} cycles, {} late, {} deadlines skipped, {} samples dropped\n",
+        process_name(t.process),
+        t.cycles,
+        t.late_cycles,
+        t.overruns,
+        t.dropped_samples
+    );
+    let us = |ns: u64| ns as f64 / 1e3;
+    for (i, name) in measure_names(t.process).iter().enumerate().take(t.n_measures as usize) {
+        s += &format!(
+            "    {name:<18} {:>9.1} {:>9.1} {:>9.1} {:>9.1}  ({} values)\n",
+            us(t.p50_ns[i]),
+            us(t.p99_ns[i]),
+            us(t.p999_ns[i]),
+            us(t.max_ns[i]),
+            t.count[i]
+        );
+    }
+    s
+}
+
 /// Listens to `domain` for `window` and reports.
 pub fn collect(domain: &Domain, window: Duration) -> anyhow::Result<StatusReport> {
     let own = std::process::id();
@@ -209,6 +252,7 @@ pub fn collect(domain: &Domain, window: Duration) -> anyhow::Result<StatusReport
         nodes: list_nodes(domain),
         heartbeats: BTreeMap::new(),
         rates: Vec::new(),
+        timing: BTreeMap::new(),
     };
     report.nodes.retain(|n| n.pid != Some(own) || n.name != NODE_NAME);
     if report.nodes.is_empty() {
@@ -228,6 +272,11 @@ pub fn collect(domain: &Domain, window: Duration) -> anyhow::Result<StatusReport
     } else {
         None
     };
+    let timing = if exists(&node, services::TIMING_STATISTICS) {
+        Some(services::timing_statistics(&node)?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?)
+    } else {
+        None
+    };
     let start = Instant::now();
     let mut latest: BTreeMap<u32, Heartbeat> = BTreeMap::new();
     while start.elapsed() < window && !poke_runtime::process::termination_requested() {
@@ -237,6 +286,11 @@ pub fn collect(domain: &Domain, window: Duration) -> anyhow::Result<StatusReport
         if let Some(b) = &beats {
             while let Ok(Some(s)) = b.receive() {
                 latest.insert(s.payload().pid, *s.payload());
+            }
+        }
+        if let Some(t) = &timing {
+            while let Ok(Some(s)) = t.receive() {
+                report.timing.insert(s.payload().process, *s.payload());
             }
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -376,6 +430,7 @@ mod tests {
             nodes: vec![node("sim_robot", 10), node("rt_control", 11), node("rt_control.io", 11), node("perception", 12), node("poke", 13)],
             heartbeats: BTreeMap::new(),
             rates: Vec::new(),
+            timing: BTreeMap::new(),
         };
         report.heartbeats.insert(10, ProcessHeartbeat { heartbeat: beat(ProcessKind::Hardware, 10), age_ns: 50_000_000 });
         report.heartbeats.insert(11, ProcessHeartbeat { heartbeat: beat(ProcessKind::RtControl, 11), age_ns: 900_000_000 });
@@ -397,5 +452,15 @@ mod tests {
         assert_eq!(r.published, 101);
         assert!((r.per_robot_s.unwrap() - 1000.0).abs() < 1e-6);
         assert!(r.per_wall_s > 0.0);
+    }
+
+    #[test]
+    fn timing_statistics_are_rendered_per_measure() {
+        let mut t = TimingStatistics { process: ProcessKind::RtControl.code(), n_measures: 3, sched_policy: 1, sched_priority: 40, cycles: 5000, late_cycles: 3, ..TimingStatistics::default() };
+        t.p99_ns = [57_000, 21_000, 140_000, 0];
+        let text = render_timing(&t);
+        assert!(text.contains("rt_control") && text.contains("SCHED_FIFO 40") && text.contains("3 late"), "{text}");
+        assert!(text.contains("state age") && text.contains("140.0"), "{text}");
+        assert_eq!(text.lines().count(), 4, "{text}");
     }
 }
