@@ -12,6 +12,7 @@ use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use poke_contract::*;
 use poke_runtime::process::{self, HeartbeatPublisher};
+use poke_runtime::timing_statistics::{TimingAggregator, TimingPublisher};
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
@@ -54,6 +55,8 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     let mut heartbeat = HeartbeatPublisher::new(&node, ProcessKind::RtControl)?;
     heartbeat.set_state(ProcessState::Starting, "creating ports");
     let ports = IoPorts::create(&node, config.lockstep)?;
+    // Realtime: the cycle's timing samples, aggregated here, off the loop.
+    let mut timing = if config.lockstep { None } else { Some((TimingAggregator::new(3), TimingPublisher::new(&node, ProcessKind::RtControl)?)) };
     let mut ready_sent = false;
     while !process::termination_requested() && !shared.stopped.load(Ordering::SeqCst) {
         if !ready_sent && shared.ready.load(Ordering::SeqCst) {
@@ -79,9 +82,17 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             shared.cut_poke.store(cut.payload().poke_id.wrapping_add(1), Ordering::Relaxed);
         }
         shared.drain_events();
+        if let Some((aggregator, publisher)) = timing.as_mut() {
+            aggregator.drain(&shared.timing);
+            publisher.tick(|| aggregator.statistics(shared.scheduling(), shared.timing.dropped()));
+        }
         heartbeat.set_counters(shared.robot_time_ns.load(Ordering::Relaxed), &shared.counters());
         heartbeat.tick();
         std::thread::sleep(Duration::from_millis(2));
+    }
+    if let Some((aggregator, publisher)) = timing.as_mut() {
+        aggregator.drain(&shared.timing);
+        publisher.send(aggregator.statistics(shared.scheduling(), shared.timing.dropped()));
     }
     heartbeat.set_state(ProcessState::Stopping, "terminated");
     Ok(())
@@ -93,8 +104,11 @@ fn hardware_faulted(shared: &Shared) -> bool {
 }
 
 /// What is wrong with the hardware, for the log and the heartbeat.
-fn fault_text(shared: &Shared) -> String {
+fn fault_text(config: &RtConfig, shared: &Shared) -> String {
     let bits = shared.fault_bits.load(Ordering::Relaxed);
+    if bits & controller_faults::OVERRUN != 0 {
+        return format!("overrun hold: {} consecutive late cycles (fault bits {bits:#x})", config.description.control.overrun_hold_cycles);
+    }
     let what = if bits & controller_faults::STALE_STATE != 0 {
         "stale joint state"
     } else if bits & controller_faults::JOINT_COUNT != 0 {
@@ -109,7 +123,7 @@ fn fault_text(shared: &Shared) -> String {
 /// `Ready` with the robot, the mode and the hardware's flags.
 fn update_heartbeat(config: &RtConfig, shared: &Shared, heartbeat: &mut HeartbeatPublisher) {
     if hardware_faulted(shared) {
-        heartbeat.set_state(ProcessState::Fault, &fault_text(shared));
+        heartbeat.set_state(ProcessState::Fault, &fault_text(config, shared));
         return;
     }
     let flags = shared.hardware_flags.load(Ordering::Relaxed);
@@ -133,7 +147,7 @@ fn serve_goals(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
                 rejection.to_reply(goal.goal_id)
             }
             Ok(()) if hardware_faulted(shared) => {
-                eprintln!("rt_control: goal {} rejected: {}", goal.goal_id, fault_text(shared));
+                eprintln!("rt_control: goal {} rejected: {}", goal.goal_id, fault_text(config, shared));
                 GoalReply { goal_id: goal.goal_id, accepted: 0, reason: GoalRejection::Fault.code(), ..GoalReply::default() }
             }
             Ok(()) => match shared.goals.push(goal) {
@@ -158,7 +172,7 @@ fn serve_pokes(config: &RtConfig, ports: &IoPorts, shared: &Shared) {
                 e.to_reply(req.poke_id)
             }
             Ok(()) if hardware_faulted(shared) => {
-                eprintln!("rt_control: poke {} rejected: {}", req.poke_id, fault_text(shared));
+                eprintln!("rt_control: poke {} rejected: {}", req.poke_id, fault_text(config, shared));
                 PokeReply { poke_id: req.poke_id, reason: PokeRejection::Fault.code(), ..PokeReply::default() }
             }
             Ok(()) => match shared.pokes.push(req) {

@@ -12,7 +12,6 @@
 //! real-time thread only ever `push`es with a drop counter and `pop`s.
 
 mod io_thread;
-mod realtime_setup;
 mod rt_thread;
 mod shared;
 
@@ -21,7 +20,8 @@ use clap::Parser;
 use poke_contract::Domain;
 use poke_description::RobotDescription;
 use poke_runtime::process;
-use realtime_setup::RealtimeSetup;
+use poke_runtime::realtime_setup::RealtimeSetup;
+use rt_thread::ClockMode;
 use shared::Shared;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -69,6 +69,11 @@ struct Cli {
     /// Pin the real-time thread to CPU N
     #[arg(long, value_name = "N")]
     cpu: Option<usize>,
+    /// Realtime: what triggers a cycle: the hardware's joint_state_ready
+    /// with a deadline fallback (phase-locked), or the controller's own
+    /// 1 kHz clock (free)
+    #[arg(long, value_enum, default_value_t = ClockMode::PhaseLocked)]
+    clock: ClockMode,
 }
 
 fn parse_domain(s: &str) -> Result<Domain, poke_contract::DomainError> {
@@ -93,14 +98,13 @@ pub struct RtConfig {
     pub joint_error_estimate: bool,
     /// Scheduling, memory locking and CPU of the real-time thread.
     pub realtime: RealtimeSetup,
+    /// Realtime: what triggers a cycle.
+    pub clock: ClockMode,
 }
 
 impl RtConfig {
     fn from_cli(cli: Cli) -> Result<Self> {
-        let cpus = realtime_setup::online_cpus();
-        if let Some(cpu) = cli.cpu.filter(|c| *c >= cpus) {
-            return Err(anyhow!("--cpu {cpu}: must be in 0..{cpus} (the online CPUs)"));
-        }
+        RealtimeSetup::check_cpu(cli.cpu)?;
         // Lockstep runs on the hardware's tick: its scheduling stays normal.
         let priority = if cli.realtime { cli.rt_priority } else { 0 };
         let realtime = RealtimeSetup { priority, lock_memory: priority > 0, cpu: cli.cpu };
@@ -116,6 +120,7 @@ impl RtConfig {
             visual_servoing: !cli.no_visual_servoing,
             joint_error_estimate: cli.joint_error_estimate,
             realtime,
+            clock: cli.clock,
         })
     }
 }

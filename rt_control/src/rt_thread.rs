@@ -17,6 +17,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use poke_contract::*;
 use poke_runtime::process;
 use poke_runtime::time::{monotonic_ns, LatencyHistogram, PeriodicClock};
+use poke_runtime::timing_statistics::TimingSample;
+use poke_contract::timing_measures as measure;
 use rt_control::{ControlCycle, CycleConfig, CycleInput, CycleOutput};
 use std::time::Duration;
 
@@ -101,7 +103,8 @@ impl RtPorts {
     }
 
     /// Publishes what the cycle produced, in order: poke statuses, the
-    /// status, the command. Returns the command sent.
+    /// status, the command. Returns the command sent (realtime: stamped
+    /// with its send time).
     fn publish(&self, out: &CycleOutput, lockstep: bool) -> Option<JointCommand> {
         for s in &out.poke_statuses {
             let _ = self.poke_status_pub.send_copy(*s);
@@ -138,8 +141,6 @@ struct Arrivals {
 impl Arrivals {
     /// Takes what arrived since the last cycle.
     fn take(&mut self, ports: &RtPorts, shared: &Shared) {
-        self.goals.clear();
-        self.pokes.clear();
         self.vision.clear();
         while !self.vision.is_full() {
             match ports.pusher_sub.receive() {
@@ -149,6 +150,20 @@ impl Arrivals {
                 _ => break,
             }
         }
+        let mut cut = self.take_shared(shared);
+        if let Some(sub) = &ports.cut_sub {
+            while let Ok(Some(c)) = sub.receive() {
+                cut = c.payload().poke_id.wrapping_add(1);
+            }
+        }
+        self.cut = cut.checked_sub(1);
+    }
+
+    /// Takes the goals and pokes the I/O thread queued; returns its cut
+    /// (`poke_id + 1`, 0: none) and sets [`Arrivals::cut`] from it.
+    fn take_shared(&mut self, shared: &Shared) -> u64 {
+        self.goals.clear();
+        self.pokes.clear();
         while !self.goals.is_full() {
             match shared.goals.pop() {
                 Some(g) => {
@@ -166,14 +181,18 @@ impl Arrivals {
             }
         }
         // `poke_id` u64::MAX wraps to "none" and cannot be cut.
-        let mut cut = shared.cut_poke.swap(0, std::sync::atomic::Ordering::Relaxed);
-        if let Some(sub) = &ports.cut_sub {
-            while let Ok(Some(c)) = sub.receive() {
-                cut = c.payload().poke_id.wrapping_add(1);
-            }
-        }
+        let cut = shared.cut_poke.swap(0, std::sync::atomic::Ordering::Relaxed);
         self.cut = cut.checked_sub(1);
+        cut
     }
+}
+
+/// Hands the cycle's events and counters to the I/O thread.
+fn hand_over(out: &CycleOutput, shared: &Shared) {
+    for event in &out.events {
+        shared.push_event(*event);
+    }
+    shared.store(out.robot_time_ns, &out.counters, out.health);
 }
 
 /// Runs the real-time thread until termination.
@@ -182,14 +201,16 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
     let mut cycle = Box::new(ControlCycle::new(&config.description, cycle_config).context("building the controller")?);
     let node = create_node(&config.domain, "rt_control")?;
     let ports = RtPorts::create(&node, config.lockstep)?;
-    crate::realtime_setup::apply(&config.realtime);
+    let granted = poke_runtime::realtime_setup::apply("rt_control", &config.realtime);
+    shared.set_scheduling(granted);
     shared.ready.store(true, std::sync::atomic::Ordering::SeqCst);
 
-    let mut clock = PeriodicClock::new(TICK_NS);
+    let mut clock = PeriodicClock::on_grid(TICK_NS);
     let mut histogram = LatencyHistogram::default();
     let mut arrivals = Box::<Arrivals>::default();
     let mut last_command: Option<JointCommand> = None;
     let mut last_command_wall_ns = 0u64;
+    let mut trigger = PhaseTrigger::default();
     while !process::termination_requested() {
         let mut input = CycleInput::default();
         if config.lockstep {
@@ -201,14 +222,28 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
                     .timed_wait(|_| {}, Duration::from_millis(100))
                     .map_err(|e| anyhow!("waiting for joint state failed: {e:?}"))?;
             }
+        } else if config.clock == ClockMode::PhaseLocked {
+            let late = trigger.wait(&ports);
+            input.late = late;
         } else {
             let wake = clock.wait();
             histogram.record(wake.latency_ns);
             input.wake_latency_ns = wake.latency_ns;
             input.overruns = wake.overruns;
+            input.late = wake.late;
         }
         input.now_ns = monotonic_ns();
         input.state = ports.newest_state();
+        if !config.lockstep && config.clock == ClockMode::PhaseLocked {
+            // Phase-locked: the wake-up is measured against the state's
+            // stamp, the hardware's tick.
+            let stamp = input.state.map(|s| s.stamp.t_ns).unwrap_or(input.now_ns);
+            input.wake_latency_ns = input.now_ns.saturating_sub(stamp);
+            if input.state.is_some() {
+                trigger.state_used(input.now_ns);
+            }
+            histogram.record(input.wake_latency_ns);
+        }
         if config.lockstep && input.state.is_none() {
             // The hardware re-announced a state we already answered (it does
             // after 100 ms without a command): our command may have been sent
@@ -233,16 +268,74 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
         if let Some(command) = ports.publish(&out, config.lockstep) {
             last_command = Some(command);
             last_command_wall_ns = monotonic_ns();
+            if !config.lockstep {
+                shared.timing.push(cycle_sample(&input, &out, command.stamp.t_ns));
+            }
         }
-        for event in &out.events {
-            shared.push_event(*event);
-        }
-        shared.store(out.robot_time_ns, &out.counters, out.health);
+        hand_over(&out, shared);
     }
     if let (Some(path), false) = (&config.latency_report, config.lockstep) {
         write_latency_report(path, &histogram, cycle.counters().overruns)?;
     }
     Ok(())
+}
+
+/// How the realtime cycle is clocked (`--clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClockMode {
+    /// Each cycle is triggered by the hardware's `joint_state_ready`, with a
+    /// deadline fallback one period after the state was due.
+    PhaseLocked,
+    /// The controller's own 1 kHz clock (absolute deadlines on the
+    /// `CLOCK_MONOTONIC` millisecond grid), not locked to the hardware's.
+    Free,
+}
+
+/// Phase-locked mode: waits for the hardware's "state ready" event, or at
+/// most until one period after the next state was due (the fallback: the
+/// cycle then runs late with the last state).
+#[derive(Default)]
+struct PhaseTrigger {
+    /// The stamp the next state is due with, ns (0 before the first state).
+    next_due_ns: u64,
+}
+
+impl PhaseTrigger {
+    /// Waits; returns true if the fallback deadline ended the wait (late).
+    fn wait(&mut self, ports: &RtPorts) -> bool {
+        if ports.state_sub.has_samples().unwrap_or(false) {
+            // The state is there: take its event too.
+            let _ = ports.state_ready.try_wait(|_| {});
+            return false;
+        }
+        let now = monotonic_ns();
+        let fallback = if self.next_due_ns == 0 { now + 100 * TICK_NS } else { self.next_due_ns + TICK_NS };
+        if fallback > now {
+            let _ = ports.state_ready.timed_wait(|_| {}, Duration::from_nanos(fallback - now));
+        }
+        if ports.state_sub.has_samples().unwrap_or(false) || self.next_due_ns == 0 {
+            return false;
+        }
+        // No state within the fallback: run late; the next fallback is a period on.
+        self.next_due_ns = (self.next_due_ns + TICK_NS).max(monotonic_ns());
+        true
+    }
+
+    /// A state arrived for the cycle that woke at `woke_ns`: the next is
+    /// due a period later.
+    fn state_used(&mut self, woke_ns: u64) {
+        self.next_due_ns = woke_ns + TICK_NS;
+    }
+}
+
+/// The timing sample of a realtime cycle: wake-up latency, compute time
+/// (wake-up to the command sent), state age (command sent − state stamp).
+fn cycle_sample(input: &CycleInput, out: &CycleOutput, sent_ns: u64) -> TimingSample {
+    let mut values_ns = [0; poke_contract::MAX_TIMING_MEASURES];
+    values_ns[measure::CONTROLLER_WAKE] = input.wake_latency_ns;
+    values_ns[measure::CONTROLLER_COMPUTE] = sent_ns.saturating_sub(input.now_ns);
+    values_ns[measure::CONTROLLER_STATE_AGE] = sent_ns.saturating_sub(out.robot_time_ns);
+    TimingSample { values_ns, valid: 0b111, late: input.late || input.overruns > 0, overruns: input.overruns }
 }
 
 /// The latency report's JSON keys, in this order.
@@ -273,4 +366,58 @@ fn write_latency_report(path: &std::path::Path, histogram: &LatencyHistogram, ov
     };
     let json = serde_json::to_string(&report).context("encoding the latency report")?;
     std::fs::write(path, json + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use poke_kinematics::test_support::{hoap3, ready_q};
+    use poke_runtime::time::DeadlineSchedule;
+
+    #[global_allocator]
+    static ALLOCATOR: poke_testkit::CountingAllocator = poke_testkit::CountingAllocator;
+
+    /// The loop body without its ports: the schedule, the arrivals from the
+    /// I/O thread, the cycle, the timing sample and the hand-over.
+    #[test]
+    fn the_loop_body_does_not_allocate() {
+        let desc = hoap3();
+        let mut cycle = Box::new(ControlCycle::new(&desc, CycleConfig::default()).unwrap());
+        let shared = Shared::default();
+        let mut arrivals = Box::<Arrivals>::default();
+        let mut schedule = DeadlineSchedule::new(TICK_NS, TICK_NS);
+        let q = ready_q(&desc);
+        let mut state = JointState { n_joints: desc.joints.len() as u32, ..JointState::default() };
+        for i in 0..desc.joints.len() {
+            state.position[i] = q[i];
+        }
+        let mut goal = PusherGoal { goal_id: 1, kind: GoalKind::Polyline.code(), n_points: 1, speed: 0.05, ..PusherGoal::default() };
+        let tip = desc.tools[0].reach_min;
+        goal.points[0] = [tip[0] * 0.5 + desc.tools[0].reach_max[0] * 0.5, tip[1] * 0.5 + desc.tools[0].reach_max[1] * 0.5, desc.control.pushing_height];
+        let before = poke_testkit::allocations();
+        for k in 0..5000u64 {
+            // Every 7th cycle is ready late; a goal every 1000.
+            let now = (k + 1) * TICK_NS - 200_000 + if k % 7 == 0 { 300_000 } else { 0 };
+            let planned = schedule.plan(now);
+            if k % 1000 == 1 {
+                let _ = shared.goals.push(goal);
+            }
+            state.tick = k;
+            state.stamp = Stamp { t_ns: k * TICK_NS, seq: k };
+            let mut input = CycleInput { now_ns: now, late: planned.late, overruns: planned.overruns, state: Some(state), ..CycleInput::default() };
+            arrivals.take_shared(&shared);
+            input.goals = &arrivals.goals;
+            input.pokes = &arrivals.pokes;
+            input.cut = arrivals.cut;
+            let out = cycle.step(&input);
+            let sent = out.command.map(|c| c.stamp.t_ns + 30_000).unwrap_or(0);
+            shared.timing.push(cycle_sample(&input, &out, sent));
+            hand_over(&out, &shared);
+            while shared.timing.pop().is_some() {}
+            while shared.events.pop().is_some() {}
+        }
+        assert_eq!(poke_testkit::allocations() - before, 0, "allocations in the loop body");
+        assert!(cycle.counters().goals_started >= 1, "the goals reached the cycle");
+        assert!(cycle.counters().late_cycles > 0);
+    }
 }

@@ -2,6 +2,8 @@
 //! bounded lock-free queues only.
 
 use crossbeam::queue::ArrayQueue;
+use poke_runtime::realtime_setup::AppliedScheduling;
+use poke_runtime::timing_statistics::SampleQueue;
 use poke_contract::{PokeRequest, PusherGoal};
 use rt_control::{CycleCounters, CycleEvent, HardwareHealth};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -39,7 +41,7 @@ pub struct Shared {
     pub hardware_flags: AtomicU32,
     /// The hardware's `JointState::rejected_commands` of the newest state.
     pub hardware_rejected: AtomicU64,
-    counters: [AtomicU64; 7],
+    counters: [AtomicU64; 8],
     /// Events the real-time thread could not queue.
     pub dropped_events: AtomicU64,
     /// Realtime mode: `poke_id + 1` of the latest `PokeCut` the I/O thread
@@ -52,6 +54,10 @@ pub struct Shared {
     pub pokes: ArrayQueue<PokeRequest>,
     /// Events from the real-time thread.
     pub events: ArrayQueue<CycleEvent>,
+    /// Realtime: one timing sample per cycle, to the I/O thread's aggregator.
+    pub timing: SampleQueue,
+    /// The real-time thread's scheduling: SCHED_FIFO priority, 0 if normal.
+    pub fifo_priority: AtomicU32,
 }
 
 impl Default for Shared {
@@ -70,6 +76,8 @@ impl Default for Shared {
             goals: ArrayQueue::new(GOAL_QUEUE),
             pokes: ArrayQueue::new(POKE_QUEUE),
             events: ArrayQueue::new(EVENT_QUEUE),
+            timing: SampleQueue::default(),
+            fifo_priority: AtomicU32::new(0),
         }
     }
 }
@@ -78,7 +86,7 @@ impl Shared {
     /// Publishes the cycle's counters and health (real-time thread).
     pub fn store(&self, robot_time_ns: u64, c: &CycleCounters, hw: HardwareHealth) {
         self.robot_time_ns.store(robot_time_ns, Ordering::Relaxed);
-        let values = [c.cycles, c.overruns, c.goals_started, c.goals_done, c.faults, c.dropped_events, c.max_latency_ns];
+        let values = [c.cycles, c.overruns, c.goals_started, c.goals_done, c.faults, c.dropped_events, c.max_latency_ns, c.late_cycles];
         for (slot, v) in self.counters.iter().zip(values) {
             slot.store(v, Ordering::Relaxed);
         }
@@ -93,6 +101,16 @@ impl Shared {
         self.health.store(code, Ordering::Relaxed);
     }
 
+    /// Notes the scheduling the real-time thread got.
+    pub fn set_scheduling(&self, granted: AppliedScheduling) {
+        self.fifo_priority.store(granted.fifo_priority(), Ordering::Relaxed);
+    }
+
+    /// The scheduling the real-time thread got.
+    pub fn scheduling(&self) -> AppliedScheduling {
+        AppliedScheduling::from_priority(self.fifo_priority.load(Ordering::Relaxed))
+    }
+
     /// Queues an event for printing, counting it if the queue is full.
     pub fn push_event(&self, event: CycleEvent) {
         if self.events.push(event).is_err() {
@@ -102,9 +120,9 @@ impl Shared {
 
     /// Heartbeat counters, in the order CONTRACT.md lists them: cycles,
     /// overruns, goals started, goals done, faults, dropped log records,
-    /// max wake-up latency.
-    pub fn counters(&self) -> [u64; 7] {
-        let mut out = [0; 7];
+    /// max wake-up latency, late cycles.
+    pub fn counters(&self) -> [u64; 8] {
+        let mut out = [0; 8];
         for (o, c) in out.iter_mut().zip(&self.counters) {
             *o = c.load(Ordering::Relaxed);
         }

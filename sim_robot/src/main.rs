@@ -19,7 +19,9 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use poke_contract::*;
 use poke_hardware::HardwarePorts;
 use poke_runtime::process;
+use poke_runtime::realtime_setup::{self, RealtimeSetup};
 use poke_runtime::time::{monotonic_ns, TickClock};
+use poke_runtime::timing_statistics::{SampleQueue, TimingSample, TimingThread};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -80,6 +82,14 @@ struct Cli {
     /// see config/demonstrator.toml
     #[arg(long, value_name = "FILE")]
     demonstrator: Option<PathBuf>,
+    /// realtime: SCHED_FIFO priority of the servo thread, with its memory
+    /// locked (mlockall) and stack pre-faulted; 0 keeps normal scheduling.
+    /// Without the permission a warning names it and the run goes on
+    #[arg(long, value_name = "0..=99", default_value_t = 40, value_parser = clap::value_parser!(u8).range(0..=99))]
+    rt_priority: u8,
+    /// realtime: pin the servo thread to CPU N
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
 }
 
 /// `--object-pose X,Y,H`: three finite numbers.
@@ -96,7 +106,12 @@ fn parse_pose(v: &str) -> Result<ObjectPose, String> {
 
 fn main() -> ExitCode {
     process::install_termination_handler();
-    let config = Config::from(Cli::parse());
+    let cli = Cli::parse();
+    if let Err(e) = RealtimeSetup::check_cpu(cli.cpu) {
+        eprintln!("sim_robot: error: {e}");
+        return ExitCode::from(2);
+    }
+    let config = Config::from(cli);
     match run(config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -111,13 +126,19 @@ struct Config {
     lockstep: bool,
     park: bool,
     hardware: HardwareConfig,
+    /// Realtime: scheduling, memory locking and CPU of the servo thread.
+    realtime: RealtimeSetup,
 }
 
 impl From<Cli> for Config {
     fn from(cli: Cli) -> Self {
         let data = process::data_root(cli.data);
         let lockstep = !cli.realtime;
+        // Lockstep runs as fast as the CPUs allow: its scheduling stays normal.
+        let priority = if lockstep { 0 } else { cli.rt_priority };
+        let realtime = RealtimeSetup { priority, lock_memory: priority > 0, cpu: if lockstep { None } else { cli.cpu } };
         Config {
+            realtime,
             domain: cli.domain,
             lockstep,
             park: cli.park,
@@ -255,6 +276,21 @@ fn run(config: Config) -> anyhow::Result<()> {
         ports.notify_state_ready();
     };
 
+    // The servo loop runs on this thread, set up before the first state
+    // (mlockall takes a while); the camera thread, started above, keeps
+    // normal scheduling.
+    // Realtime: each tick's timing goes to a thread of its own that
+    // aggregates and publishes it.
+    let timing_queue = std::sync::Arc::new(SampleQueue::default());
+    let fifo_priority = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let timing_thread = if config.lockstep {
+        None
+    } else {
+        let t = TimingThread::spawn(&config.domain, "sim_robot.timing", ProcessKind::Hardware, 2, timing_queue.clone(), fifo_priority.clone())?;
+        let granted = realtime_setup::apply("sim_robot", &config.realtime);
+        fifo_priority.store(granted.fifo_priority(), std::sync::atomic::Ordering::Relaxed);
+        Some(t)
+    };
     ports.heartbeat().set_state(
         ProcessState::Ready,
         &format!("{} {} {}", hw.robot_name(), if config.lockstep { "lockstep" } else { "realtime" }, hw.object_name()),
@@ -337,11 +373,22 @@ fn run(config: Config) -> anyhow::Result<()> {
                 break;
             }
         } else {
-            clock.next_tick();
+            let mut sample = match clock.next_tick() {
+                Some(wake) => {
+                    let mut s = TimingSample { late: wake.late || wake.overruns > 0, overruns: wake.overruns, valid: 1, ..TimingSample::default() };
+                    s.values_ns[timing_measures::HARDWARE_WAKE] = wake.latency_ns;
+                    s
+                }
+                // A missed period made up without sleeping: a late tick, no wake-up.
+                None => TimingSample { late: true, ..TimingSample::default() },
+            };
             // The latest command wins; the validator rejects a stale one.
             if let Some(cmd) = ports.take_newest_command() {
+                sample.values_ns[timing_measures::HARDWARE_COMMAND_DELAY] = monotonic_ns().saturating_sub(cmd.stamp.t_ns);
+                sample.valid |= 1 << timing_measures::HARDWARE_COMMAND_DELAY;
                 pending = Some(cmd);
             }
+            timing_queue.push(sample);
         }
 
         // 2. Apply it (checked), or time out to a hold.
@@ -402,6 +449,9 @@ fn run(config: Config) -> anyhow::Result<()> {
     }
 
     camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    if let Some(t) = timing_thread {
+        t.stop();
+    }
     if vision.timeouts > 0 {
         eprintln!(
             "sim_robot: {} frame(s) delivered without perception's \"frame done\" within {} ms",
