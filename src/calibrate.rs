@@ -12,6 +12,7 @@
 //! are compared too, and reported separately. The fit never sees them.
 
 use anyhow::{anyhow, Context as _};
+use crate::ipc_set::WatchedGate;
 use poke_executive::{Pacer, DEFAULT_FRAME_TICKS};
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
@@ -285,7 +286,7 @@ fn table_mark_pixels(
         if start.elapsed() > Duration::from_secs(20) {
             return Err(anyhow!("no camera frame to look for the table's marks in"));
         }
-        pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
+        pacer.pace(&mut WatchedGate::new(gate, set), DEFAULT_FRAME_TICKS)?;
     }
 }
 
@@ -398,7 +399,7 @@ fn run_points(
                     ..PusherGoal::default()
                 };
                 goal.points[0] = [target.x, target.y, target.z];
-                client.send_goal(&goal, Duration::from_secs(10))?;
+                client.send_goal_watching(&goal, Duration::from_secs(10), || set.check().map_err(|e| e.to_string()))?;
                 let start = Instant::now();
                 let done = loop {
                     if let Some(r) = client.poll_goal(goal.goal_id, |_| {}) {
@@ -408,7 +409,7 @@ fn run_points(
                     if start.elapsed() > Duration::from_secs(60) {
                         return Err(anyhow!("the arm did not reach {target:?} within 60 s of wall time"));
                     }
-                    pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
+                    pacer.pace(&mut WatchedGate::new(gate, set), DEFAULT_FRAME_TICKS)?;
                 };
                 // Let the arm settle, then take a frame exposed after that.
                 let settle_ns = done.stamp.t_ns + 100_000_000;
@@ -449,7 +450,7 @@ fn run_points(
                     if start.elapsed() > Duration::from_secs(20) {
                         return Err(anyhow!("no camera frame after the arm settled at {target:?}"));
                     }
-                    pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
+                    pacer.pace(&mut WatchedGate::new(gate, set), DEFAULT_FRAME_TICKS)?;
                 }
                 let (image, marker) = got.unwrap();
                 if !image[0].is_finite() {

@@ -43,8 +43,16 @@ impl<'a> IpcSet<'a> {
     }
 }
 
-/// A request-response call: send, then poll the pending response.
-fn call<Req, Resp>(client: &Client<Ipc, Req, (), Resp, ()>, req: Req, what: &str, timeout: Duration) -> Result<Resp, SetError>
+/// A request-response call: send, then poll the pending response, with the
+/// set checked on every turn ([`Processes::check`]): a dead or frozen
+/// process ends the wait at once, named.
+fn call<Req, Resp>(
+    procs: &mut Processes,
+    client: &Client<Ipc, Req, (), Resp, ()>,
+    req: Req,
+    what: &str,
+    timeout: Duration,
+) -> Result<Resp, SetError>
 where
     Req: core::fmt::Debug + ZeroCopySend + Copy + 'static,
     Resp: core::fmt::Debug + ZeroCopySend + Copy + 'static,
@@ -54,6 +62,7 @@ where
         match client.send_copy(req) {
             Ok(p) => break p,
             Err(e) => {
+                procs.check()?;
                 if start.elapsed() > timeout {
                     return Err(SetError::Ipc(format!("cannot send {what}: {e:?}")));
                 }
@@ -67,6 +76,7 @@ where
             Ok(None) => {}
             Err(e) => return Err(SetError::Ipc(format!("{what}: receive reply: {e:?}"))),
         }
+        procs.check()?;
         if process::termination_requested() {
             return Err(SetError::Interrupted);
         }
@@ -82,7 +92,8 @@ impl StepControl for IpcSet<'_> {
         self.gate.latest_state()
     }
     fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
-        self.gate.park_at(tick, timeout)
+        let procs = &mut *self.procs;
+        self.gate.park_at_watching(tick, timeout, || procs.check().map_err(|e| e.to_string()))
     }
     fn hold_at(&mut self, tick: u64) {
         self.gate.hold_at(tick)
@@ -108,13 +119,13 @@ impl RunningSet for IpcSet<'_> {
         self.poke_status.receive().ok().flatten().map(|s| *s.payload())
     }
     fn send_poke(&mut self, req: PokeRequest) -> Result<PokeReply, SetError> {
-        call(&self.poke, req, "poke request", REQUEST_TIMEOUT)
+        call(self.procs, &self.poke, req, "poke request", REQUEST_TIMEOUT)
     }
     fn cut_poke(&mut self, poke_id: u64) -> bool {
         matches!(self.cut.send_copy(PokeCut { poke_id }), Ok(n) if n > 0)
     }
     fn reset_object(&mut self, req: SimReset) -> Result<SimResetReply, SetError> {
-        call(&self.reset, req, "object reset", REQUEST_TIMEOUT)
+        call(self.procs, &self.reset, req, "object reset", REQUEST_TIMEOUT)
     }
     fn controller_status(&mut self) -> Option<ControllerStatus> {
         self.controller.latest_status()
@@ -123,9 +134,40 @@ impl RunningSet for IpcSet<'_> {
         self.controller.new_goal_id()
     }
     fn send_goal(&mut self, goal: &PusherGoal) -> Result<(), ClientError> {
-        self.controller.send_goal(goal, REQUEST_TIMEOUT).map(|_| ())
+        let procs = &mut *self.procs;
+        self.controller.send_goal_watching(goal, REQUEST_TIMEOUT, || procs.check().map_err(|e| e.to_string())).map(|_| ())
     }
     fn poll_goal(&mut self, goal_id: u64) -> Option<Result<(), ClientError>> {
         self.controller.poll_goal(goal_id, |_| {}).map(|r| r.map(|_| ()))
+    }
+}
+
+/// A [`StepGate`] whose waits check the set ([`Processes::check`]): for a
+/// client that paces with its own gate (`poke calibrate`).
+pub struct WatchedGate<'a> {
+    gate: &'a mut StepGate,
+    procs: &'a mut Processes,
+}
+
+impl<'a> WatchedGate<'a> {
+    /// `gate`, its waits watching `procs`.
+    pub fn new(gate: &'a mut StepGate, procs: &'a mut Processes) -> Self {
+        WatchedGate { gate, procs }
+    }
+}
+
+impl StepControl for WatchedGate<'_> {
+    fn latest_state(&mut self) -> Option<JointState> {
+        self.gate.latest_state()
+    }
+    fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        let procs = &mut *self.procs;
+        self.gate.park_at_watching(tick, timeout, || procs.check().map_err(|e| e.to_string()))
+    }
+    fn hold_at(&mut self, tick: u64) {
+        self.gate.hold_at(tick)
+    }
+    fn release(&mut self) {
+        self.gate.release()
     }
 }

@@ -3,11 +3,24 @@
 use poke_contract::*;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::node::Node;
+use std::time::{Duration, Instant};
 
-/// Latest heartbeat of each process kind.
+/// How long a process of the set may go without a heartbeat while the
+/// client watches ([`timing::HEARTBEAT_TIMEOUT_NS`]).
+pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_nanos(timing::HEARTBEAT_TIMEOUT_NS);
+
+/// Latest heartbeat of each process kind, and when it arrived.
 pub struct Monitor {
     heartbeats: Subscriber<Ipc, Heartbeat, ()>,
     latest: [Option<Heartbeat>; 4],
+    /// Wall time each kind's newest heartbeat was received.
+    received: [Option<Instant>; 4],
+    /// The last [`Monitor::poll`].
+    last_poll: Option<Instant>,
+    /// Since when the client has polled without a gap of half the heartbeat
+    /// limit: silence is counted from here at the earliest, so that a client
+    /// busy elsewhere (training) does not blame the processes for it.
+    watching_since: Instant,
 }
 
 impl Monitor {
@@ -17,17 +30,33 @@ impl Monitor {
             .subscriber_builder()
             .create()
             .map_err(|e| anyhow::anyhow!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
-        Ok(Monitor { heartbeats, latest: [None; 4] })
+        Ok(Monitor { heartbeats, latest: [None; 4], received: [None; 4], last_poll: None, watching_since: Instant::now() })
     }
 
     /// Reads all pending heartbeats.
     pub fn poll(&mut self) {
+        let now = Instant::now();
+        if self.last_poll.is_none_or(|t| now - t > HEARTBEAT_TIMEOUT / 2) {
+            self.watching_since = now;
+        }
+        self.last_poll = Some(now);
         while let Ok(Some(s)) = self.heartbeats.receive() {
             let hb = *s.payload();
             if let Some(kind) = ProcessKind::from_code(hb.process) {
                 self.latest[kind.code() as usize] = Some(hb);
+                self.received[kind.code() as usize] = Some(now);
             }
         }
+    }
+
+    /// How long the process `pid` of `kind` has been silent while the client
+    /// watched; `None` before it has sent a heartbeat past `Starting` (a
+    /// process busy loading its files is not judged).
+    pub fn silent_for(&self, kind: ProcessKind, pid: u32) -> Option<Duration> {
+        let k = kind.code() as usize;
+        self.latest[k].as_ref().filter(|h| h.pid == pid && h.state != ProcessState::Starting.code())?;
+        let since = self.received[k]?.max(self.watching_since);
+        Some(since.elapsed())
     }
 
     /// Latest heartbeat of `kind`.
@@ -47,4 +76,28 @@ impl Monitor {
         self.get(kind).map(|h| h.counters[i]).unwrap_or(0)
     }
 
+}
+
+/// Polls the heartbeats; fails naming the first process of `kinds` that has
+/// been silent for longer than [`HEARTBEAT_TIMEOUT`], whether it is stopped
+/// (SIGSTOP) or just not answering, and its last heartbeat's text.
+pub fn check_heartbeats(
+    monitor: &mut Monitor,
+    procs: &crate::supervisor::ProcessSet,
+    kinds: &[(ProcessKind, &'static str)],
+) -> Result<(), poke_executive::SetError> {
+    monitor.poll();
+    for (kind, name) in kinds {
+        let Some(pid) = procs.pid(name) else { continue };
+        let Some(silent) = monitor.silent_for(*kind, pid).filter(|d| *d > HEARTBEAT_TIMEOUT) else { continue };
+        let how = if crate::supervisor::is_stopped(pid) { "is stopped (SIGSTOP)" } else { "does not respond" };
+        let detail = monitor.get(*kind).map(|h| h.detail()).filter(|d| !d.is_empty());
+        return Err(poke_executive::SetError::Unresponsive(format!(
+            "{name} (pid {pid}) {how}: no heartbeat for {:.2} s (limit {:.1} s){}",
+            silent.as_secs_f64(),
+            HEARTBEAT_TIMEOUT.as_secs_f64(),
+            detail.map(|d| format!("; last heartbeat: {d}")).unwrap_or_default()
+        )));
+    }
+    Ok(())
 }

@@ -253,10 +253,11 @@ impl RunningSet {
         }
     }
 
-    /// Fails, naming the process, as soon as one of the set has exited.
+    /// Fails, naming the process, as soon as one of the set has exited or
+    /// has sent no heartbeat for [`crate::monitor::HEARTBEAT_TIMEOUT`].
     pub fn check(&mut self) -> Result<(), SetError> {
         match self.procs.poll_exits() {
-            None => Ok(()),
+            None => crate::monitor::check_heartbeats(&mut self.monitor, &self.procs, &self.kinds),
             Some((name, how)) => {
                 let detail = self
                     .kinds

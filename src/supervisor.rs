@@ -37,6 +37,14 @@ pub fn bin_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
+/// Whether process `pid` is stopped by a signal (SIGSTOP, SIGTSTP; state
+/// `T` in `/proc/PID/stat`).
+pub fn is_stopped(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return false };
+    // "PID (COMM) STATE ...": COMM may hold spaces and parentheses.
+    stat.rfind(')').and_then(|i| stat[i + 1..].trim_start().chars().next()) == Some('T')
+}
+
 /// The set of supervised processes.
 #[derive(Default)]
 pub struct ProcessSet {
@@ -203,8 +211,12 @@ impl ProcessSet {
     fn stop_where(&mut self, which: impl Fn(&str) -> bool, grace: Duration) {
         for p in &mut self.procs {
             if p.exited.is_none() && which(p.name) {
-                // SAFETY: kill on our own child's pid.
-                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+                // SAFETY: kill on our own child's pid. A stopped (frozen)
+                // child takes the SIGTERM only once it is continued.
+                unsafe {
+                    libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM);
+                    libc::kill(p.child.id() as libc::pid_t, libc::SIGCONT);
+                }
             }
         }
         let deadline = Instant::now() + grace;

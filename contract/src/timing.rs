@@ -39,6 +39,11 @@ timing_constants! {
     /// Every process publishes a `Heartbeat` at least this often (10 Hz,
     /// wall clock), and at once on a change of its state.
     HEARTBEAT_PERIOD_NS = 100_000_000;
+    /// A client (the launcher and every command that starts a set) takes a
+    /// process of its set whose newest heartbeat is older than this (wall
+    /// clock, counted while the client is watching) for frozen: it names it
+    /// and stops the run.
+    HEARTBEAT_TIMEOUT_NS = 500_000_000;
     /// Visual servoing uses the vision offset for this long after the
     /// exposure of the pusher estimate that last updated it (robot time).
     VISION_OFFSET_MAX_AGE_NS = 300_000_000;

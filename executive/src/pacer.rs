@@ -11,12 +11,15 @@ pub const DEFAULT_FRAME_TICKS: u64 = 33;
 
 /// Why pacing failed.
 #[derive(Debug, thiserror::Error)]
-#[error("pacing the simulator to tick {tick}: {source}")]
+#[error("{}", match reason {
+    ClientError::Lost(why) => format!("{why} (while pacing the simulator to tick {tick})"),
+    other => format!("pacing the simulator to tick {tick}: {other}"),
+})]
 pub struct PaceError {
     /// The tick the simulator was to reach.
     pub tick: u64,
-    /// Why it did not.
-    pub source: ClientError,
+    /// Why it did not (a process of the set died or froze: [`ClientError::Lost`]).
+    pub reason: ClientError,
 }
 
 /// Lets simulated time pass for a client's wait loops.
@@ -62,7 +65,7 @@ impl Pacer {
         }
         let period = period_ticks.max(1);
         let next = (self.parked_at / period + 1) * period;
-        let state = gate.park_at(next, self.timeout).map_err(|source| PaceError { tick: next, source })?;
+        let state = gate.park_at(next, self.timeout).map_err(|reason| PaceError { tick: next, reason })?;
         self.parked_at = state.tick;
         Ok(())
     }

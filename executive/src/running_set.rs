@@ -11,6 +11,10 @@ pub enum SetError {
     /// A process of the set exited (the text names it and how).
     #[error("{0}")]
     Exited(String),
+    /// A process of the set sent no heartbeat for longer than the limit
+    /// (the text names it, for how long, and whether it is stopped).
+    #[error("{0}")]
+    Unresponsive(String),
     /// A stop was requested (Ctrl-C, SIGTERM).
     #[error("interrupted")]
     Interrupted,

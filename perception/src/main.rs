@@ -295,6 +295,7 @@ fn run(config: Config) -> anyhow::Result<()> {
             }
             let Ok(Some(frame)) = frames.receive() else { break };
             got_frame = true;
+            heartbeat.tick();
             let t0 = poke_runtime::time::monotonic_ns();
             let h = *frame.user_header();
             // The arm and the controller's active tool at the frame's

@@ -35,6 +35,9 @@ pub enum ClientError {
     Ipc(String),
     /// Termination was requested while waiting.
     Terminated,
+    /// A process the client depends on died or froze while it waited (the
+    /// text names the process, how it ended and what it was doing).
+    Lost(String),
 }
 
 impl fmt::Display for ClientError {
@@ -55,6 +58,7 @@ impl fmt::Display for ClientError {
             }
             ClientError::Ipc(e) => write!(f, "iceoryx2: {e}"),
             ClientError::Terminated => write!(f, "terminated"),
+            ClientError::Lost(why) => write!(f, "{why}"),
         }
     }
 }
@@ -99,11 +103,24 @@ impl ControllerClient {
 
     /// Sends a goal and waits for the controller's reply.
     pub fn send_goal(&mut self, goal: &PusherGoal, timeout: Duration) -> Result<GoalReply, ClientError> {
+        self.send_goal_watching(goal, timeout, || Ok(()))
+    }
+
+    /// [`send_goal`](Self::send_goal), running `alive` on every turn of the
+    /// wait: its error (a process of the set died or froze) ends the wait as
+    /// [`ClientError::Lost`].
+    pub fn send_goal_watching(
+        &mut self,
+        goal: &PusherGoal,
+        timeout: Duration,
+        mut alive: impl FnMut() -> Result<(), String>,
+    ) -> Result<GoalReply, ClientError> {
         let start = Instant::now();
         let pending = loop {
             match self.client.send_copy(*goal) {
                 Ok(p) => break p,
                 Err(e) => {
+                    alive().map_err(ClientError::Lost)?;
                     if start.elapsed() > timeout {
                         return Err(ClientError::Ipc(format!("send goal: {e:?}")));
                     }
@@ -120,6 +137,7 @@ impl ControllerClient {
                 Ok(None) => {}
                 Err(e) => return Err(ClientError::Ipc(format!("receive reply: {e:?}"))),
             }
+            alive().map_err(ClientError::Lost)?;
             if crate::process::termination_requested() {
                 return Err(ClientError::Terminated);
             }
@@ -270,12 +288,19 @@ impl StepGate {
     /// Permits the simulator up to `tick` and waits until it is parked there;
     /// returns the joint state of that tick.
     pub fn run_until(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
-        self.wait_parked(tick, false, timeout)
+        self.wait_parked(tick, false, timeout, || Ok(()))
     }
 
     /// [`run_until`](Self::run_until), and with `answered` also until the
-    /// controller's command of `tick` is out.
-    fn wait_parked(&mut self, tick: u64, answered: bool, timeout: Duration) -> Result<JointState, ClientError> {
+    /// controller's command of `tick` is out; `alive` runs on every turn of
+    /// the wait (at least every 20 ms), its error ends it.
+    fn wait_parked(
+        &mut self,
+        tick: u64,
+        answered: bool,
+        timeout: Duration,
+        mut alive: impl FnMut() -> Result<(), String>,
+    ) -> Result<JointState, ClientError> {
         self.hold_at(tick);
         let start = Instant::now();
         loop {
@@ -286,6 +311,7 @@ impl StepGate {
                     }
                 }
             }
+            alive().map_err(ClientError::Lost)?;
             if crate::process::termination_requested() {
                 return Err(ClientError::Terminated);
             }
@@ -324,6 +350,19 @@ impl StepGate {
     /// tick the simulator was at when this was first called: the command
     /// topic keeps no history.
     pub fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        self.park_at_watching(tick, timeout, || Ok(()))
+    }
+
+    /// [`park_at`](Self::park_at), running `alive` on every turn of the wait
+    /// (at least every 20 ms): its error (a process of the set died or froze)
+    /// ends the wait at once as [`ClientError::Lost`], where a dead
+    /// simulator or controller would otherwise be noticed only at `timeout`.
+    pub fn park_at_watching(
+        &mut self,
+        tick: u64,
+        timeout: Duration,
+        alive: impl FnMut() -> Result<(), String>,
+    ) -> Result<JointState, ClientError> {
         if self.commands.is_none() {
             let sub = self.command_service.subscriber_builder().create();
             let listener = self.command_event.listener_builder().create();
@@ -340,6 +379,6 @@ impl StepGate {
                 }
             }
         }
-        self.wait_parked(tick, true, timeout)
+        self.wait_parked(tick, true, timeout, alive)
     }
 }

@@ -307,7 +307,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                         ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
                         ports.heartbeat().tick();
                     }
-                    Ok(_) => {}
+                    Ok(_) => ports.heartbeat().tick(),
                     // SIGINT/SIGTERM interrupt the wait: the normal way to stop.
                     Err(_) if process::termination_requested() => break,
                     Err(e) => return Err(e).context("waiting for joint commands"),
@@ -365,6 +365,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                         snap = back;
                         thread.thread().unpark();
                         std::thread::sleep(Duration::from_micros(200));
+                        ports.heartbeat().tick();
                         if process::termination_requested() {
                             break;
                         }
@@ -382,16 +383,20 @@ fn run(config: Config) -> anyhow::Result<()> {
         //     tick's state (CONTRACT.md, "Timing modes").
         if config.lockstep && camera_thread.is_some() && frame_period_ticks > 0 && tick % frame_period_ticks == 0 && tick >= 2 * frame_period_ticks {
             if let Some(thread) = &camera_thread {
-                vision.deliver(tick - frame_period_ticks, &delivery, thread, &done_service, &done_sub, &done_ready);
+                // The heartbeat goes on while robot time waits for
+                // perception: a client blames the process that is stuck.
+                let beat = &mut || ports.heartbeat().tick();
+                vision.deliver(tick - frame_period_ticks, &delivery, thread, &done_service, &done_sub, &done_ready, beat);
             }
         }
 
         // 6. Publish the new state.
         publish(&mut ports, &hw, tick, &mut truth_seq);
-        if tick % 100 == 0 {
-            ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
-            ports.heartbeat().tick();
-        }
+        // Every tick (it publishes once per heartbeat period of wall time):
+        // under load 100 ticks of contact physics can outlast the
+        // launcher's heartbeat limit.
+        ports.heartbeat().set_counters(robot_time(tick), &counters.as_array());
+        ports.heartbeat().tick();
     }
 
     camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
@@ -478,6 +483,7 @@ impl VisionBarrier {
         done_service: &poke_contract::Topic<FrameDone>,
         done_sub: &iceoryx2::port::subscriber::Subscriber<Ipc, FrameDone, ()>,
         done_ready: &iceoryx2::port::listener::Listener<Ipc>,
+        beat: &mut dyn FnMut(),
     ) {
         use std::sync::atomic::Ordering::SeqCst;
         delivery.release_exposed_by.store(exposed, SeqCst);
@@ -487,6 +493,7 @@ impl VisionBarrier {
                 return;
             }
             std::thread::park_timeout(Duration::from_millis(50));
+            beat();
         }
         let seq = delivery.delivered_seq.load(SeqCst);
         let drain = |through: &mut u64| {
@@ -526,6 +533,7 @@ impl VisionBarrier {
             }
             let _ = done_ready.timed_wait(|_| {}, Duration::from_millis(20));
             drain(&mut self.done_through);
+            beat();
         }
         self.in_a_row = 0;
     }
