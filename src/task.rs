@@ -21,7 +21,7 @@ use crate::run::load_robot;
 use crate::set::{finish, RunningSet, SetOptions};
 use anyhow::Context as _;
 use learner::{Footprint, PokeDataset, PokeModel, PokeRecord};
-use poke_planning::{Planner, TaskDescription};
+use poke_planning::{inradius, Planner, TargetError, TargetRegion, TaskDescription};
 use poke_contract::Domain;
 use poke_description::{ObjectDescription, RobotDescription};
 use poke_executive::task_run::POKES_HEADER;
@@ -265,6 +265,80 @@ fn allowed_tools(task: &TaskDescription, desc: &RobotDescription) -> anyhow::Res
         .collect()
 }
 
+/// The task's start and waypoints (x, y), named as in the task file.
+fn targets(task: &TaskDescription) -> Vec<(String, [f64; 2])> {
+    let mut v = vec![("start".to_string(), [task.start[0], task.start[1]])];
+    v.extend(task.waypoints.iter().enumerate().map(|(i, w)| (format!("waypoints[{i}]"), *w)));
+    v
+}
+
+/// Where the object's centre may be with all of it on the table
+/// (`config/sim.toml` `[table] size`, shrunk by the object's circumradius),
+/// table frame.
+fn table_region(set: &SetOptions, object: &ObjectDescription) -> anyhow::Result<TargetRegion> {
+    #[derive(serde::Deserialize)]
+    struct SimFile {
+        table: SimTable,
+    }
+    #[derive(serde::Deserialize)]
+    struct SimTable {
+        size: [f64; 2],
+    }
+    let path = process::data_root(set.data.clone()).join("config/sim.toml");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let sim: SimFile = toml::from_str(&text).with_context(|| path.display().to_string())?;
+    let h = [sim.table.size[0] / 2.0, sim.table.size[1] / 2.0];
+    let r = object.circumradius();
+    Ok(TargetRegion::new(
+        format!("the table with {} fully on it ({} x {} m, less the object's {:.3} m circumradius)", object.name(), sim.table.size[0], sim.table.size[1], r),
+        [-h[0] + r, -h[1] + r],
+        [h[0] - r, h[1] - r],
+    ))
+}
+
+/// Checks every target of `robot_task` (robot frame) against the allowed
+/// tools' reach (their reach boxes, grown by the object's inradius: the near
+/// side within reach) and the camera's view (the object's top centre inside
+/// the image of `cal`).
+fn check_reach_and_view(
+    robot_task: &TaskDescription,
+    desc: &RobotDescription,
+    allowed: &[usize],
+    object: &ObjectDescription,
+    cal: &perception::Calibration,
+) -> anyhow::Result<()> {
+    let mut min = [f64::INFINITY; 2];
+    let mut max = [f64::NEG_INFINITY; 2];
+    for &i in allowed {
+        for k in 0..2 {
+            min[k] = min[k].min(desc.tools[i].reach_min[k]);
+            max[k] = max[k].max(desc.tools[i].reach_max[k]);
+        }
+    }
+    let names: Vec<&str> = allowed.iter().map(|&i| desc.tools[i].name.as_str()).collect();
+    let grow = inradius(object.vertices());
+    let reach = TargetRegion::new(
+        format!("the reach of {}'s tools {} (robot frame, grown by the object's {:.3} m inradius)", desc.name, names.join(", "), grow),
+        min,
+        max,
+    )
+    .grown(grow);
+    let context = || format!("task {} (robot frame)", robot_task.name);
+    for (name, p) in targets(robot_task) {
+        reach.check(&name, p).with_context(context)?;
+        let [w, h] = cal.image_size.map(f64::from);
+        let seen = cal.world_to_image([p[0], p[1], object.height()]);
+        if !seen.is_some_and(|u| u[0] >= 0.0 && u[0] <= w && u[1] >= 0.0 && u[1] <= h) {
+            let why = match seen {
+                Some(u) => format!("the object's top centre would be at pixel [{:.0}, {:.0}] of the {w} x {h} image", u[0], u[1]),
+                None => "the calibration maps it to no pixel".to_string(),
+            };
+            return Err(anyhow::Error::new(TargetError::OutOfView { target: name, value: p, why })).with_context(context);
+        }
+    }
+    Ok(())
+}
+
 /// What a task needs before the set starts.
 struct Prepared {
     set_opts: SetOptions,
@@ -305,11 +379,16 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     let allowed = allowed_tools(task, &desc)?;
     let footprint = Footprint { vertices: object.vertices().to_vec() };
     let planner = Planner::new(&footprint, task.planner.clone()).with_context(|| format!("task {}", task.name))?;
+    let table = table_region(&set_opts, &object)?;
+    for (name, p) in targets(task) {
+        table.check(&name, p).with_context(|| format!("task {} (table frame)", task.name))?;
+    }
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
     let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
     // The waypoints are in the table's frame; perception reports the robot's.
+    let cal = perception::Calibration::load(&calibration).with_context(|| calibration.display().to_string())?;
     let registration = match opts.registration {
-        true => perception::Calibration::load(&calibration).with_context(|| calibration.display().to_string())?.registration,
+        true => cal.registration.clone(),
         false => None,
     };
     let robot_task = match &registration {
@@ -326,6 +405,7 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
         }
         None => task.clone(),
     };
+    check_reach_and_view(&robot_task, &desc, &allowed, &object, &cal)?;
     let training: Vec<PokeRecord> = match &opts.data_set {
         Some(p) if opts.online_update => PokeDataset::load(p).with_context(|| format!("--data-set {}", p.display()))?,
         _ => Vec::new(),

@@ -30,6 +30,7 @@ pub mod poke_setup;
 pub mod push_watch;
 mod route_around;
 pub mod route_cache;
+pub mod target_region;
 pub mod task_description;
 
 pub use aim_point::aim_point;
@@ -43,6 +44,7 @@ pub use poke_geometry_config::PokeGeometryConfig;
 pub use poke_setup::PokeSetup;
 pub use push_watch::{CutReason, PushWatch, WATCH_NOISE, WATCH_SLACK};
 pub use route_cache::RouteCache;
+pub use target_region::{inradius, TargetError, TargetRegion};
 pub use task_description::{TaskDescription, TaskError, MAX_TASK_WAYPOINTS};
 
 // A route to a parking point is sent as one `PusherGoal` polyline: the
