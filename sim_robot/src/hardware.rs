@@ -39,15 +39,44 @@ struct Demonstrator {
     xy: Option<[f64; 2]>,
 }
 
-/// Rate limit of rejection messages: the first few of each kind, then every 1000th.
+/// Rate limit of the command messages, per kind (each rejection reason, and
+/// clamping): the first [`RejectionLog::FIRST`] of a kind, then every
+/// [`RejectionLog::EVERY`]th, so that a new kind is always named.
+#[derive(Default)]
 struct RejectionLog {
-    count: u64,
+    /// Count per rejection kind (its discriminant), in order of appearance.
+    kinds: heapless::Vec<(std::mem::Discriminant<CommandRejection>, u64), 16>,
+    clamped: u64,
 }
 
 impl RejectionLog {
-    fn should_log(&mut self) -> bool {
-        self.count += 1;
-        self.count <= 20 || self.count % 1000 == 0
+    const FIRST: u64 = 5;
+    const EVERY: u64 = 1000;
+
+    fn pass(count: u64) -> bool {
+        count <= Self::FIRST || count % Self::EVERY == 0
+    }
+
+    /// Counts `r`; its count of that kind if it is to be logged.
+    fn rejection(&mut self, r: &CommandRejection) -> Option<u64> {
+        let d = std::mem::discriminant(r);
+        let count = match self.kinds.iter_mut().find(|(k, _)| *k == d) {
+            Some((_, n)) => {
+                *n += 1;
+                *n
+            }
+            None => {
+                let _ = self.kinds.push((d, 1));
+                1
+            }
+        };
+        Self::pass(count).then_some(count)
+    }
+
+    /// Counts a clamped command; its count if it is to be logged.
+    fn clamp(&mut self) -> Option<u64> {
+        self.clamped += 1;
+        Self::pass(self.clamped).then_some(self.clamped)
     }
 }
 
@@ -167,7 +196,7 @@ impl Hardware {
             gate: CommandGate::new(validator, watchdog),
             true_chains,
             world,
-            log: RejectionLog { count: 0 },
+            log: RejectionLog::default(),
             camera,
             frame_period_ticks,
             table_size,
@@ -220,8 +249,13 @@ impl Hardware {
     pub fn apply_command(&mut self, cmd: Option<&JointCommand>, tick: u64) -> CommandOutcome {
         let outcome = self.gate.apply(cmd, tick);
         if let Some(rejection) = &outcome.rejection {
-            if self.log.should_log() {
-                log_rejection(tick, rejection, self.gate.rejected_total());
+            if let Some(n) = self.log.rejection(rejection) {
+                log_rejection(tick, rejection, n, self.gate.rejected_total());
+            }
+        }
+        if outcome.clamped {
+            if let Some(n) = self.log.clamp() {
+                eprintln!("sim_robot: tick {tick}: command clamped to the joint velocity limits ({n} clamped so far{})", later(n));
             }
         }
         outcome
@@ -315,6 +349,27 @@ impl Hardware {
     }
 }
 
-fn log_rejection(tick: u64, rejection: &CommandRejection, total: u64) {
-    eprintln!("sim_robot: tick {tick}: command rejected: {rejection} ({total} rejected so far)");
+fn log_rejection(tick: u64, rejection: &CommandRejection, of_kind: u64, total: u64) {
+    eprintln!("sim_robot: tick {tick}: command rejected: {rejection} ({of_kind} of this kind, {total} rejected so far{})", later(of_kind));
+}
+
+/// The note on the last message of a kind before the rate limit.
+fn later(count: u64) -> &'static str {
+    if count == RejectionLog::FIRST { "; from now on every 1000th of this kind" } else { "" }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_kind_of_rejection_is_logged_after_many_of_another() {
+        let mut log = RejectionLog::default();
+        let nan = CommandRejection::NotFinite { joint: 0, value: f64::NAN };
+        let logged = (0..2000).filter(|_| log.rejection(&nan).is_some()).count();
+        assert_eq!(logged, 5 + 2, "the first 5, then the 1000th and the 2000th");
+        assert_eq!(log.rejection(&CommandRejection::UnknownMode { code: 7 }), Some(1));
+        assert_eq!(log.rejection(&nan), None);
+        assert_eq!(log.clamp(), Some(1), "clamps are counted apart");
+    }
 }
