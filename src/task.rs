@@ -120,7 +120,15 @@ pub fn load_task(name: &str, data: Option<String>) -> anyhow::Result<TaskDescrip
     } else {
         process::data_root(data).join("tasks").join(format!("{name}.toml"))
     };
-    TaskDescription::load(&path).with_context(|| path.display().to_string())
+    let mut task = TaskDescription::load(&path).with_context(|| path.display().to_string())?;
+    // A relative object file is the task file's neighbour, not the current
+    // directory's.
+    if (task.object.ends_with(".toml") || task.object.contains('/')) && Path::new(&task.object).is_relative() {
+        if let Some(dir) = path.parent() {
+            task.object = dir.join(&task.object).display().to_string();
+        }
+    }
+    Ok(task)
 }
 
 fn options(a: TaskArgs) -> anyhow::Result<TaskOptions> {
@@ -158,14 +166,15 @@ fn options(a: TaskArgs) -> anyhow::Result<TaskOptions> {
 pub fn print_task(r: &TaskResult) {
     let mm = |x: f64| x * 1000.0;
     println!(
-        "poke task {} ({} on {}): {}/{} waypoints reached in {} pokes; waypoint error max {:.1} mm; path error mean {:.1} mm, max {:.1} mm; simulated {:.1} s, wall {:.1} s{}",
+        "poke task {} ({} on {}): {}/{} waypoints reached in {} pokes; waypoint error max {}; path error mean {:.1} mm, max {:.1} mm; simulated {:.1} s, wall {:.1} s{}",
         r.name,
         r.object,
         r.robot,
         r.waypoints_reached,
         r.waypoints,
         r.pokes.len(),
-        mm(r.max_waypoint_error()),
+        // None reached: no error to give (it would be NaN).
+        Some(r.max_waypoint_error()).filter(|e| e.is_finite()).map_or("-".to_string(), |e| format!("{:.1} mm", mm(e))),
         mm(r.mean_path_error),
         mm(r.max_path_error),
         r.sim_s,
