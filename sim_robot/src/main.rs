@@ -348,7 +348,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                         ports.heartbeat().set_counters(state_ns, &counters.as_array());
                         ports.heartbeat().tick();
                     }
-                    Ok(_) => {}
+                    Ok(_) => ports.heartbeat().tick(),
                     // SIGINT/SIGTERM interrupt the wait: the normal way to stop.
                     Err(_) if process::termination_requested() => break,
                     Err(e) => return Err(e).context("waiting for joint commands"),
@@ -394,8 +394,10 @@ fn run(config: Config) -> anyhow::Result<()> {
         // 2. Apply it (checked), or time out to a hold.
         let outcome = hw.apply_command(pending.take().as_ref(), tick);
         counters.commands_applied += outcome.applied as u64;
-        counters.commands_rejected += outcome.rejected as u64;
-        counters.commands_stale += matches!(outcome.rejection, Some(poke_hardware::CommandRejection::StaleTick { .. })) as u64;
+        // A stale command (realtime) is counted apart from a bad one.
+        let stale = matches!(outcome.rejection, Some(poke_hardware::CommandRejection::StaleTick { .. }));
+        counters.commands_stale += stale as u64;
+        counters.commands_rejected += (outcome.rejected && !stale) as u64;
         counters.commands_clamped += outcome.clamped as u64;
         counters.command_timeouts += outcome.timed_out as u64;
 
@@ -419,6 +421,7 @@ fn run(config: Config) -> anyhow::Result<()> {
                         snap = back;
                         thread.thread().unpark();
                         std::thread::sleep(Duration::from_micros(200));
+                        ports.heartbeat().tick();
                         if process::termination_requested() {
                             break;
                         }
@@ -436,16 +439,20 @@ fn run(config: Config) -> anyhow::Result<()> {
         //     tick's state (CONTRACT.md, "Timing modes").
         if config.lockstep && camera_thread.is_some() && frame_period_ticks > 0 && tick % frame_period_ticks == 0 && tick >= 2 * frame_period_ticks {
             if let Some(thread) = &camera_thread {
-                vision.deliver(tick - frame_period_ticks, &delivery, thread, &done_service, &done_sub, &done_ready);
+                // The heartbeat goes on while robot time waits for
+                // perception: a client blames the process that is stuck.
+                let beat = &mut || ports.heartbeat().tick();
+                vision.deliver(tick - frame_period_ticks, &delivery, thread, &done_service, &done_sub, &done_ready, beat);
             }
         }
 
         // 6. Publish the new state.
         publish(&mut ports, &hw, tick, state_ns, &mut truth_seq);
-        if tick % 100 == 0 {
-            ports.heartbeat().set_counters(state_ns, &counters.as_array());
-            ports.heartbeat().tick();
-        }
+        // Every tick (it publishes once per heartbeat period of wall time):
+        // under load 100 ticks of contact physics can outlast the
+        // launcher's heartbeat limit.
+        ports.heartbeat().set_counters(state_ns, &counters.as_array());
+        ports.heartbeat().tick();
     }
 
     camera_stop.store(true, std::sync::atomic::Ordering::SeqCst);
@@ -535,6 +542,7 @@ impl VisionBarrier {
         done_service: &poke_contract::Topic<FrameDone>,
         done_sub: &iceoryx2::port::subscriber::Subscriber<Ipc, FrameDone, ()>,
         done_ready: &iceoryx2::port::listener::Listener<Ipc>,
+        beat: &mut dyn FnMut(),
     ) {
         use std::sync::atomic::Ordering::SeqCst;
         delivery.release_exposed_by.store(exposed, SeqCst);
@@ -544,6 +552,7 @@ impl VisionBarrier {
                 return;
             }
             std::thread::park_timeout(Duration::from_millis(50));
+            beat();
         }
         let seq = delivery.delivered_seq.load(SeqCst);
         let drain = |through: &mut u64| {
@@ -583,6 +592,7 @@ impl VisionBarrier {
             }
             let _ = done_ready.timed_wait(|_| {}, Duration::from_millis(20));
             drain(&mut self.done_through);
+            beat();
         }
         self.in_a_row = 0;
     }
