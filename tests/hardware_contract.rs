@@ -3,11 +3,13 @@
 //!
 //! - `configured`: the command line in `POKE_HARDWARE_CMD` (robot
 //!   `POKE_HARDWARE_ROBOT`), by default sim_robot in realtime with the PA-10;
-//! - `template_bridge`: the bridge template (`bridges/template`).
+//! - `template_bridge`: the bridge template (`bridges/template`);
+//! - `python_bridge`: the Python example bridge (`bridges/python/bridge.py`,
+//!   in the venv `common::python` makes; SCHED_FIFO priority 30),
 //!
 //! and a system test of the real rt_control against the template bridge.
 //! Run a bridge of your own through the suite with e.g.
-//! `POKE_HARDWARE_CMD="python3 bridges/python/bridge.py" cargo test --test hardware_contract configured`.
+//! `POKE_HARDWARE_CMD="PROGRAM ARGS" cargo test --test hardware_contract configured`.
 
 mod common;
 
@@ -19,6 +21,7 @@ use std::time::{Duration, Instant};
 
 conformance_tests!(configured, suite::HardwareCommand::from_env());
 conformance_tests!(template_bridge, suite::HardwareCommand::binary("template_bridge", &[]));
+conformance_tests!(python_bridge, super::common::python::hardware_command());
 
 /// The real rt_control, in realtime, drives the template bridge: it gets
 /// ready, and a goal sent to it is reached.

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::python::start_bridge;
+use common::python::{start_bridge, BRIDGE_PRIORITY};
 use common::*;
 use iceoryx2::port::subscriber::Subscriber;
 use poke_contract::timing::{COMMAND_MAX_AGE_TICKS, COMMAND_WATCHDOG_TICKS, STALE_STATE_TICKS};
@@ -26,9 +26,6 @@ fn alone() -> std::sync::MutexGuard<'static, ()> {
     ALONE.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The bridge's loop runs at this SCHED_FIFO priority (below rt_control's
-/// default 40); without the permission the bridge warns and runs normally.
-const BRIDGE_PRIORITY: &str = "30";
 
 /// What the test saw of the bridge's `JointState` stream.
 #[derive(Default)]
@@ -404,7 +401,8 @@ fn the_python_bridge_checks_commands_and_holds_on_its_watchdog() {
     let s = c.state_until("the stale command", |s| s.rejected_commands > before.rejected_commands);
     assert!(s.velocity.iter().all(|v| *v == 0.0), "a stale command must not move the arm: {s:?}");
     let k = c.counters_now();
-    assert_eq!((k[2] - base[2], k[4] - base[4]), (5, 1), "one more stale: {base:?} then {k:?}");
+    // Realtime: a stale command counts as rejected and as stale (CONTRACT.md, "JointCommand").
+    assert_eq!((k[2] - base[2], k[4] - base[4]), (6, 1), "one more rejected, and stale: {base:?} then {k:?}");
     assert_eq!(s.rejected_commands, before.rejected_commands + 1, "JointState.rejected_commands counts stale ones too");
 
     // A velocity above the joint's limit is clamped, followed and flagged.

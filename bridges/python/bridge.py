@@ -23,8 +23,10 @@ import gc
 import json
 import math
 import os
+import queue
 import signal
 import sys
+import threading
 import time
 import tomllib
 from pathlib import Path
@@ -163,28 +165,56 @@ def monotonic_ns():
 class PeriodicClock:
     """A 1 ms clock sleeping to absolute CLOCK_MONOTONIC deadlines
     (clock_nanosleep with TIMER_ABSTIME), so the period does not drift with
-    the loop's run time. A loop that wakes past its next deadline skips the
-    missed periods (counted) and keeps the phase."""
+    the loop's run time. A loop that wakes past its next deadline is told
+    how many periods it missed (overruns), and the clock keeps the phase."""
 
     def __init__(self, period_ns):
         self.period_ns = period_ns
         self.next_ns = monotonic_ns() + period_ns
         self._ts = _Timespec()
         self._ts_ref = ctypes.byref(self._ts)
-        self.skipped = 0
 
     def wait(self, stop):
+        """Sleeps to the next deadline: (ns woken after it, periods missed)."""
+        overruns = 0
         now = monotonic_ns()
         if now > self.next_ns + self.period_ns:
-            behind = (now - self.next_ns) // self.period_ns
-            self.skipped += behind
-            self.next_ns += behind * self.period_ns
+            overruns = (now - self.next_ns) // self.period_ns
+            self.next_ns += overruns * self.period_ns
         self._ts.tv_sec, self._ts.tv_nsec = divmod(self.next_ns, 1_000_000_000)
         while _libc.clock_nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, self._ts_ref, None) == _EINTR:
             if stop.requested:
                 break
         late = monotonic_ns() - self.next_ns
         self.next_ns += self.period_ns
+        return late, overruns
+
+
+class TickClock:
+    """The servo loop's clock ("Timing rules", TICK_NS): one tick per period
+    of wall time, also when the loop ran late. The periods a late loop
+    missed are handed out at once, one per `next_tick` without sleeping (at
+    most MAX_CATCH_UP after one wake-up; the rest are dropped and counted),
+    so `tick` counts milliseconds and the missed states come in a burst."""
+
+    MAX_CATCH_UP = 100
+
+    def __init__(self, period_ns):
+        self.clock = PeriodicClock(period_ns)
+        self.behind = 0
+        self.made_up = 0
+        self.dropped = 0
+
+    def next_tick(self, stop):
+        """Returns at the next tick's time: the ns it woke after the
+        deadline, or None for a tick made up without sleeping."""
+        if self.behind > 0:
+            self.behind -= 1
+            return None
+        late, missed = self.clock.wait(stop)
+        self.behind = min(missed, self.MAX_CATCH_UP)
+        self.made_up += self.behind
+        self.dropped += missed - self.behind
         return late
 
 
@@ -285,6 +315,13 @@ class Counters:
         return [self.ticks, self.applied, self.rejected, self.clamped, self.stale, self.timeouts, self.resets, self.frames]
 
 
+# The reasons a command is rejected, in the order of the checks
+# ("JointCommand": mode, n_joints, future tick, stale tick, finite values,
+# position limits). Each names the field or the rule; the log tags every
+# rejection with its reason's word.
+REJECTION_KINDS = ("mode", "n_joints", "future", "stale", "finite", "limit")
+
+
 class CommandGate:
     """Checks each tick's newest command and decides what the joints follow:
     an accepted command (velocities clamped) until the next one, a hold on a
@@ -308,28 +345,35 @@ class CommandGate:
         self.holding = True
 
     def check(self, cmd, k):
-        """None if `cmd` passes at hardware tick `k`, else (kind, reason);
-        kind is "stale" for an old tick, "rejected" otherwise."""
+        """None if `cmd` passes at hardware tick `k` (the latest published
+        tick), else (kind, reason): kind one of REJECTION_KINDS, reason the
+        text naming the field, its value and the allowed range."""
         if cmd.mode not in (MODE_VELOCITY, MODE_POSITION):
-            return "rejected", f"mode = {cmd.mode}: must be 0 (velocity) or 1 (position)"
+            return "mode", f"mode = {cmd.mode}: must be 0 (velocity) or 1 (position)"
         if cmd.n_joints != self.n:
-            return "rejected", f"n_joints = {cmd.n_joints}: robot has {self.n} joints"
+            return "n_joints", f"n_joints = {cmd.n_joints}: robot has {self.n} joints"
         if cmd.tick > k:
-            return "rejected", f"tick = {cmd.tick}: from the future (latest published tick {k})"
+            return "future", f"tick = {cmd.tick}: in the future: must be <= the current tick {k}"
         if k - cmd.tick > COMMAND_MAX_AGE_TICKS:
-            return "stale", f"tick = {cmd.tick}: stale: must be in {max(k - COMMAND_MAX_AGE_TICKS, 0)}..={k}"
+            return "stale", f"tick = {cmd.tick}: stale: must be in {max(k - COMMAND_MAX_AGE_TICKS, 0)}..={k} (current tick {k}, max age {COMMAND_MAX_AGE_TICKS} ticks)"
         for i in range(self.n):
             if not math.isfinite(cmd.value[i]):
-                return "rejected", f"value[{i}] = {cmd.value[i]}: must be finite"
+                return "finite", f"value[{i}] = {cmd.value[i]}: must be finite"
         if cmd.mode == MODE_POSITION:
             for i, lim in enumerate(self.limits):
                 v = cmd.value[i]
                 if v < lim.min or v > lim.max:
-                    return "rejected", f"value[{i}] = {v} rad: must be in [{lim.min}, {lim.max}] rad (joint limits)"
+                    return "limit", f"value[{i}] = {v} rad: must be in [{lim.min}, {lim.max}] rad (joint limits)"
         return None
 
     def apply(self, cmd, k):
-        """Takes the newest command of tick `k` (None: none arrived)."""
+        """Takes the newest command of tick `k` (None: none arrived).
+
+        Counting ("JointCommand", realtime): an accepted command counts as
+        applied, a clamped one also as clamped; every rejection counts in
+        `rejected_commands` and "commands rejected", one for an old tick
+        also in "stale commands". A timeout counts once each time the
+        watchdog stops joints that were following an accepted command."""
         self.flags = 0
         applied = False
         if cmd is not None:
@@ -352,13 +396,12 @@ class CommandGate:
             else:
                 kind, reason = problem
                 self.rejected_total += 1
+                self.counters.rejected += 1
                 if kind == "stale":
                     self.counters.stale += 1
-                else:
-                    self.counters.rejected += 1
                 self.flags |= COMMAND_REJECTED
                 self._hold()
-                self.log.rejection(k, reason, self.rejected_total)
+                self.log.rejection(k, kind, reason)
         expired = self.last_applied_tick is None or k - self.last_applied_tick > COMMAND_WATCHDOG_TICKS
         if expired and not applied:
             if not self.holding:
@@ -368,15 +411,65 @@ class CommandGate:
 
 
 class RejectionLog:
-    """Logs the first rejections, then every 1000th."""
+    """The rejections' log, written off the real-time path: the loop only
+    counts and queues lines; a thread of its own writes them to stderr.
+    The first FIRST_PER_KIND rejections of each reason are logged one by
+    one (tick, reason word, the text naming the field); after those, one
+    line per reason every RATE_PERIOD_NS with the number and rate since the
+    last such line and the latest text."""
+
+    FIRST_PER_KIND = 5
+    RATE_PERIOD_NS = 1_000_000_000
 
     def __init__(self):
-        self.count = 0
+        self.count = dict.fromkeys(REJECTION_KINDS, 0)
+        self.unlogged = dict.fromkeys(REJECTION_KINDS, 0)
+        self.latest = dict.fromkeys(REJECTION_KINDS, "")
+        self.since_ns = monotonic_ns()
+        self.lines = queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._write, name="bridge.log", daemon=True)
 
-    def rejection(self, tick, reason, total):
-        self.count += 1
-        if self.count <= 20 or self.count % 1000 == 0:
-            print(f"bridge: tick {tick}: command rejected: {reason} ({total} rejected so far)", file=sys.stderr, flush=True)
+    def start(self):
+        """Starts the writing thread (after the loop's priority is set, so
+        that it holds the interpreter lock only at that priority)."""
+        self.since_ns = monotonic_ns()
+        self.thread.start()
+
+    def rejection(self, tick, kind, reason):
+        self.count[kind] += 1
+        if self.count[kind] <= self.FIRST_PER_KIND:
+            self.lines.put(f"bridge: tick {tick}: command rejected ({kind}): {reason}")
+        else:
+            self.unlogged[kind] += 1
+            self.latest[kind] = f"tick {tick}: {reason}"
+
+    def tick(self, now_ns):
+        """Queues the rate lines once per RATE_PERIOD_NS."""
+        span_ns = now_ns - self.since_ns
+        if span_ns < self.RATE_PERIOD_NS:
+            return
+        self.since_ns = now_ns
+        for kind, n in self.unlogged.items():
+            if n:
+                self.lines.put(
+                    f"bridge: {n} more commands rejected ({kind}) in {span_ns * 1e-9:.1f} s, {n / (span_ns * 1e-9):.0f}/s "
+                    f"({self.count[kind]} since start); latest: {self.latest[kind]}"
+                )
+                self.unlogged[kind] = 0
+
+    def stop(self):
+        """Queues the last rate lines and waits for the thread to write them."""
+        self.tick(self.since_ns + self.RATE_PERIOD_NS)
+        self.lines.put(None)
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+
+    def _write(self):
+        while True:
+            line = self.lines.get()
+            if line is None:
+                return
+            print(line, file=sys.stderr, flush=True)
 
 
 # --- The ports ------------------------------------------------------------------
@@ -463,15 +556,21 @@ class HeartbeatPublisher:
             self.send()
 
     def set_counters(self, robot_time_ns, counters):
+        """`robot_time_ns` (the latest JointState stamp) and the hardware row
+        of counters (a Counters)."""
         self.beat.robot_time_ns = robot_time_ns
-        for i, c in enumerate(counters):
+        for i, c in enumerate(counters.as_list()):
             self.beat.counters[i] = c
 
-    def tick(self):
-        if monotonic_ns() - self.last_ns >= HEARTBEAT_PERIOD_NS:
+    def tick(self, now_ns, robot_time_ns, counters):
+        """Called every tick: publishes once HEARTBEAT_PERIOD_NS has passed
+        since the last heartbeat, with the counters as of now."""
+        if now_ns - self.last_ns >= HEARTBEAT_PERIOD_NS:
+            self.set_counters(robot_time_ns, counters)
             self.send()
 
     def send(self):
+        """Publishes now; `stamp.seq` counts the heartbeats from 0."""
         now = monotonic_ns()
         self.beat.stamp.t_ns = now
         self.beat.stamp.seq = self.seq
@@ -554,7 +653,8 @@ def run(args):
 
     counters = Counters()
     servos = LoopbackServos(limits, start, pulses_per_degree)
-    gate = CommandGate(limits, counters, RejectionLog())
+    rejection_log = RejectionLog()
+    gate = CommandGate(limits, counters, rejection_log)
     state = JointState(n_joints=n)
     newest = JointCommand()
 
@@ -565,7 +665,7 @@ def run(args):
             state.position[i] = pos[i]
             state.velocity[i] = servos.qdot[i]
         state.stamp.t_ns = t_ns
-        state.stamp.seq = tick
+        state.stamp.seq = tick  # one state per tick from tick 0: the count of states
         state.tick = tick
         state.flags = flags | (AT_LIMIT if servos.at_limit() else 0)
         state.rejected_commands = gate.rejected_total
@@ -574,6 +674,7 @@ def run(args):
         return t_ns
 
     set_priority(args.rt_priority)
+    rejection_log.start()
     heartbeat.set_state(STATE_READY, f"{robot_name} realtime python loopback")
     print(f"bridge: ready: robot {robot_name} ({n} joints), realtime mode, domain {args.domain}", file=sys.stderr, flush=True)
     gc.collect()
@@ -581,7 +682,9 @@ def run(args):
 
     tick = 0
     robot_time = publish(tick, COMMAND_TIMEOUT)
-    clock = PeriodicClock(TICK_NS)
+    # Realtime ticks count milliseconds ("Timing rules", TICK_NS): the
+    # periods a late loop missed are made up at once, not skipped.
+    clock = TickClock(TICK_NS)
     first_ns = robot_time
     max_gap_ns = 0
     max_gap_tick = 0
@@ -589,11 +692,14 @@ def run(args):
     gaps_over_stale = 0
     late_sum_ns = 0
     max_late_ns = 0
+    wakeups = 0
     dt = TICK_NS * 1e-9
     while not stop.requested:
-        late = clock.wait(stop)
-        late_sum_ns += late
-        max_late_ns = max(max_late_ns, late)
+        late = clock.next_tick(stop)
+        if late is not None:
+            wakeups += 1
+            late_sum_ns += late
+            max_late_ns = max(max_late_ns, late)
         # The newest command wins; older ones of the period are dropped.
         got = False
         while True:
@@ -614,12 +720,12 @@ def run(args):
             max_gap_ns, max_gap_tick = gap, tick
         gaps_over_2ms += gap > 2 * TICK_NS
         gaps_over_stale += gap > 10 * TICK_NS
-        if tick % 100 == 0:
-            heartbeat.set_counters(robot_time, counters.as_list())
-            heartbeat.tick()
+        heartbeat.tick(t, robot_time, counters)
+        rejection_log.tick(t)
 
-    heartbeat.set_counters(robot_time, counters.as_list())
+    heartbeat.set_counters(robot_time, counters)
     heartbeat.set_state(STATE_STOPPING, "terminated")
+    rejection_log.stop()
     span_s = (robot_time - first_ns) * 1e-9
     stats = {
         "ticks": tick,
@@ -629,8 +735,9 @@ def run(args):
         "max_gap_tick": max_gap_tick,
         "gaps_over_2ms": gaps_over_2ms,
         "gaps_over_10ms": gaps_over_stale,
-        "periods_skipped": clock.skipped,
-        "mean_wakeup_late_us": round(late_sum_ns / max(tick, 1) * 1e-3, 1),
+        "periods_made_up": clock.made_up,
+        "periods_dropped": clock.dropped,
+        "mean_wakeup_late_us": round(late_sum_ns / max(wakeups, 1) * 1e-3, 1),
         "max_wakeup_late_us": round(max_late_ns * 1e-3, 1),
         "commands_applied": counters.applied,
         "commands_rejected": counters.rejected,

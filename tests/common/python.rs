@@ -117,6 +117,23 @@ pub fn bridge_command(domain: &poke_contract::Domain, robot: &str, extra: &[&str
     cmd
 }
 
+/// SCHED_FIFO priority the tests give the bridge's loop (below rt_control's
+/// default 40): a 1 kHz CPython loop at normal priority on a loaded machine
+/// misses deadlines by more than the contract's rules allow. Without the
+/// permission the bridge warns and runs normally.
+pub const BRIDGE_PRIORITY: &str = "30";
+
+/// The bridge as a hardware for the conformance suite
+/// (`common::hardware_conformance`): `<venv>/bin/python
+/// bridges/python/bridge.py --rt-priority` [`BRIDGE_PRIORITY`], robot
+/// `pa10` (the suite appends `--domain` and `--robot`).
+pub fn hardware_command() -> super::hardware_conformance::HardwareCommand {
+    let argv = [bridge_python(), bridge_dir().join("bridge.py")].map(|p| p.to_string_lossy().into_owned());
+    let mut argv = argv.to_vec();
+    argv.extend(["--rt-priority".to_string(), BRIDGE_PRIORITY.to_string()]);
+    super::hardware_conformance::HardwareCommand { name: "bridge.py".into(), argv, robot: "pa10".into() }
+}
+
 /// Starts the bridge as a [`super::Proc`] (log in the domain's log directory).
 pub fn start_bridge(domain: &poke_contract::Domain, robot: &str, extra: &[&str]) -> super::Proc {
     let log = super::log_dir(domain).join("bridge.py.log");
