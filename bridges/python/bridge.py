@@ -443,10 +443,11 @@ class RejectionLog:
             self.unlogged[kind] += 1
             self.latest[kind] = f"tick {tick}: {reason}"
 
-    def tick(self, now_ns):
-        """Queues the rate lines once per RATE_PERIOD_NS."""
-        span_ns = now_ns - self.since_ns
-        if span_ns < self.RATE_PERIOD_NS:
+    def tick(self, now_ns, last=False):
+        """Queues the rate lines once per RATE_PERIOD_NS (and the `last`
+        ones at once)."""
+        span_ns = max(now_ns - self.since_ns, 1)
+        if span_ns < self.RATE_PERIOD_NS and not last:
             return
         self.since_ns = now_ns
         for kind, n in self.unlogged.items():
@@ -459,7 +460,7 @@ class RejectionLog:
 
     def stop(self):
         """Queues the last rate lines and waits for the thread to write them."""
-        self.tick(self.since_ns + self.RATE_PERIOD_NS)
+        self.tick(monotonic_ns(), last=True)
         self.lines.put(None)
         if self.thread.is_alive():
             self.thread.join(timeout=2.0)
