@@ -401,8 +401,8 @@ fn the_python_bridge_checks_commands_and_holds_on_its_watchdog() {
     let s = c.state_until("the stale command", |s| s.rejected_commands > before.rejected_commands);
     assert!(s.velocity.iter().all(|v| *v == 0.0), "a stale command must not move the arm: {s:?}");
     let k = c.counters_now();
-    // Realtime: a stale command counts as rejected and as stale (CONTRACT.md, "JointCommand").
-    assert_eq!((k[2] - base[2], k[4] - base[4]), (6, 1), "one more rejected, and stale: {base:?} then {k:?}");
+    // A stale command counts as stale, not as rejected (CONTRACT.md, "Counting").
+    assert_eq!((k[2] - base[2], k[4] - base[4]), (5, 1), "none more rejected, one stale: {base:?} then {k:?}");
     assert_eq!(s.rejected_commands, before.rejected_commands + 1, "JointState.rejected_commands counts stale ones too");
 
     // A velocity above the joint's limit is clamped, followed and flagged.

@@ -371,8 +371,8 @@ class CommandGate:
 
         Counting ("JointCommand", realtime): an accepted command counts as
         applied, a clamped one also as clamped; every rejection counts in
-        `rejected_commands` and "commands rejected", one for an old tick
-        also in "stale commands". A timeout counts once each time the
+        `rejected_commands`; one for an old tick counts in "stale commands",
+        every other in "commands rejected". A timeout counts once each time the
         watchdog stops joints that were following an accepted command."""
         self.flags = 0
         applied = False
@@ -396,9 +396,12 @@ class CommandGate:
             else:
                 kind, reason = problem
                 self.rejected_total += 1
-                self.counters.rejected += 1
+                # Counted apart (CONTRACT.md, "Counting"): an old tick is
+                # stale, every other reason rejected.
                 if kind == "stale":
                     self.counters.stale += 1
+                else:
+                    self.counters.rejected += 1
                 self.flags |= COMMAND_REJECTED
                 self._hold()
                 self.log.rejection(k, kind, reason)

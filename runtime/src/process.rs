@@ -65,6 +65,8 @@ pub struct HeartbeatPublisher {
     publisher: Publisher<Ipc, Heartbeat, ()>,
     beat: Heartbeat,
     last_ns: u64,
+    /// Heartbeats sent: the next one's `seq` (the first is 0, CONTRACT.md).
+    sent: u64,
 }
 
 impl HeartbeatPublisher {
@@ -84,7 +86,7 @@ impl HeartbeatPublisher {
             state: ProcessState::Starting.code(),
             ..Heartbeat::default()
         };
-        Ok(HeartbeatPublisher { publisher, beat, last_ns: 0 })
+        Ok(HeartbeatPublisher { publisher, beat, last_ns: 0, sent: 0 })
     }
 
     /// Sets the state and detail text; publishes at once if the state changed.
@@ -115,7 +117,8 @@ impl HeartbeatPublisher {
     /// Publishes now.
     pub fn send(&mut self) {
         let now = monotonic_ns();
-        self.beat.stamp = Stamp { t_ns: now, seq: self.beat.stamp.seq + 1 };
+        self.beat.stamp = Stamp { t_ns: now, seq: self.sent };
+        self.sent += 1;
         self.last_ns = now;
         let _ = self.publisher.send_copy(self.beat);
     }

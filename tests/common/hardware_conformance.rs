@@ -436,6 +436,9 @@ pub fn bad_commands_are_rejected_named_and_counted(spec: &HardwareCommand) {
             rig.drive(Duration::from_millis(100), |s| Some(JointCommand { tick: s.tick, n_joints: n as u32, ..JointCommand::default() }));
             let before = rig.collect_for(Duration::from_millis(30)).last().map(|r| r.state.rejected_commands);
             let before = before.unwrap_or_else(|| panic!("{}: no joint state for 30 ms", spec.name));
+            // Only what the hardware logs after this bad command counts (a
+            // ready line saying "realtime mode" must not name a reason).
+            let logged_before = rig.hw.log_text().len();
             let mut once = true;
             let (got, _) = rig.drive(Duration::from_millis(150), |s| {
                 if !std::mem::take(&mut once) {
@@ -453,7 +456,7 @@ pub fn bad_commands_are_rejected_named_and_counted(spec: &HardwareCommand) {
             assert!(got.iter().all(|r| r.state.rejected_commands <= before + 1), "{}: {what}: one bad command counted more than once", spec.name);
             // The log is written off the real-time path: give it a moment.
             std::thread::sleep(Duration::from_millis(50));
-            if rig.hw.log_text().to_lowercase().contains(word) {
+            if rig.hw.log_text().get(logged_before..).unwrap_or("").to_lowercase().contains(word) {
                 named = true;
                 break;
             }

@@ -94,15 +94,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             ports.publish_state(state, tick, state_ns);
         }
         // 3. Heartbeat at its own period (the publisher rate-limits).
+        //    Checked every tick, so it goes out at least every
+        //    HEARTBEAT_PERIOD_NS; the error text is made every 100 ticks only.
+        let c = bridge.counters();
+        ports.heartbeat().set_counters(state_ns, &c.as_array());
         if tick % 100 == 0 {
-            let c = bridge.counters();
-            ports.heartbeat().set_counters(state_ns, &c.as_array());
             if let Some(e) = bridge.last_error() {
                 let detail = format!("{} realtime loopback; {} robot API error(s), last: {e}", desc.name, c.api_errors);
                 ports.heartbeat().set_state(ProcessState::Ready, &detail);
             }
-            ports.heartbeat().tick();
         }
+        ports.heartbeat().tick();
     }
     ports.heartbeat().set_state(ProcessState::Stopping, "terminated");
     drop(log_tx);
