@@ -223,8 +223,9 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
                     .map_err(|e| anyhow!("waiting for joint state failed: {e:?}"))?;
             }
         } else if config.clock == ClockMode::PhaseLocked {
-            let late = trigger.wait(&ports);
-            input.late = late;
+            // A fallback wake-up (no state in time) is the hardware's gap,
+            // which the stale-state rule judges; lateness is set below.
+            let _fallback = trigger.wait(&ports);
         } else {
             let wake = clock.wait();
             histogram.record(wake.latency_ns);
@@ -242,6 +243,9 @@ pub fn run(config: &RtConfig, shared: &Shared) -> Result<()> {
             if input.state.is_some() {
                 trigger.state_used(input.now_ns);
             }
+            // Late: the controller started more than a period after the
+            // state it answers was sampled (its own delay, not the hardware's).
+            input.late = input.state.is_some() && input.wake_latency_ns > TICK_NS;
             histogram.record(input.wake_latency_ns);
         }
         if config.lockstep && input.state.is_none() {
