@@ -12,14 +12,15 @@
 //! are compared too, and reported separately. The fit never sees them.
 
 use anyhow::{anyhow, Context as _};
-use poke_executive::{Pacer, DEFAULT_FRAME_TICKS};
+use crate::ipc_set::Clock;
+use poke_executive::{Pacer, TruthRecorder, DEFAULT_FRAME_TICKS};
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
 use iceoryx2::port::subscriber::Subscriber;
 use perception::{
     Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Registration, Tracker,
 };
-use poke_runtime::client::{ControllerClient, StepGate};
+use poke_runtime::client::ControllerClient;
 use poke_runtime::process;
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
@@ -48,6 +49,8 @@ pub struct CalibrateArgs {
     /// Directory with robots/ objects/ config/
     #[arg(long, value_name = "DIR")]
     data: Option<String>,
+    #[command(flatten)]
+    rt: crate::cli::RealtimeFlags,
 }
 
 /// Settings of one calibration run.
@@ -55,7 +58,12 @@ pub struct CalibrateOptions {
     pub set: SetOptions,
     pub grid: usize,
     pub out: PathBuf,
+    /// Calibrate on the set already running in this domain (realtime).
+    pub attach: Option<Domain>,
 }
+
+/// The processes a calibration needs of an attached set.
+const CALIBRATE_NEEDS: [(ProcessKind, &str); 2] = [(ProcessKind::Hardware, "hardware"), (ProcessKind::RtControl, "rt_control")];
 
 /// What a calibration run measured.
 pub struct CalibrateResult {
@@ -74,6 +82,10 @@ pub struct CalibrateResult {
     /// the table frame, against the true markers, RMS m (`None` without a
     /// registration).
     pub registered_rms_m: Option<f64>,
+    /// Whether a ground truth existed (a simulator's truth topic): the
+    /// `truth_*`, `kinematic_rms_m` and `registered_rms_m` evaluations are
+    /// measured only then.
+    pub ground_truth: bool,
     /// Why there is no registration, if there is none.
     pub registration_note: Option<String>,
     pub wall_s: f64,
@@ -92,13 +104,14 @@ fn options(a: CalibrateArgs) -> CalibrateOptions {
     set.full_set = false;
     set.robot = a.robot;
     set.data = a.data;
+    set.lockstep = !a.rt.realtime();
     if a.no_kinematic_error {
         set.sim_args.push("--no-kinematic-error".into());
     }
     let out = a.out.unwrap_or_else(|| {
         PathBuf::from(format!("out/calibration_{}.toml", set.robot.trim_end_matches(".toml").rsplit('/').next().unwrap_or("robot")))
     });
-    CalibrateOptions { set, grid: a.grid as usize, out }
+    CalibrateOptions { set, grid: a.grid as usize, out, attach: a.rt.attach }
 }
 
 pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
@@ -114,13 +127,17 @@ pub fn print_result(opts: &CalibrateOptions, r: &CalibrateResult) {
         c.residuals.rms_m * 1e3,
         c.residuals.max_m * 1e3
     );
-    println!(
-        "  evaluation against the simulator's ground truth (not used by the fit): mapped marker vs true marker {:.2} mm RMS, {:.2} mm max; nominal kinematics vs true {:.2} mm RMS; {} points outside the mapping's valid region",
-        r.truth_rms_m * 1e3,
-        r.truth_max_m * 1e3,
-        r.kinematic_rms_m * 1e3,
-        r.unmapped
-    );
+    if r.ground_truth {
+        println!(
+            "  evaluation against the simulator's ground truth (not used by the fit): mapped marker vs true marker {:.2} mm RMS, {:.2} mm max; nominal kinematics vs true {:.2} mm RMS; {} points outside the mapping's valid region",
+            r.truth_rms_m * 1e3,
+            r.truth_max_m * 1e3,
+            r.kinematic_rms_m * 1e3,
+            r.unmapped
+        );
+    } else {
+        println!("  no ground truth (hardware): only the fit's own residuals above are measured");
+    }
     match (&c.registration, &r.registration_note) {
         (Some(g), _) => println!(
             "  registration to the table frame from {} reference marks: residual {:.2} mm RMS ({:.2} mm max); shift [{:.1}, {:.1}] mm, rotation {:.2} deg{}",
@@ -167,7 +184,13 @@ pub fn calibrate(opts: &CalibrateOptions) -> anyhow::Result<CalibrateResult> {
     set_opts.sim_args.extend(["--object-pose".to_string(), format!("{},{},0", far[0], far[1])]);
     // Paced lockstep: the same frames at the same arm poses in every run.
     set_opts.paced = set_opts.lockstep;
-    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
+    if let Some(d) = &opts.attach {
+        println!(
+            "poke calibrate: calibrating on a clear table: the object must stand away from the reach box x {:.3}..{:.3} m, y {:.3}..{:.3} m (e.g. at the table corner [{:.2}, {:.2}], table frame) (domain {d})",
+            t.reach_min[0], t.reach_max[0], t.reach_min[1], t.reach_max[1], far[0], far[1]
+        );
+    }
+    let mut set = RunningSet::start_or_attach(&set_opts, opts.attach.as_ref(), &CALIBRATE_NEEDS, Duration::from_secs(30))?;
     // The table's reference marks, for the registration (read once).
     let table = TableDescription::load(data.join("config/table.toml"));
     let result = run_points(&mut set, &desc, &pconfig, opts, table.as_ref().ok());
@@ -245,7 +268,8 @@ pub fn calibrate(opts: &CalibrateOptions) -> anyhow::Result<CalibrateResult> {
         truth_max_m: max,
         unmapped,
         kinematic_rms_m: (ksq / n).sqrt(),
-        registered_rms_m: fit.calibration.registration.map(|_| (rsq / n).sqrt()),
+        registered_rms_m: fit.calibration.registration.filter(|_| !truth_pairs.is_empty()).map(|_| (rsq / n).sqrt()),
+        ground_truth: !truth_pairs.is_empty(),
         registration_note,
         wall_s: wall.elapsed().as_secs_f64(),
     })
@@ -261,7 +285,7 @@ type Pairs = (Vec<CalibrationSample>, Vec<([f64; 2], [f64; 3], [f64; 3])>, usize
 fn table_mark_pixels(
     set: &mut RunningSet,
     pacer: &mut Pacer,
-    gate: &mut StepGate,
+    gate: &mut Clock,
     frames: &Subscriber<Ipc, [u8], FrameHeader>,
     tracker: &mut Tracker,
     label: u8,
@@ -351,11 +375,18 @@ fn run_points(
     let mut client = ControllerClient::new(node)?;
     let frames = camera_image(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let states = joint_state(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let truth = ground_truth(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    // Evaluation only, and only where a simulator publishes a ground truth.
+    let truth = match TruthRecorder::exists(&set.domain) {
+        true => Some(ground_truth(node)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?),
+        false => None,
+    };
     let mut tracker = Tracker::new(pconfig)?;
-    let mut gate = StepGate::new(node)?;
+    let mut gate = Clock::open(node, set.realtime)?;
     let gate = &mut gate;
-    let mut pacer = Pacer::new(set.paced, Duration::from_secs(60));
+    let mut pacer = match set.realtime {
+        true => Pacer::realtime(Duration::from_secs(60)),
+        false => Pacer::new(set.paced, Duration::from_secs(60)),
+    };
     let chain = KinematicChain::nominal(desc, 0)?;
     let tool = &desc.tools[0];
     let mark_pixels = match table.and_then(|t| tracker.class_label(&t.marker_class)) {
@@ -419,7 +450,7 @@ fn run_points(
                     while let Ok(Some(s)) = states.receive() {
                         latest_state = Some(*s.payload());
                     }
-                    while let Ok(Some(t)) = truth.receive() {
+                    while let Some(Ok(Some(t))) = truth.as_ref().map(|t| t.receive()) {
                         latest_truth = Some(*t.payload());
                     }
                     while let Ok(Some(frame)) = frames.receive() {
@@ -545,9 +576,37 @@ pub fn ensure_calibration(given: &Option<PathBuf>, out: &Path, set: &SetOptions,
     if set.accurate_arm() {
         cset.sim_args.push("--no-kinematic-error".into());
     }
-    let copts = CalibrateOptions { set: cset, grid, out: p.clone() };
+    cset.lockstep = set.lockstep;
+    let copts = CalibrateOptions { set: cset, grid, out: p.clone(), attach: None };
     let r = calibrate(&copts)?;
     print_result(&copts, &r);
+    Ok(p)
+}
+
+/// The calibration of an executive attached to a running set: `given`, or
+/// `out/calibration_<robot>.toml`; it must exist (it is not made here: the
+/// set's perception was started with its own), and it is checked against
+/// the calibration perception reports in its heartbeat, if it names one.
+pub fn attached_calibration(given: &Option<PathBuf>, out: &Path, robot: &str, set: &RunningSet) -> anyhow::Result<PathBuf> {
+    let p = match given {
+        Some(p) => p.clone(),
+        None => out.join(format!("calibration_{}.toml", crate::explore::robot_stem(robot))),
+    };
+    let detail = set.monitor.get(ProcessKind::Perception).map(|h| h.detail()).unwrap_or_default();
+    if detail.starts_with("no calibration") {
+        anyhow::bail!(
+            "--attach {}: perception runs without a camera calibration ({detail}): start the set with `poke run --hardware CMD --calibration FILE`",
+            set.domain
+        );
+    }
+    if !p.is_file() {
+        anyhow::bail!(
+            "--attach {}: no calibration at {} (the one the set's perception was started with; give it with --calibration FILE)",
+            set.domain,
+            p.display()
+        );
+    }
+    println!("poke: attached to domain {} (perception: {detail}); calibration {}", set.domain, p.display());
     Ok(p)
 }
 

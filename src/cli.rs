@@ -56,6 +56,24 @@ impl RecordFlags {
     }
 }
 
+/// `--realtime` and `--attach DOMAIN` of `poke calibrate`, `explore`, `task`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RealtimeFlags {
+    /// Run the set in realtime (wall-clock 1 kHz): no step permits, no simulator services; the object is put back by hand when asked
+    #[arg(long)]
+    pub realtime: bool,
+    /// Attach to the set already running in DOMAIN (e.g. `poke run --hardware CMD --idle`) instead of starting one; realtime
+    #[arg(long, value_name = "DOMAIN", value_parser = domain)]
+    pub attach: Option<Domain>,
+}
+
+impl RealtimeFlags {
+    /// Whether the run is in realtime (`--realtime` or `--attach`).
+    pub fn realtime(&self) -> bool {
+        self.realtime || self.attach.is_some()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -234,6 +234,7 @@ fn robot_part(
                 seed,
                 truth: None,
                 accurate_arm: o.accurate_arm,
+                attach: None,
             };
             match explore(&opts) {
                 Ok(s) => {
@@ -289,6 +290,8 @@ fn robot_part(
                 record: o.record.as_ref().map(|r| r.with_suffix(&format!("{robot}_task"))),
                 ..set_for(o, &format!("{robot}_task"), robot, object)?
             },
+            realtime: false,
+            attach: None,
         };
         let r = run_task(&topts)?;
         print_task(&r);

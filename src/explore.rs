@@ -19,20 +19,23 @@
 //! It never subscribes to the simulator's ground truth (`poke/sim/ground_truth`).
 //! The one simulation-only service it uses is `poke/sim/reset`, standing in for
 //! a person who puts the object back when it has been pushed out of reach;
-//! resets are counted and reported.
+//! resets are counted and reported. In realtime (`--realtime`, `--attach
+//! DOMAIN`) it uses none: it asks for the object to be put back by hand, at
+//! a pose in the table's frame, and goes on once perception sees it settled
+//! in the pokeable region ([`poke_executive::Session::wait_placed`]).
 //!
 //! A later run with the same `--out` continues the file; `--pokes` is the
 //! total in the file.
 
-use crate::calibrate::ensure_calibration;
+use crate::calibrate::{attached_calibration, ensure_calibration};
 use crate::ipc_set::IpcSet;
 use crate::run::load_robot;
-use crate::set::{finish, RunningSet, SetOptions};
+use crate::set::{finish, RunningSet, SetOptions, ATTACH_TIMEOUT};
 use anyhow::Context as _;
 use learner::PokeDataset;
 use poke_contract::*;
 use poke_description::ObjectDescription;
-use poke_executive::{tool_setups, Campaign, CampaignOptions, ExploreSummary, Session, TruthLog};
+use poke_executive::{tool_setups, ByHand, Campaign, CampaignOptions, ExploreSummary, Session, TruthLog};
 use poke_runtime::process;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -87,6 +90,8 @@ pub struct ExploreArgs {
     #[arg(long, value_name = "DIR")]
     data: Option<String>,    #[command(flatten)]
     record: crate::cli::RecordFlags,
+    #[command(flatten)]
+    rt: crate::cli::RealtimeFlags,
 }
 
 /// Settings of a campaign.
@@ -107,6 +112,45 @@ pub struct ExploreOptions {
     pub truth: Option<PathBuf>,
     /// The simulated arm matches its model (`--no-kinematic-error`).
     pub accurate_arm: bool,
+    /// Poke on the set already running in this domain (realtime).
+    pub attach: Option<Domain>,
+}
+
+/// The processes an exploration or a task needs of an attached set.
+pub(crate) const POKING_NEEDS: [(ProcessKind, &str); 3] =
+    [(ProcessKind::Hardware, "hardware"), (ProcessKind::RtControl, "rt_control"), (ProcessKind::Perception, "perception")];
+
+/// A person puts the object back (realtime): asked for in the table's
+/// frame through the registration of `calibration`, if it has one (else in
+/// the robot's frame, said so once).
+pub(crate) fn by_hand(calibration: &std::path::Path) -> ByHand {
+    match perception::Calibration::load(calibration).ok().and_then(|c| c.registration) {
+        Some(r) => ByHand {
+            to_table: Box::new(move |p: [f64; 3]| {
+                let t = r.to_table([p[0], p[1]]);
+                [t[0], t[1], learner::angles::wrap_pi(p[2] + r.rotation())]
+            }),
+        },
+        None => {
+            println!("poke: {} has no registration to the table: object poses are asked for in the robot's frame", calibration.display());
+            ByHand { to_table: Box::new(|p| p) }
+        }
+    }
+}
+
+/// The session of an executive on `set`: paced lockstep, or realtime with
+/// the object put back by hand.
+pub(crate) fn session<'a>(
+    set: &'a mut RunningSet,
+    measure: &learner::measure::MeasureConfig,
+    calibration: &std::path::Path,
+) -> anyhow::Result<Session<IpcSet<'a>>> {
+    let (paced, realtime) = (set.paced, set.realtime);
+    let ipc = IpcSet::open(set)?;
+    Ok(match realtime {
+        true => Session::realtime(ipc, measure, by_hand(calibration))?,
+        false => Session::new(ipc, paced, measure)?,
+    })
 }
 
 /// `poke explore`: runs the campaign, prints the summary.
@@ -126,8 +170,8 @@ fn options(a: ExploreArgs) -> ExploreOptions {
     set.object = a.object;
     set.data = a.data;
     set.record = a.record.recording();
-    set.lockstep = true;
-    set.paced = true;
+    set.lockstep = !a.rt.realtime();
+    set.paced = set.lockstep;
     set.full_set = true;
     set.camera = true;
     let campaign = CampaignOptions {
@@ -147,6 +191,7 @@ fn options(a: ExploreArgs) -> ExploreOptions {
         seed: a.seed,
         truth: a.truth,
         accurate_arm,
+        attach: a.rt.attach,
     }
 }
 
@@ -211,13 +256,23 @@ pub fn explore(opts: &ExploreOptions) -> anyhow::Result<ExploreSummary> {
     }
     let setups = tool_setups(&desc, &object)?;
 
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &opts.set, opts.calibration_grid)?;
-
-    let mut set_opts = opts.set.clone();
-    set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];
-    set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
-    let wall = Instant::now();
-    let mut set = RunningSet::start(&set_opts, Duration::from_secs(30))?;
+    let wall;
+    let (mut set, calibration) = match &opts.attach {
+        Some(d) => {
+            wall = Instant::now();
+            let set = RunningSet::attach(d, &POKING_NEEDS, ATTACH_TIMEOUT)?;
+            let calibration = attached_calibration(&opts.calibration, &opts.out, &opts.set.robot, &set)?;
+            (set, calibration)
+        }
+        None => {
+            let calibration = ensure_calibration(&opts.calibration, &opts.out, &opts.set, opts.calibration_grid)?;
+            let mut set_opts = opts.set.clone();
+            set_opts.perception_args = vec!["--calibration".into(), calibration.display().to_string()];
+            set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
+            wall = Instant::now();
+            (RunningSet::start(&set_opts, Duration::from_secs(30))?, calibration)
+        }
+    };
     println!(
         "poke explore: set ready in {:.1} s (domain {}, robot {}, object {}, calibration {}); {} pokes in {}, target {}",
         wall.elapsed().as_secs_f64(),
@@ -243,8 +298,7 @@ pub fn explore(opts: &ExploreOptions) -> anyhow::Result<ExploreSummary> {
     let copts = &opts.campaign;
     let result = set.run_executive("the exploration campaign", |set| {
         let campaign = Campaign::new(copts, &desc, &object, &setups)?;
-        let paced = set.paced;
-        let mut session = Session::new(IpcSet::open(set)?, paced, campaign.measure_config())?;
+        let mut session = session(set, campaign.measure_config(), &calibration)?;
         campaign.run(&mut session, &mut dataset, &mut records, &mut summary, wall)?;
         Ok(())
     });

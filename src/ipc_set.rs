@@ -7,7 +7,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
 use poke_contract::*;
-use poke_executive::{RunningSet, SetError, StepControl};
+use poke_executive::{RealtimeClock, RunningSet, SetError, StepControl};
 use poke_runtime::client::{ClientError, ControllerClient, StepGate};
 use poke_runtime::process;
 use std::time::{Duration, Instant};
@@ -21,10 +21,49 @@ pub struct IpcSet<'a> {
     poke: Client<Ipc, PokeRequest, (), PokeReply, ()>,
     poke_status: Subscriber<Ipc, PokeStatus, ()>,
     cut: Publisher<Ipc, PokeCut, ()>,
-    reset: Client<Ipc, SimReset, (), SimResetReply, ()>,
+    /// The simulator's object reset; `None` in realtime (no sim-only service).
+    reset: Option<Client<Ipc, SimReset, (), SimResetReply, ()>>,
     poses: Subscriber<Ipc, ObjectPoseEstimate, ()>,
     controller: ControllerClient,
-    gate: StepGate,
+    clock: Clock,
+}
+
+/// The set's clock: a lockstep simulator's step permits, or the hardware's
+/// joint states in realtime (no permits).
+pub enum Clock {
+    /// Lockstep: step permits.
+    Gate(StepGate),
+    /// Realtime: no permits.
+    Realtime(RealtimeClock),
+}
+
+impl Clock {
+    /// The clock of a set on `node`: realtime if `realtime`.
+    pub fn open(node: &iceoryx2::node::Node<Ipc>, realtime: bool) -> anyhow::Result<Clock> {
+        Ok(if realtime { Clock::Realtime(RealtimeClock::new(node)?) } else { Clock::Gate(StepGate::new(node)?) })
+    }
+
+    fn control(&mut self) -> &mut dyn StepControl {
+        match self {
+            Clock::Gate(g) => g,
+            Clock::Realtime(r) => r,
+        }
+    }
+}
+
+impl StepControl for Clock {
+    fn latest_state(&mut self) -> Option<JointState> {
+        self.control().latest_state()
+    }
+    fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
+        self.control().park_at(tick, timeout)
+    }
+    fn hold_at(&mut self, tick: u64) {
+        self.control().hold_at(tick)
+    }
+    fn release(&mut self) {
+        self.control().release()
+    }
 }
 
 impl<'a> IpcSet<'a> {
@@ -35,11 +74,14 @@ impl<'a> IpcSet<'a> {
         let poke_status =
             poke_status(node)?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("poke status: {e:?}"))?;
         let cut = poke_cut(node)?.publisher_builder().create().map_err(|e| anyhow::anyhow!("poke cut: {e:?}"))?;
-        let reset = sim_reset(node)?.client_builder().create().map_err(|e| anyhow::anyhow!("sim reset client: {e:?}"))?;
+        let reset = match procs.realtime {
+            true => None,
+            false => Some(sim_reset(node)?.client_builder().create().map_err(|e| anyhow::anyhow!("sim reset client: {e:?}"))?),
+        };
         let poses = object_pose(node)?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("object pose: {e:?}"))?;
         let controller = ControllerClient::new(node)?;
-        let gate = StepGate::new(node)?;
-        Ok(IpcSet { procs, poke, poke_status, cut, reset, poses, controller, gate })
+        let clock = Clock::open(node, procs.realtime)?;
+        Ok(IpcSet { procs, poke, poke_status, cut, reset, poses, controller, clock })
     }
 }
 
@@ -79,16 +121,16 @@ where
 
 impl StepControl for IpcSet<'_> {
     fn latest_state(&mut self) -> Option<JointState> {
-        self.gate.latest_state()
+        self.clock.latest_state()
     }
     fn park_at(&mut self, tick: u64, timeout: Duration) -> Result<JointState, ClientError> {
-        self.gate.park_at(tick, timeout)
+        self.clock.park_at(tick, timeout)
     }
     fn hold_at(&mut self, tick: u64) {
-        self.gate.hold_at(tick)
+        self.clock.hold_at(tick)
     }
     fn release(&mut self) {
-        self.gate.release()
+        self.clock.release()
     }
 }
 
@@ -114,7 +156,10 @@ impl RunningSet for IpcSet<'_> {
         matches!(self.cut.send_copy(PokeCut { poke_id }), Ok(n) if n > 0)
     }
     fn reset_object(&mut self, req: SimReset) -> Result<SimResetReply, SetError> {
-        call(&self.reset, req, "object reset", REQUEST_TIMEOUT)
+        match &self.reset {
+            Some(reset) => call(reset, req, "object reset", REQUEST_TIMEOUT),
+            None => Err(SetError::Ipc("realtime: no simulator reset (the object is put back by hand)".into())),
+        }
     }
     fn controller_status(&mut self) -> Option<ControllerStatus> {
         self.controller.latest_status()

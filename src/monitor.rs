@@ -8,6 +8,8 @@ use iceoryx2::node::Node;
 pub struct Monitor {
     heartbeats: Subscriber<Ipc, Heartbeat, ()>,
     latest: [Option<Heartbeat>; 4],
+    /// When each kind's latest heartbeat arrived (wall clock).
+    seen: [Option<std::time::Instant>; 4],
 }
 
 impl Monitor {
@@ -17,7 +19,7 @@ impl Monitor {
             .subscriber_builder()
             .create()
             .map_err(|e| anyhow::anyhow!("cannot subscribe to {HEARTBEAT}: {e:?}"))?;
-        Ok(Monitor { heartbeats, latest: [None; 4] })
+        Ok(Monitor { heartbeats, latest: [None; 4], seen: [None; 4] })
     }
 
     /// Reads all pending heartbeats.
@@ -26,6 +28,7 @@ impl Monitor {
             let hb = *s.payload();
             if let Some(kind) = ProcessKind::from_code(hb.process) {
                 self.latest[kind.code() as usize] = Some(hb);
+                self.seen[kind.code() as usize] = Some(std::time::Instant::now());
             }
         }
     }
@@ -40,6 +43,11 @@ impl Monitor {
         self.get(kind).is_some_and(|h| {
             h.state == ProcessState::Ready.code() && pid.is_none_or(|p| p == h.pid)
         })
+    }
+
+    /// Wall time since `kind`'s latest heartbeat arrived (`None`: never).
+    pub fn since(&self, kind: ProcessKind) -> Option<std::time::Duration> {
+        self.seen[kind.code() as usize].map(|t| t.elapsed())
     }
 
     /// A counter of `kind`'s heartbeat (0 if absent).

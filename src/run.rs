@@ -2,7 +2,8 @@
 
 use crate::set::{finish, RunningSet, SetOptions};
 use nalgebra::Vector3;
-use poke_runtime::client::{ClientError, ControllerClient, StepGate};
+use poke_executive::StepControl as _;
+use poke_runtime::client::{ClientError, ControllerClient};
 use anyhow::Context as _;
 use poke_runtime::process;
 use std::path::PathBuf;
@@ -48,6 +49,15 @@ pub struct RunArgs {
     data: Option<String>,
     #[command(flatten)]
     record: crate::cli::RecordFlags,
+    /// Start CMD in sim_robot's place (a bridge to the robot; realtime): split at whitespace, no shell; `{domain}` in it becomes the domain's name
+    #[arg(long, value_name = "CMD")]
+    hardware: Option<String>,
+    /// Camera calibration perception maps with (from `poke calibrate`), for executives that attach to this set
+    #[arg(long, value_name = "FILE")]
+    calibration: Option<PathBuf>,
+    /// Command no path: keep the set running for executives that attach to it (`--attach DOMAIN`), until --duration or Ctrl-C
+    #[arg(long)]
+    idle: bool,
 }
 
 struct RunOptions {
@@ -55,18 +65,23 @@ struct RunOptions {
     duration_s: f64,
     speed: f64,
     json: Option<String>,
+    idle: bool,
 }
 
 fn options(a: RunArgs) -> RunOptions {
     let mut set = SetOptions::new(a.domain);
-    set.lockstep = !a.realtime;
+    set.lockstep = !a.realtime && a.hardware.is_none();
+    set.hardware = a.hardware;
+    if let Some(c) = a.calibration {
+        set.perception_args = vec!["--calibration".into(), c.display().to_string()];
+    }
     set.robot = a.robot;
     set.object = a.object;
     set.data = a.data;
     set.camera = !a.no_camera;
     set.latency_report = a.latency;
     set.record = a.record.recording();
-    RunOptions { set, duration_s: a.duration, speed: a.speed, json: a.json }
+    RunOptions { set, duration_s: a.duration, speed: a.speed, json: a.json, idle: a.idle }
 }
 
 /// Loads the robot description named like the processes do.
@@ -110,6 +125,9 @@ pub fn main(args: RunArgs) -> anyhow::Result<()> {
         if opts.set.lockstep { "lockstep" } else { "realtime" },
         desc.name
     );
+    if opts.idle {
+        println!("poke: idle: executives attach with --attach {} (Ctrl-C stops the set)", set.domain);
+    }
     let result = drive(&mut set, &opts, &path);
     let report = set.shutdown();
     let report = finish(set, report);
@@ -200,7 +218,8 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> anyh
     // Robot time from the joint-state stream (tick × 1 ms, both modes). In
     // lockstep the run ends exactly at --duration: a step permit parks the
     // simulator there.
-    let mut gate = StepGate::new(&set.node)?;
+    // Realtime: the hardware's clock, no step permits.
+    let mut gate = crate::ipc_set::Clock::open(&set.node, set.realtime)?;
     let start_tick = gate.latest_state().map(|s| s.tick).unwrap_or(0);
     let end_tick = start_tick + (opts.duration_s * 1000.0).round() as u64;
     let bounded = opts.duration_s > 0.0;
@@ -229,7 +248,7 @@ fn drive(set: &mut RunningSet, opts: &RunOptions, path: &[Vector3<f64>]) -> anyh
             break;
         }
         // Command the next segment of the path when the last one is done.
-        if active_goal.is_none() {
+        if active_goal.is_none() && !opts.idle {
             let to = path[segment % (path.len() - 1) + 1];
             let mut goal = PusherGoal {
                 goal_id: client.new_goal_id(),

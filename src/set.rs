@@ -69,6 +69,10 @@ pub struct SetOptions {
     pub paced: bool,
     /// Record the topics once the set is ready ([`RECORDER`]).
     pub record: Option<Recording>,
+    /// A hardware command started in sim_robot's place (`poke run
+    /// --hardware CMD`): split at whitespace, `{domain}` replaced by the
+    /// domain's name. The set then runs in realtime.
+    pub hardware: Option<String>,
 }
 
 impl SetOptions {
@@ -88,6 +92,7 @@ impl SetOptions {
             learner_args: Vec::new(),
             paced: false,
             record: None,
+            hardware: None,
         }
     }
 
@@ -107,7 +112,23 @@ pub struct RunningSet {
     pub kinds: Vec<(ProcessKind, &'static str)>,
     /// The simulator waits for the client's step permits ([`SetOptions::paced`]).
     pub paced: bool,
+    /// The set runs in realtime (hardware, or sim_robot in realtime): no
+    /// step permits, no simulator services.
+    pub realtime: bool,
+    /// The set was already running (`--attach DOMAIN`): not started, not
+    /// stopped here; its liveness comes from its heartbeats.
+    pub attached: bool,
 }
+
+/// How long `--attach DOMAIN` waits for the set's heartbeats.
+pub const ATTACH_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// The name under which a hardware command (`--hardware CMD`) is supervised.
+pub const HARDWARE: &str = "hardware";
+
+/// Wall time without a heartbeat after which a process of an attached set
+/// counts as gone, s (heartbeats come every 0.1 s).
+pub const ATTACHED_SILENCE_S: f64 = 2.0;
 
 /// How a set ended.
 pub struct ShutdownReport {
@@ -135,7 +156,9 @@ impl RunningSet {
         let monitor = Monitor::new(&node)?;
         let mut procs = ProcessSet::default();
         let mut common = vec!["--domain".to_string(), opts.domain.name().to_string()];
-        common.push(if opts.lockstep { "--lockstep".into() } else { "--realtime".into() });
+        // A hardware command runs the set in realtime.
+        let lockstep = opts.lockstep && opts.hardware.is_none();
+        common.push(if lockstep { "--lockstep".into() } else { "--realtime".into() });
         if let Some(d) = &opts.data {
             common.push("--data".into());
             common.push(d.clone());
@@ -149,7 +172,7 @@ impl RunningSet {
         if !opts.camera {
             sim.push("--no-camera".into());
         }
-        let paced = opts.paced && opts.lockstep;
+        let paced = opts.paced && lockstep;
         if paced {
             sim.push("--park".into());
         }
@@ -161,8 +184,19 @@ impl RunningSet {
         }
         let spawn = |procs: &mut ProcessSet, name: &'static str, args: &[String]| procs.spawn(name, args).map(drop);
         let result = (|| {
-            spawn(&mut procs, "sim_robot", &sim)?;
-            kinds.push((ProcessKind::Hardware, "sim_robot"));
+            match &opts.hardware {
+                Some(cmd) => {
+                    let cmd = cmd.replace("{domain}", opts.domain.name());
+                    let mut words = cmd.split_whitespace().map(str::to_string);
+                    let program = words.next().unwrap_or_default();
+                    procs.spawn_command(HARDWARE, &program, &words.collect::<Vec<_>>())?;
+                    kinds.push((ProcessKind::Hardware, HARDWARE));
+                }
+                None => {
+                    spawn(&mut procs, "sim_robot", &sim)?;
+                    kinds.push((ProcessKind::Hardware, "sim_robot"));
+                }
+            }
             spawn(&mut procs, "rt_control", &rt)?;
             kinds.push((ProcessKind::RtControl, "rt_control"));
             if opts.full_set {
@@ -180,7 +214,7 @@ impl RunningSet {
             }
             Ok::<(), crate::supervisor::SpawnError>(())
         })();
-        let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds, paced };
+        let mut set = RunningSet { procs, node, monitor, domain: opts.domain.clone(), kinds, paced, realtime: !lockstep, attached: false };
         if let Err(e) = result {
             set.shutdown();
             return Err(e.into());
@@ -195,7 +229,9 @@ impl RunningSet {
             let waiting: Vec<&str> = set
                 .kinds
                 .iter()
-                .filter(|(k, name)| !set.monitor.is_ready(*k, set.procs.pid(name)))
+                // A hardware command may publish its heartbeat from another
+                // process than the one started (a wrapper): any pid.
+                .filter(|(k, name)| !set.monitor.is_ready(*k, if *name == HARDWARE { None } else { set.procs.pid(name) }))
                 .map(|(_, n)| *n)
                 .collect();
             if waiting.is_empty() {
@@ -253,8 +289,97 @@ impl RunningSet {
         }
     }
 
-    /// Fails, naming the process, as soon as one of the set has exited.
+    /// Attaches to the set already running in `domain` (`--attach DOMAIN`):
+    /// waits up to `timeout` for a Ready heartbeat of each of `need`, and
+    /// refuses, saying what is missing, if one does not come, or if the
+    /// hardware is a simulator in lockstep (attached executives run in
+    /// realtime).
+    pub fn attach(domain: &Domain, need: &[(ProcessKind, &'static str)], timeout: Duration) -> anyhow::Result<Self> {
+        let node = create_node(domain, "poke")?;
+        let mut monitor = Monitor::new(&node)?;
+        let start = Instant::now();
+        loop {
+            monitor.poll();
+            let missing: Vec<String> = need
+                .iter()
+                .filter(|(k, _)| !monitor.is_ready(*k, None))
+                .map(|(k, name)| match monitor.get(*k) {
+                    None => format!("{name} (no heartbeat)"),
+                    Some(h) => format!(
+                        "{name} (state {:?}: {})",
+                        ProcessState::from_code(h.state).map_or("?".to_string(), |s| format!("{s:?}")),
+                        h.detail()
+                    ),
+                })
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if start.elapsed() > timeout {
+                let none = need.iter().all(|(k, _)| monitor.get(*k).is_none());
+                if none {
+                    anyhow::bail!(
+                        "--attach {domain}: no running set there (no heartbeat within {:.0} s); start one with `poke run --hardware CMD --domain {domain} --idle`",
+                        timeout.as_secs_f64()
+                    );
+                }
+                anyhow::bail!("--attach {domain}: not ready within {:.0} s: {}", timeout.as_secs_f64(), missing.join(", "));
+            }
+            if process::termination_requested() {
+                anyhow::bail!("interrupted while attaching");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if let Some(h) = monitor.get(ProcessKind::Hardware) {
+            if h.detail().contains("lockstep") {
+                anyhow::bail!(
+                    "--attach {domain}: the hardware is a simulator in lockstep ({}); attached executives run in realtime: start the set with `poke run --realtime` or `--hardware CMD`",
+                    h.detail()
+                );
+            }
+        }
+        Ok(RunningSet {
+            procs: ProcessSet::default(),
+            node,
+            monitor,
+            domain: domain.clone(),
+            kinds: need.to_vec(),
+            paced: false,
+            realtime: true,
+            attached: true,
+        })
+    }
+
+    /// Starts the set of `opts`, or attaches to the one running in
+    /// `attach` (needing the processes `need` there).
+    pub fn start_or_attach(
+        opts: &SetOptions,
+        attach: Option<&Domain>,
+        need: &[(ProcessKind, &'static str)],
+        ready_timeout: Duration,
+    ) -> anyhow::Result<Self> {
+        match attach {
+            Some(d) => Self::attach(d, need, ATTACH_TIMEOUT),
+            None => Self::start(opts, ready_timeout),
+        }
+    }
+
+    /// Fails, naming the process, as soon as one of the set has exited
+    /// (attached: as soon as one has not sent a heartbeat for
+    /// [`ATTACHED_SILENCE_S`]).
     pub fn check(&mut self) -> Result<(), SetError> {
+        if self.attached {
+            self.monitor.poll();
+            for (k, name) in &self.kinds {
+                let silent = self.monitor.since(*k).map_or(f64::INFINITY, |d| d.as_secs_f64());
+                if silent > ATTACHED_SILENCE_S {
+                    return Err(SetError::Exited(format!(
+                        "{name} of the set in domain {}: no heartbeat for {silent:.1} s",
+                        self.domain
+                    )));
+                }
+            }
+        }
         match self.procs.poll_exits() {
             None => Ok(()),
             Some((name, how)) => {

@@ -127,12 +127,23 @@ impl ProcessSet {
         Ok(p.child.stderr.take().expect("stderr piped"))
     }
 
+    /// Starts `program` (a path, or a name looked up in `PATH`) with `args`
+    /// under the name `name`, like [`ProcessSet::spawn`]: a command the
+    /// user gave (`poke run --hardware CMD`).
+    pub fn spawn_command(&mut self, name: &'static str, program: &str, args: &[String]) -> Result<u32, SpawnError> {
+        self.start_path(name, Path::new(program), args, child_stderr(name))
+    }
+
     fn start(&mut self, name: &'static str, args: &[String], stderr: Stdio) -> Result<u32, SpawnError> {
         let path = bin_dir().join(name);
         if !path.is_file() {
             return Err(SpawnError::Missing { name, path });
         }
-        let mut command = Command::new(&path);
+        self.start_path(name, &path, args, stderr)
+    }
+
+    fn start_path(&mut self, name: &'static str, path: &Path, args: &[String], stderr: Stdio) -> Result<u32, SpawnError> {
+        let mut command = Command::new(path);
         command.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(stderr);
         // A child outlives a launcher that dies without stopping it (killed,
         // or by SIGPIPE when its own output's reader went away) as an

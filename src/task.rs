@@ -13,19 +13,18 @@
 //! evaluation thread ([`poke_executive::TruthRecorder`]) whose data never
 //! flow back into planning.
 
-use crate::calibrate::ensure_calibration;
+use crate::calibrate::{attached_calibration, ensure_calibration};
 use crate::cli::UsageError;
-use crate::explore::load_object;
-use crate::ipc_set::IpcSet;
+use crate::explore::{load_object, POKING_NEEDS};
 use crate::run::load_robot;
-use crate::set::{finish, RunningSet, SetOptions};
+use crate::set::{finish, RunningSet, SetOptions, ATTACH_TIMEOUT};
 use anyhow::Context as _;
 use learner::{Footprint, PokeDataset, PokeModel, PokeRecord};
 use poke_planning::{Planner, TaskDescription};
 use poke_contract::Domain;
 use poke_description::{ObjectDescription, RobotDescription};
 use poke_executive::task_run::POKES_HEADER;
-use poke_executive::{tool_setups, Session, TaskMetrics, TaskResult, TaskRun, TaskRunOptions, TruthRecorder};
+use poke_executive::{tool_setups, TaskMetrics, TaskResult, TaskRun, TaskRunOptions, TruthRecorder};
 use poke_runtime::process;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -70,6 +69,8 @@ pub struct TaskArgs {
     #[arg(long, value_name = "DIR")]
     data: Option<String>,    #[command(flatten)]
     record: crate::cli::RecordFlags,
+    #[command(flatten)]
+    rt: crate::cli::RealtimeFlags,
 }
 
 /// Settings of a task run.
@@ -94,6 +95,10 @@ pub struct TaskOptions {
     pub registration: bool,
     /// Domain, data directory (robot and object are the task's).
     pub set: SetOptions,
+    /// Realtime: no step permits, no simulator services.
+    pub realtime: bool,
+    /// Run on the set already running in this domain (realtime).
+    pub attach: Option<Domain>,
 }
 
 /// `poke task`: runs the task, prints its result; fails unless every waypoint was reached.
@@ -151,6 +156,8 @@ fn options(a: TaskArgs) -> anyhow::Result<TaskOptions> {
         registration: !a.no_registration,
         set,
         task,
+        realtime: a.rt.realtime(),
+        attach: a.rt.attach,
     })
 }
 
@@ -172,6 +179,12 @@ pub fn print_task(r: &TaskResult) {
         r.wall_s,
         r.failure.as_ref().map(|f| format!("; stopped: {f}")).unwrap_or_default()
     );
+    println!(
+        "  perceived (perception, always measured): waypoint error max {:.1} mm over {} reached; ground truth: {}",
+        mm(r.max_perceived_error()),
+        r.perceived_errors.len(),
+        if r.ground_truth { "a simulator's (the waypoint and path errors above are true errors)" } else { "none (hardware): the true waypoint and path errors are not measured" }
+    );
 }
 
 /// `task_<name>.json` (and the entries of the demo's `summary.json` `tasks`).
@@ -185,6 +198,8 @@ pub struct TaskJson<'a> {
     waypoints_reached: usize,
     max_waypoint_error_m: f64,
     waypoint_errors_m: &'a [f64],
+    perceived_errors_m: &'a [f64],
+    ground_truth: bool,
     heading_errors_deg: Vec<f64>,
     mean_path_error_m: f64,
     max_path_error_m: f64,
@@ -211,6 +226,8 @@ impl<'a> TaskJson<'a> {
             waypoints_reached: r.waypoints_reached,
             max_waypoint_error_m: r.max_waypoint_error(),
             waypoint_errors_m: &r.waypoint_errors,
+            perceived_errors_m: &r.perceived_errors,
+            ground_truth: r.ground_truth,
             heading_errors_deg: r.heading_errors.iter().map(|e| e.to_degrees()).collect(),
             mean_path_error_m: r.mean_path_error,
             max_path_error_m: r.max_path_error,
@@ -276,6 +293,10 @@ struct Prepared {
     planner: Planner,
     robot_task: TaskDescription,
     training: Vec<PokeRecord>,
+    /// The set attached to (`--attach`), if any.
+    attached: Option<RunningSet>,
+    /// The camera calibration perception uses.
+    calibration: PathBuf,
 }
 
 /// Loads and checks the robot, the object, the model, the tools and the
@@ -285,8 +306,8 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     let mut set_opts = opts.set.clone();
     set_opts.robot = task.robot.clone();
     set_opts.object = task.object.clone();
-    set_opts.lockstep = true;
-    set_opts.paced = true;
+    set_opts.lockstep = !opts.realtime;
+    set_opts.paced = set_opts.lockstep;
     set_opts.full_set = true;
     set_opts.camera = true;
     let desc = load_robot(&set_opts)?;
@@ -306,7 +327,14 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     let footprint = Footprint { vertices: object.vertices().to_vec() };
     let planner = Planner::new(&footprint, task.planner.clone()).with_context(|| format!("task {}", task.name))?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
-    let calibration = ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?;
+    let (attached, calibration) = match &opts.attach {
+        Some(d) => {
+            let set = RunningSet::attach(d, &POKING_NEEDS, ATTACH_TIMEOUT)?;
+            let calibration = attached_calibration(&opts.calibration, &opts.out, &set_opts.robot, &set)?;
+            (Some(set), calibration)
+        }
+        None => (None, ensure_calibration(&opts.calibration, &opts.out, &set_opts, 8)?),
+    };
     // The waypoints are in the table's frame; perception reports the robot's.
     let registration = match opts.registration {
         true => perception::Calibration::load(&calibration).with_context(|| calibration.display().to_string())?.registration,
@@ -337,7 +365,7 @@ fn prepare(opts: &TaskOptions) -> anyhow::Result<Prepared> {
     // The seed varies the camera's pixel noise and lighting: a paced run is
     // otherwise the same for every seed (the planner draws nothing).
     set_opts.sim_args.extend(["--seed".to_string(), opts.seed.to_string()]);
-    Ok(Prepared { set_opts, desc, object, model, allowed, setups, planner, robot_task, training })
+    Ok(Prepared { set_opts, desc, object, model, allowed, setups, planner, robot_task, training, attached, calibration })
 }
 
 /// An empty result of `task` on `desc` with `object`.
@@ -350,6 +378,8 @@ fn empty_result(task: &TaskDescription, desc: &RobotDescription, object: &Object
         waypoints: task.waypoints.len(),
         waypoints_reached: 0,
         waypoint_errors: Vec::new(),
+        perceived_errors: Vec::new(),
+        ground_truth: false,
         heading_errors: Vec::new(),
         mean_path_error: f64::NAN,
         max_path_error: f64::NAN,
@@ -369,8 +399,17 @@ pub fn run_task(opts: &TaskOptions) -> anyhow::Result<TaskResult> {
     let task = &opts.task;
     let mut pr = prepare(opts)?;
     let wall = Instant::now();
-    let mut set = RunningSet::start(&pr.set_opts, Duration::from_secs(30))?;
-    let truth = TruthRecorder::start(&set.domain, task.polyline())?;
+    let mut set = match pr.attached.take() {
+        Some(set) => set,
+        None => RunningSet::start(&pr.set_opts, Duration::from_secs(30))?,
+    };
+    // Evaluation only where a simulator publishes a ground truth.
+    let ground_truth = !set.realtime || TruthRecorder::exists(&set.domain);
+    let truth = match set.realtime {
+        false => TruthRecorder::start(&set.domain, task.polyline())?,
+        true if ground_truth => TruthRecorder::start_realtime(&set.domain, task.polyline())?,
+        true => TruthRecorder::none(task.polyline()),
+    };
     let pokes_path = opts.out.join(format!("task_{}_pokes.csv", task.name));
     let mut pokes = csv::Writer::from_path(&pokes_path).with_context(|| format!("cannot create {}", pokes_path.display()))?;
     pokes.write_record(POKES_HEADER.split(','))?;
@@ -399,8 +438,7 @@ pub fn run_task(opts: &TaskOptions) -> anyhow::Result<TaskResult> {
             allowed: &pr.allowed,
             planner: &pr.planner,
         };
-        let paced = set.paced;
-        let mut session = Session::new(IpcSet::open(set)?, paced, &Default::default())?;
+        let mut session = crate::explore::session(set, &Default::default(), &pr.calibration)?;
         run.run(&mut session, &mut pr.model, &mut pr.training, &truth, &mut pokes, &mut result, wall)?;
         Ok(())
     });
@@ -421,6 +459,7 @@ pub fn run_task(opts: &TaskOptions) -> anyhow::Result<TaskResult> {
         result.sim_s = b.t_s - a.t_s;
     }
     result.waypoint_errors = metrics.waypoint_errors.clone();
+    result.ground_truth = ground_truth;
     result.metrics = metrics;
     write_truth(&opts.out.join(format!("task_{}_truth.csv", task.name)), &result.metrics)?;
     let json_path = opts.out.join(format!("task_{}.json", task.name));

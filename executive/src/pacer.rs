@@ -28,12 +28,27 @@ pub struct Pacer {
     parked_at: u64,
     /// Wall-clock limit of one step.
     timeout: Duration,
+    /// The clock may be held (a simulator that takes step permits); false
+    /// in realtime, where the hardware's clock runs on and takes no permits.
+    holds: bool,
 }
 
 impl Pacer {
     /// A pacer; `paced` if the simulator was started parked.
     pub fn new(paced: bool, timeout: Duration) -> Self {
-        Pacer { paced, parked_at: 0, timeout }
+        Pacer { paced, parked_at: 0, timeout, holds: true }
+    }
+
+    /// A pacer of a realtime set (hardware, or a simulator in realtime):
+    /// waits sleep, and time is never held: no step permits are sent.
+    pub fn realtime(timeout: Duration) -> Self {
+        Pacer { paced: false, parked_at: 0, timeout, holds: false }
+    }
+
+    /// Whether the clock is the hardware's, running on in wall-clock time
+    /// ([`Pacer::realtime`]).
+    pub fn is_realtime(&self) -> bool {
+        !self.holds
     }
 
     /// Whether the simulator waits for this client's permits.
@@ -54,7 +69,7 @@ impl Pacer {
     /// a new frame are delivered) and parks there, with the controller done
     /// with that tick. Every wait then sees the world at the same ticks, and
     /// what it sends takes effect at the same ticks, in every run, however
-    /// busy the machine is. Unpaced: sleeps 1 ms of wall time.
+    /// busy the machine is. Unpaced and realtime: sleeps 1 ms of wall time.
     pub fn pace(&mut self, gate: &mut impl StepControl, period_ticks: u64) -> Result<(), PaceError> {
         if !self.paced {
             std::thread::sleep(Duration::from_millis(1));
@@ -70,9 +85,10 @@ impl Pacer {
     /// Runs `work` with simulated time standing still (training, with the
     /// CPUs given to it). Paced, time stands still anyway between
     /// [`Pacer::pace`] calls; otherwise the simulator is held at its current
-    /// tick and released after.
+    /// tick and released after. Realtime, the robot holds its pose while
+    /// `work` runs, and time runs on.
     pub fn parked<R>(&mut self, gate: &mut impl StepControl, work: impl FnOnce() -> R) -> R {
-        if self.paced {
+        if self.paced || !self.holds {
             return work();
         }
         let tick = gate.latest_state().map(|s| s.tick);

@@ -5,7 +5,9 @@
 //!
 //! Everything here sees the object through perception only; the one
 //! sim-only service it uses is the object reset, standing in for a person
-//! who puts the object back.
+//! who puts the object back. In realtime (on hardware) no sim-only service
+//! is used: the session asks a person to put the object back
+//! ([`Session::wait_placed`]) and goes on once perception sees it settled.
 
 use crate::ctx::Ctx;
 use crate::pacer::{Pacer, DEFAULT_FRAME_TICKS};
@@ -29,6 +31,29 @@ pub const PARK_AFTER_NS: u64 = 500_000_000;
 /// Wall-clock limit of any single wait (processes stuck), s.
 pub const WALL_TIMEOUT_S: u64 = 120;
 
+/// Robot time a placed object must be seen settled and steady, inside the
+/// pokeable region, before a session goes on, ns.
+pub const PLACED_STEADY_NS: u64 = 1_000_000_000;
+/// How far the settled pose may move during [`PLACED_STEADY_NS`], m.
+pub const PLACED_STEADY_TOL: f64 = 0.003;
+/// How far the settled heading may turn during [`PLACED_STEADY_NS`], rad.
+pub const PLACED_STEADY_TOL_RAD: f64 = 0.05;
+/// Wall-clock limit of a wait for a person to place the object, s.
+pub const PLACED_TIMEOUT_S: u64 = 900;
+/// The start of the line that asks a person to put the object at a pose;
+/// the line goes on `[x, y, heading] = [X, Y, H] (table frame, m, m, rad; ...`.
+pub const PLACE_REQUEST: &str = "poke: by hand: put the object at";
+/// The start of the line that says the placed object was seen.
+pub const PLACED_LINE: &str = "poke: by hand: object seen settled at";
+
+/// The object is put back by a person (realtime, hardware): where to ask
+/// for it in the table's frame.
+pub struct ByHand {
+    /// A pose of the robot's frame (what perception reports) in the table's
+    /// frame (where a person measures); the identity without a registration.
+    pub to_table: Box<dyn Fn([f64; 3]) -> [f64; 3]>,
+}
+
 /// How a sent poke ended.
 #[derive(Debug, Clone, Copy)]
 pub enum Outcome {
@@ -46,12 +71,26 @@ pub struct Session<S: RunningSet> {
     pub pacer: Pacer,
     /// The perceived poses.
     pub poses: PoseStream,
+    /// Realtime: a person puts the object back (no simulator reset).
+    pub by_hand: Option<ByHand>,
 }
 
 impl<S: RunningSet> Session<S> {
     /// A session over `set`, paced if `paced`.
     pub fn new(set: S, paced: bool, measure: &MeasureConfig) -> Result<Self, MeasureError> {
-        Ok(Session { set, pacer: Pacer::new(paced, Duration::from_secs(WALL_TIMEOUT_S)), poses: PoseStream::new(measure)? })
+        Ok(Session { set, pacer: Pacer::new(paced, Duration::from_secs(WALL_TIMEOUT_S)), poses: PoseStream::new(measure)?, by_hand: None })
+    }
+
+    /// A session over a realtime set (hardware, or a simulator in realtime):
+    /// no step permits ([`Pacer::realtime`]) and no simulator reset: the
+    /// object is put back by a person, asked for in the table's frame.
+    pub fn realtime(set: S, measure: &MeasureConfig, hand: ByHand) -> Result<Self, MeasureError> {
+        Ok(Session {
+            set,
+            pacer: Pacer::realtime(Duration::from_secs(WALL_TIMEOUT_S)),
+            poses: PoseStream::new(measure)?,
+            by_hand: Some(hand),
+        })
     }
 
     /// Drains the pose topic; true if a new sample arrived.
@@ -155,6 +194,9 @@ impl<S: RunningSet> Session<S> {
             }
         }
         let pose = [home[0], home[1], rng.uniform(-PI, PI)];
+        if self.by_hand.is_some() {
+            return self.wait_placed(pose, region);
+        }
         let reply = self.set.reset_object(SimReset { request_id: id, object_pose: pose })?;
         if reply.accepted != 1 {
             return Err(SetError::ResetRefused { pose });
@@ -163,6 +205,59 @@ impl<S: RunningSet> Session<S> {
         self.poses.settled = None;
         self.poses.last_known = Some(pose);
         Ok(reply.tick * 1_000_000)
+    }
+
+    /// Realtime: asks a person to put the object at `pose` (robot frame;
+    /// printed in the table's frame, [`PLACE_REQUEST`]) and waits until
+    /// perception sees it settled and steady for [`PLACED_STEADY_NS`] of
+    /// robot time inside `region`, wherever exactly it was put. Returns
+    /// the robot time from which it stood steady, ns.
+    pub fn wait_placed(&mut self, pose: [f64; 3], region: &Region) -> Result<u64, SetError> {
+        let table = self.by_hand.as_ref().map_or(pose, |h| (h.to_table)(pose));
+        println!(
+            "{PLACE_REQUEST} [x, y, heading] = [{:.4}, {:.4}, {:.4}] (table frame, m, m, rad; robot frame [{:.4}, {:.4}]); waiting until it is seen settled for {:.1} s inside the pokeable region x {:.3}..{:.3} m, y {:.3}..{:.3} m (robot frame)",
+            table[0],
+            table[1],
+            table[2],
+            pose[0],
+            pose[1],
+            PLACED_STEADY_NS as f64 * 1e-9,
+            region.min[0],
+            region.max[0],
+            region.min[1],
+            region.max[1]
+        );
+        let wall = Instant::now();
+        let after = self.poses.latest_t_ns;
+        self.poses.settle.clear();
+        self.poses.settled = None;
+        let mut steady: Option<(u64, [f64; 3])> = None;
+        loop {
+            self.set.check()?;
+            if self.poll_poses() {
+                let now = self.poses.latest_t_ns;
+                steady = match (self.poses.settled, steady) {
+                    (Some(p), _) if now <= after || !region.contains([p[0], p[1]]) => None,
+                    (Some(p), Some((t0, p0)))
+                        if (p[0] - p0[0]).hypot(p[1] - p0[1]) <= PLACED_STEADY_TOL
+                            && learner::angles::wrap_pi(p[2] - p0[2]).abs() <= PLACED_STEADY_TOL_RAD =>
+                    {
+                        if now >= t0 + PLACED_STEADY_NS {
+                            println!("{PLACED_LINE} [{:.4}, {:.4}, {:.4}] (robot frame, m, m, rad)", p[0], p[1], p[2]);
+                            self.poses.last_known = Some(p);
+                            return Ok(t0);
+                        }
+                        Some((t0, p0))
+                    }
+                    (Some(p), _) => Some((now, p)),
+                    (None, _) => None,
+                };
+            }
+            if wall.elapsed() > Duration::from_secs(PLACED_TIMEOUT_S) {
+                return Err(SetError::WallTimeout { what: "the object was not placed and seen settled".into(), seconds: PLACED_TIMEOUT_S });
+            }
+            self.pace()?;
+        }
     }
 
     /// Follows the poke's phases until it is done or aborted, reading poses on the way.

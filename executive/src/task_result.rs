@@ -42,6 +42,12 @@ pub struct TaskResult {
     pub waypoints_reached: usize,
     /// Per reached waypoint, the true distance when declared reached, m.
     pub waypoint_errors: Vec<f64>,
+    /// Per reached waypoint, its perceived distance when declared reached, m
+    /// (perception: measured with or without a ground truth).
+    pub perceived_errors: Vec<f64>,
+    /// Whether a ground truth existed (a simulator's truth topic): without
+    /// one the true errors and the path errors are not measured (empty, NaN).
+    pub ground_truth: bool,
     /// Per reached waypoint with a heading, the true heading error when declared reached, rad.
     pub heading_errors: Vec<f64>,
     /// Mean path error, m (ground truth).
@@ -65,6 +71,11 @@ pub struct TaskResult {
 }
 
 impl TaskResult {
+    /// Largest perceived waypoint error, m (NaN if none reached).
+    pub fn max_perceived_error(&self) -> f64 {
+        self.perceived_errors.iter().copied().fold(f64::NAN, f64::max)
+    }
+
     /// Largest waypoint error, m (NaN if none reached).
     pub fn max_waypoint_error(&self) -> f64 {
         self.waypoint_errors.iter().copied().fold(f64::NAN, f64::max)

@@ -343,6 +343,12 @@ impl<'a> TaskRun<'a> {
             dead_at: [f64::NAN; 3],
             progress: (usize::MAX, f64::INFINITY, 0usize),
         };
+        if s.by_hand.is_some() {
+            // Realtime: a person puts the object at the task's start, with
+            // the pusher out of the way.
+            lp.ctx.park(s, None)?;
+            lp.after_ns = s.wait_placed(self.task.start, &crate::Region::new(self.setups))?;
+        }
         while lp.target < self.task.waypoints.len() {
             s.set.check()?;
             self.step(s, &mut lp)?;
@@ -396,6 +402,7 @@ impl<'a> TaskRun<'a> {
             lp.result.heading_errors.push(learner::angles::wrap_pi(h - gt[2]).abs());
         }
         lp.result.waypoints_reached += 1;
+        lp.result.perceived_errors.push(seen.dist);
         println!(
             "  waypoint {}/{} [{:.3}, {:.3}] reached after {} pokes: perceived {:.1} mm away, truly {:.1} mm (wall {:.1} s)",
             target + 1,

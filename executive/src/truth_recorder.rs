@@ -33,6 +33,9 @@ pub struct TruthRecorder {
     target_from: Arc<Mutex<Vec<u64>>>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
+    /// [`Evaluation::at`] waits for the tick asked for (lockstep); in
+    /// realtime it takes the latest.
+    waits: bool,
 }
 
 type TruthSubscriber = iceoryx2::port::subscriber::Subscriber<Ipc, GroundTruth, ()>;
@@ -49,6 +52,38 @@ impl TruthRecorder {
     /// Starts the thread on `domain`, scoring the path `polyline` (the
     /// start, then the waypoints, in the table's frame).
     pub fn start(domain: &Domain, polyline: Vec<[f64; 2]>) -> Result<Self, TruthRecorderError> {
+        Self::start_with(domain, polyline, true)
+    }
+
+    /// [`TruthRecorder::start`] for a realtime set: [`Evaluation::at`]
+    /// takes the latest ground truth without waiting for a tick.
+    pub fn start_realtime(domain: &Domain, polyline: Vec<[f64; 2]>) -> Result<Self, TruthRecorderError> {
+        Self::start_with(domain, polyline, false)
+    }
+
+    /// Whether `domain` has a ground truth: a simulator's truth topic
+    /// (`poke/sim/ground_truth`) exists. Hardware has none.
+    pub fn exists(domain: &Domain) -> bool {
+        use iceoryx2::prelude::{MessagingPattern, ServiceName};
+        use iceoryx2::service::Service as _;
+        let Ok(name) = ServiceName::new(GROUND_TRUTH) else { return false };
+        iceoryx2::service::ipc::Service::does_exist(&name, &domain.config(), MessagingPattern::PublishSubscribe).unwrap_or(false)
+    }
+
+    /// The recorder of a set without a ground truth (hardware): it opens no
+    /// port and measures nothing; [`Evaluation::at`] is `None`.
+    pub fn none(polyline: Vec<[f64; 2]>) -> Self {
+        TruthRecorder {
+            metrics: Arc::new(Mutex::new(TaskMetrics::new(polyline))),
+            latest: Arc::new(Mutex::new(None)),
+            target_from: Arc::new(Mutex::new(Vec::new())),
+            stop: Arc::new(AtomicBool::new(false)),
+            thread: None,
+            waits: false,
+        }
+    }
+
+    fn start_with(domain: &Domain, polyline: Vec<[f64; 2]>, waits: bool) -> Result<Self, TruthRecorderError> {
         let metrics = Arc::new(Mutex::new(TaskMetrics::new(polyline)));
         let latest = Arc::new(Mutex::new(None));
         let target_from = Arc::new(Mutex::new(Vec::<u64>::new()));
@@ -89,7 +124,7 @@ impl TruthRecorder {
             Ok(Err(e)) => return Err(TruthRecorderError::Ports(e)),
             Err(_) => return Err(TruthRecorderError::NotStarted),
         }
-        Ok(TruthRecorder { metrics, latest, target_from, stop, thread: Some(thread) })
+        Ok(TruthRecorder { metrics, latest, target_from, stop, thread: Some(thread), waits })
     }
 
     fn latest(&self) -> Option<GroundTruth> {
@@ -113,7 +148,7 @@ impl Evaluation for TruthRecorder {
         let wall = Instant::now();
         loop {
             let g = self.latest();
-            if g.is_some_and(|g| g.tick >= tick) || wall.elapsed() > Duration::from_secs(5) {
+            if !self.waits || g.is_some_and(|g| g.tick >= tick) || wall.elapsed() > Duration::from_secs(5) {
                 return g;
             }
             std::thread::sleep(Duration::from_micros(200));
@@ -121,6 +156,9 @@ impl Evaluation for TruthRecorder {
     }
 
     fn reached(&self, target: usize, pose: [f64; 3]) {
+        if self.thread.is_none() {
+            return; // no ground truth
+        }
         if let Ok(mut m) = self.metrics.lock() {
             m.reached(target, pose);
         }
