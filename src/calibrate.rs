@@ -20,7 +20,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use perception::{
     Calibration, CalibrationOptions, CalibrationSample, DistortionTerms, MarkerGeometry, PerceptionConfig, Registration, Tracker,
 };
-use poke_runtime::client::ControllerClient;
+use poke_executive::MAX_STALE_RETRIES;
+use poke_runtime::client::{ClientError, ControllerClient};
 use poke_runtime::process;
 use poke_contract::*;
 use poke_description::{RobotDescription, TableDescription};
@@ -429,17 +430,32 @@ fn run_points(
                     ..PusherGoal::default()
                 };
                 goal.points[0] = [target.x, target.y, target.z];
-                client.send_goal(&goal, Duration::from_secs(10))?;
-                let start = Instant::now();
+                let mut attempt = 0;
                 let done = loop {
-                    if let Some(r) = client.poll_goal(goal.goal_id, |_| {}) {
-                        break r?;
+                    client.send_goal(&goal, Duration::from_secs(10))?;
+                    let start = Instant::now();
+                    let r = loop {
+                        if let Some(r) = client.poll_goal(goal.goal_id, |_| {}) {
+                            break r;
+                        }
+                        set.check()?;
+                        if start.elapsed() > Duration::from_secs(60) {
+                            return Err(anyhow!("the arm did not reach {target:?} within 60 s of wall time"));
+                        }
+                        pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
+                    };
+                    match r {
+                        // Realtime: a goal aborted by a moment of stale hardware
+                        // state is sent again.
+                        Err(ClientError::Aborted { faults, .. })
+                            if set.realtime && faults & controller_faults::STALE_STATE != 0 && attempt < MAX_STALE_RETRIES =>
+                        {
+                            attempt += 1;
+                            eprintln!("poke calibrate: goal to {target:?} aborted by stale hardware state (faults {faults:#x}): sending it again ({attempt}/{MAX_STALE_RETRIES})");
+                            goal.goal_id = client.new_goal_id();
+                        }
+                        r => break r?,
                     }
-                    set.check()?;
-                    if start.elapsed() > Duration::from_secs(60) {
-                        return Err(anyhow!("the arm did not reach {target:?} within 60 s of wall time"));
-                    }
-                    pacer.pace(gate, DEFAULT_FRAME_TICKS)?;
                 };
                 // Let the arm settle, then take a frame exposed after that.
                 let settle_ns = done.stamp.t_ns + 100_000_000;

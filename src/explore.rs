@@ -307,9 +307,11 @@ pub fn explore(opts: &ExploreOptions) -> anyhow::Result<ExploreSummary> {
             eprintln!("poke explore: truth log: {e}");
         }
     }
+    let attached = set.attached;
     let report = set.shutdown();
     let report = finish(set, report);
-    if !report.leftovers.is_empty() {
+    // An attached set runs on: its files are not leftovers.
+    if !attached && !report.leftovers.is_empty() {
         eprintln!("poke explore: {} shared-memory leftovers in domain {}", report.leftovers.len(), opts.set.domain);
     }
     summary.wall_s = wall.elapsed().as_secs_f64();

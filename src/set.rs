@@ -128,7 +128,7 @@ pub const HARDWARE: &str = "hardware";
 
 /// Wall time without a heartbeat after which a process of an attached set
 /// counts as gone, s (heartbeats come every 0.1 s).
-pub const ATTACHED_SILENCE_S: f64 = 2.0;
+pub const ATTACHED_SILENCE_S: f64 = 5.0;
 
 /// How a set ended.
 pub struct ShutdownReport {

@@ -443,9 +443,11 @@ pub fn run_task(opts: &TaskOptions) -> anyhow::Result<TaskResult> {
         Ok(())
     });
     let metrics = truth.finish();
+    let attached = set.attached;
     let report = set.shutdown();
     let report = finish(set, report);
-    if !report.leftovers.is_empty() {
+    // An attached set runs on: its files are not leftovers.
+    if !attached && !report.leftovers.is_empty() {
         eprintln!("poke task: {} shared-memory leftovers in domain {}", report.leftovers.len(), pr.set_opts.domain);
     }
     let interrupted = matches!(&outcome, Err(e) if is_interrupted(e));

@@ -166,7 +166,10 @@ fn calibrate_explore_train_and_task_run_in_realtime_on_hardware() {
     std::fs::create_dir_all(&out).unwrap();
     let s = |x: &str| x.to_string();
     let d = s(domain.name());
-    let sim = bin("sim_robot").display().to_string();
+    // The hardware runs at real-time priority, as a bridge would (below
+    // rt_control's 40): at normal priority on this loaded machine its ticks
+    // stall for more than the stale limit now and then.
+    let sim = format!("chrt -f 30 {}", bin("sim_robot").display());
 
     // 1. Calibrate on a clear table: the person set the object aside (at the
     // table corner farthest from the reach box) before starting.

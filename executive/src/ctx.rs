@@ -7,7 +7,13 @@ use poke_planning::PokeSetup;
 use poke_contract::*;
 use poke_description::{Park, RobotDescription};
 use poke_kinematics::KinematicChain;
+use poke_runtime::client::ClientError;
 use std::time::{Duration, Instant};
+
+/// Realtime: times a goal aborted by stale hardware state (a moment the
+/// hardware's joint states did not come, `controller_faults::STALE_STATE`)
+/// is sent again before the abort counts.
+pub const MAX_STALE_RETRIES: usize = 5;
 
 /// Why a context could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -158,11 +164,28 @@ fn park<S: RunningSet>(
     goal.n_points = pts.len() as u32;
     s.set.send_goal(&goal).map_err(|source| SetError::Client { what: "park the pusher", source })?;
     let wall = Instant::now();
+    let mut attempt = 0;
     loop {
         s.set.check()?;
         s.poll_poses();
         if let Some(r) = s.set.poll_goal(goal.goal_id) {
-            return r.map_err(|source| SetError::Client { what: "parking the pusher", source });
+            match r {
+                // Realtime: a park aborted by a moment of stale hardware
+                // state is sent again (from where the tip now is).
+                Err(ClientError::Aborted { faults, .. })
+                    if s.pacer.is_realtime() && faults & controller_faults::STALE_STATE != 0 && attempt < MAX_STALE_RETRIES =>
+                {
+                    attempt += 1;
+                    goal.goal_id = s.set.new_goal_id();
+                    let tip = s.pusher_position()?;
+                    for i in 0..3 {
+                        goal.points[0][i] = [tip[0], tip[1], tip[2].max(z)][i].clamp(setup.reach_min[i], setup.reach_max[i]);
+                    }
+                    s.set.send_goal(&goal).map_err(|source| SetError::Client { what: "park the pusher", source })?;
+                    continue;
+                }
+                r => return r.map_err(|source| SetError::Client { what: "parking the pusher", source }),
+            }
         }
         if wall.elapsed() > Duration::from_secs(WALL_TIMEOUT_S) {
             return Err(SetError::WallTimeout { what: "parking the pusher: not done".into(), seconds: WALL_TIMEOUT_S });

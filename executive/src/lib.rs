@@ -26,7 +26,7 @@ pub mod truth_log;
 pub mod truth_recorder;
 
 pub use campaign::{Campaign, CampaignError, CampaignOptions, ExploreSummary};
-pub use ctx::Ctx;
+pub use ctx::{Ctx, MAX_STALE_RETRIES};
 pub use pacer::{Pacer, DEFAULT_FRAME_TICKS};
 pub use pose_stream::PoseStream;
 pub use region::Region;
