@@ -196,8 +196,10 @@ fn calibrate_explore_train_and_task_run_in_realtime_on_hardware() {
     }
     let calibrate_s = t0.elapsed().as_secs_f64();
 
-    // 2. Explore on a set whose perception maps with that calibration.
-    let hw = format!("{sim} --realtime --domain {{domain}} --robot pa10 --object square --seed 1");
+    // 2. Explore on a set whose perception maps with that calibration; the
+    // object stands outside the pokeable region, so the campaign's first
+    // step asks for it to be put back.
+    let hw = format!("{sim} --realtime --domain {{domain}} --robot pa10 --object square --seed 1 --object-pose 0.19,0.21,0");
     let set = HardwareSet::start(&domain, &hw, &["--calibration", &cal.display().to_string()], &dir.join("set.log"));
     let hand = Hand::new(&domain);
     let t1 = Instant::now();
@@ -236,6 +238,8 @@ fn calibrate_explore_train_and_task_run_in_realtime_on_hardware() {
     }
     let valid = records.iter().filter(|r| r.is_valid()).count();
     assert!(text.contains(&format!("{POKES} pokes recorded")), "{text}");
+    let explore_moves = hand.moves();
+    assert!(explore_moves >= 1 && text.contains(PLACED_LINE), "the campaign asked for the object to be put back:\n{text}");
 
     // 3. Train.
     let t2 = Instant::now();
@@ -310,9 +314,9 @@ fn calibrate_explore_train_and_task_run_in_realtime_on_hardware() {
     assert!(text.contains("perceived (perception, always measured)"), "{text}");
     // The executives used no simulator reset: every reset is the hand's.
     assert_eq!(resets, moves, "sim resets {resets} vs the test's hand moves {moves}");
-    assert!(moves >= 1, "the task asked for the object at its start");
+    assert!(moves > explore_moves, "the task asked for the object at its start");
     println!(
-        "{{\"test\":\"realtime_pipeline\",\"pokes_recorded\":{},\"valid\":{valid},\"hand_moves\":{moves},\"task_waypoints_reached\":{reached},\"task_pokes\":{pokes},\"perceived_errors_m\":{perceived:?},\"failure\":{:?},\"calibrate_s\":{calibrate_s:.1},\"explore_s\":{explore_s:.1},\"train_s\":{train_s:.1},\"task_s\":{task_s:.1},\"wall_s\":{:.1}}}",
+        "{{\"test\":\"realtime_pipeline\",\"pokes_recorded\":{},\"valid\":{valid},\"hand_moves\":{moves},\"explore_hand_moves\":{explore_moves},\"task_waypoints_reached\":{reached},\"task_pokes\":{pokes},\"perceived_errors_m\":{perceived:?},\"failure\":{:?},\"calibrate_s\":{calibrate_s:.1},\"explore_s\":{explore_s:.1},\"train_s\":{train_s:.1},\"task_s\":{task_s:.1},\"wall_s\":{:.1}}}",
         records.len(),
         failure,
         wall.elapsed().as_secs_f64()

@@ -401,6 +401,7 @@ mod tests {
         parks: Vec<u64>,
         statuses: VecDeque<PokeStatus>,
         cuts: Vec<u64>,
+        poses: VecDeque<ObjectPoseEstimate>,
     }
 
     impl crate::StepControl for Script {
@@ -421,7 +422,7 @@ mod tests {
             Ok(())
         }
         fn receive_pose(&mut self) -> Option<ObjectPoseEstimate> {
-            None
+            self.poses.pop_front()
         }
         fn receive_poke_status(&mut self) -> Option<PokeStatus> {
             // One status per frame period.
@@ -468,6 +469,45 @@ mod tests {
         assert!(!s.set.parks.is_empty());
         assert!(s.set.parks.iter().enumerate().all(|(k, &t)| t == (k as u64 + 1) * DEFAULT_FRAME_TICKS), "{:?}", s.set.parks);
         assert!(s.set.cuts.is_empty(), "no watch, no cut");
+    }
+
+    fn pose_at(k: u64, xy: [f64; 2]) -> ObjectPoseEstimate {
+        ObjectPoseEstimate {
+            stamp: Stamp { t_ns: 1_000_000_000 + k * 33_000_000, seq: k },
+            valid: 1,
+            pose: [xy[0], xy[1], 0.2],
+            ..ObjectPoseEstimate::default()
+        }
+    }
+
+    #[test]
+    fn an_object_placed_by_hand_counts_once_seen_settled_and_steady_inside_the_region() {
+        let region = Region { min: [-0.1, -0.1], max: [0.1, 0.1] };
+        let mut set = Script::default();
+        // Set down outside the region, then moved inside, briefly nudged,
+        // then left alone: 30 Hz frames.
+        let mut k = 0;
+        let mut push = |set: &mut Script, n: u64, xy: [f64; 2]| {
+            for _ in 0..n {
+                set.poses.push_back(pose_at(k, xy));
+                k += 1;
+            }
+        };
+        push(&mut set, 60, [0.2, 0.0]);
+        push(&mut set, 20, [0.05, 0.02]);
+        push(&mut set, 20, [0.06, 0.02]);
+        push(&mut set, 60, [0.06, 0.021]);
+        let hand = ByHand { to_table: Box::new(|p| [p[0] + 1.0, p[1], p[2]]) };
+        let mut s = Session::realtime(set, &MeasureConfig::default(), hand).unwrap();
+        let t0 = s.wait_placed([0.0, 0.0, 0.0], &region).unwrap();
+        // Steady from the first settled window at [0.06, 0.02] (its fifth
+        // frame; the 1 mm drift after is within the tolerance), returned
+        // 1 s of frames later.
+        let first_steady = 1_000_000_000 + (80 + 4) * 33_000_000;
+        assert_eq!(t0, first_steady);
+        assert!(s.poses.latest_t_ns >= t0 + PLACED_STEADY_NS && s.poses.latest_t_ns < t0 + PLACED_STEADY_NS + 34_000_000);
+        assert_eq!(s.poses.last_known.map(|p| (p[0] * 1e3).round()), Some(60.0));
+        assert!(s.set.parks.is_empty(), "realtime: no step permits");
     }
 
     #[test]
