@@ -234,7 +234,11 @@ impl<S: RunningSet> Session<S> {
         let mut steady: Option<(u64, [f64; 3])> = None;
         loop {
             self.set.check()?;
-            if self.poll_poses() {
+            // One estimate at a time: steadiness is judged on every frame.
+            let set = &mut self.set;
+            let mut once = true;
+            while self.poses.poll(|| if std::mem::take(&mut once) { set.receive_pose() } else { None }) {
+                once = true;
                 let now = self.poses.latest_t_ns;
                 steady = match (self.poses.settled, steady) {
                     (Some(p), _) if now <= after || !region.contains([p[0], p[1]]) => None,
