@@ -97,6 +97,11 @@ impl Monitor {
         })
     }
 
+    /// Wall time since `kind`'s latest heartbeat arrived (`None`: never).
+    pub fn since(&self, kind: ProcessKind) -> Option<std::time::Duration> {
+        self.received[kind.code() as usize].map(|t| t.elapsed())
+    }
+
     /// A counter of `kind`'s heartbeat (0 if absent).
     pub fn counter(&self, kind: ProcessKind, i: usize) -> u64 {
         self.get(kind).map(|h| h.counters[i]).unwrap_or(0)
