@@ -212,7 +212,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     set_opts.data = a.data;
     set_opts.rt_args = vec!["--clock".into(), clock.into(), "--rt-priority".into(), priority.clone()];
     set_opts.sim_args = vec!["--rt-priority".into(), priority];
-    let opts = RunOptions { set: set_opts, duration_s: a.seconds, speed: 0.05, json: None };
+    let opts = RunOptions { set: set_opts, duration_s: a.seconds, speed: 0.05, json: None, idle: false };
     let desc = load_robot(&opts.set)?;
     let path = demo_path(&desc);
 
