@@ -155,6 +155,18 @@ impl RunningSet {
                 if failed > 0 { format!(", {failed} could not be removed") } else { String::new() }
             );
         }
+        // Refused before anything starts: a second set would fail later,
+        // in three children at once, on the first set's services.
+        let running = poke_contract::services::running_set_nodes(&opts.domain);
+        if !running.is_empty() {
+            let who: Vec<String> = running.iter().map(|(name, pid)| format!("{name} (pid {pid})")).collect();
+            anyhow::bail!(
+                "domain {} is in use by a running set: {}; stop it, attach to it (--attach {}), or choose another --domain",
+                opts.domain,
+                who.join(", "),
+                opts.domain
+            );
+        }
         let node = create_node(&opts.domain, "poke")?;
         let monitor = Monitor::new(&node)?;
         let mut procs = ProcessSet::default();

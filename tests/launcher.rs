@@ -240,3 +240,30 @@ fn bench_lockstep_speed_of_the_full_set() {
     let domain = unique_domain("bench");
     check_lockstep_summary(&run_with_summary(&domain, "10", &[]), 10.0);
 }
+
+#[test]
+fn a_second_set_in_a_domain_in_use_is_refused_naming_the_running_set() {
+    let domain = unique_domain("inuse");
+    let (mut first, log) = poke_run(&domain, &["--duration", "0", "--no-camera"]);
+    let (lines, reader) = read_until(&mut first, "processes ready", Duration::from_secs(60));
+    assert!(lines.iter().any(|l| l.contains("processes ready")), "not ready: {lines:?}\n{}", std::fs::read_to_string(&log).unwrap());
+    let rt_pid = pid_of(&domain, ProcessKind::RtControl);
+
+    let second = Command::new(bin("poke"))
+        .args(["run", "--domain", domain.name(), "--duration", "1", "--no-camera"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "the second set was not refused:\n{stderr}");
+    assert!(stderr.contains("in use by a running set"), "{stderr}");
+    assert!(stderr.contains(&format!("rt_control (pid {rt_pid})")), "the running set's controller is not named:\n{stderr}");
+    // Nothing of the second set started: the first runs on, and stops cleanly.
+    assert!(!String::from_utf8_lossy(&second.stdout).contains("processes ready"));
+    assert_eq!(first.try_wait().unwrap(), None, "the first set stopped");
+    unsafe { libc::kill(first.id() as i32, libc::SIGTERM) };
+    let status = wait_exit(&mut first, Duration::from_secs(20)).expect("the first set did not stop on SIGTERM");
+    let stdout = rest(reader);
+    assert!(status.success(), "exit {status:?}\n{stdout}\n{}", std::fs::read_to_string(&log).unwrap());
+    assert!(leftovers(&domain).is_empty(), "leftovers: {:?}", leftovers(&domain));
+}

@@ -7,7 +7,7 @@
 use crate::messages::*;
 use crate::qos::{self, TopicQos};
 use core::fmt;
-use iceoryx2::node::Node;
+use iceoryx2::node::{Node, NodeView};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
@@ -325,6 +325,32 @@ pub fn create_node(domain: &crate::Domain, node_name: &str) -> Result<Node<Ipc>,
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .map_err(|e| ServiceOpenError { service: "node", reason: format!("{e:?}") })
+}
+
+/// The node names of the set's processes (and of a launcher) that mark a
+/// domain as in use by a running set: see [`running_set_nodes`].
+pub const SET_NODE_NAMES: &[&str] = &["poke", "rt_control", "rt_control.io", "sim_robot", "sim_robot.camera", "hardware", "perception", "learner"];
+
+/// The live nodes of `domain` that belong to a running set (named as in
+/// [`SET_NODE_NAMES`]) of a process other than this one, as
+/// `(node name, pid)`: a launcher refuses to start a second set there.
+/// Nodes of tools and tests (other names) do not count.
+pub fn running_set_nodes(domain: &crate::Domain) -> Vec<(String, i32)> {
+    let config = domain.config();
+    let own = std::process::id() as i32;
+    let mut found = Vec::new();
+    let _ = Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Alive(view) = state {
+            if let Some(d) = view.details() {
+                let pid = d.process_id().value();
+                if pid != own && SET_NODE_NAMES.contains(&d.name().as_str()) {
+                    found.push((d.name().as_str().to_string(), pid));
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found
 }
 
 /// Removes the resources of dead nodes of `domain` (left by a crashed run).
