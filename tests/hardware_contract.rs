@@ -59,7 +59,7 @@ fn rt_control_reaches_a_goal_on_the_template_bridge() {
 /// until rt_control's status shows the stale fault, a goal is rejected
 /// with `fault`, and its heartbeat says `fault`. One JSON line per hardware.
 #[test]
-#[ignore]
+#[ignore = "benchmark: time from the hardware stopping to the stale fault, the rejected goal and the fault heartbeat"]
 fn stale_fault_timing_after_the_hardware_stops() {
     let _one = exclusive();
     for spec in [HardwareCommand::from_env(), HardwareCommand::binary("template_bridge", &[])] {

@@ -24,6 +24,19 @@ pub struct CommandOutcome {
     pub rejection: Option<CommandRejection>,
 }
 
+impl CommandOutcome {
+    /// Rejected for an old tick: the heartbeat counts it as stale, not as
+    /// rejected (CONTRACT.md, "Counting").
+    pub fn is_stale(&self) -> bool {
+        matches!(self.rejection, Some(CommandRejection::StaleTick { .. }))
+    }
+
+    /// Rejected for any other reason: the heartbeat's "commands rejected".
+    pub fn is_rejected_not_stale(&self) -> bool {
+        self.rejected && !self.is_stale()
+    }
+}
+
 /// Validation and the watchdog together: [`CommandGate::apply`] is called
 /// once per tick with the newest command (or none) and decides the
 /// [`ServoCommand`] the joints follow until the next tick.

@@ -395,9 +395,8 @@ fn run(config: Config) -> anyhow::Result<()> {
         let outcome = hw.apply_command(pending.take().as_ref(), tick);
         counters.commands_applied += outcome.applied as u64;
         // A stale command (realtime) is counted apart from a bad one.
-        let stale = matches!(outcome.rejection, Some(poke_hardware::CommandRejection::StaleTick { .. }));
-        counters.commands_stale += stale as u64;
-        counters.commands_rejected += (outcome.rejected && !stale) as u64;
+        counters.commands_stale += outcome.is_stale() as u64;
+        counters.commands_rejected += outcome.is_rejected_not_stale() as u64;
         counters.commands_clamped += outcome.clamped as u64;
         counters.command_timeouts += outcome.timed_out as u64;
 

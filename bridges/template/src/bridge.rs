@@ -99,8 +99,7 @@ impl<R: RobotApi> Bridge<R> {
         self.counters.commands_applied += outcome.applied as u64;
         // Counted apart (CONTRACT.md, "Counting"): an old tick is stale,
         // every other reason rejected.
-        let stale = matches!(outcome.rejection, Some(poke_hardware::CommandRejection::StaleTick { .. }));
-        self.counters.commands_rejected += (outcome.rejected && !stale) as u64;
+        self.counters.commands_rejected += outcome.is_rejected_not_stale() as u64;
         self.counters.commands_clamped += outcome.clamped as u64;
         self.counters.command_timeouts += outcome.timed_out as u64;
         self.counters.commands_stale = self.gate.counters().stale_tick;
